@@ -46,7 +46,7 @@ def test_defaults_are_the_papers_settings():
     assert Sweep(param="alpha").values[0] == 0.04 and Sweep(param="alpha").values[-1] == 1.0
     big = Large()
     assert (big.steps, big.learning.theta_p, big.learning.theta_l) == (500_000, 0.2, 0.05)
-    assert set(EXPERIMENTS) == {"table1", "sweep", "obstacles", "large"}
+    assert set(EXPERIMENTS) == {"table1", "sweep", "obstacles", "large"}   # calibrate has its own runner
 
 
 def test_tasks_are_one_per_run_and_setting_with_distinct_keys():
@@ -239,3 +239,46 @@ def test_pending_registers_every_configuration(tmp_path):
     assert len(todo) == 4
     assert store._execute("SELECT COUNT(*) FROM experiments")[0][0] == 2
     store.close()
+
+
+def test_a_report_never_pools_runs_of_different_configurations(tmp_path):
+    db = tmp_path / "r.db"
+    run_experiment(Table1(**{**TINY, "runs": 2}), db, serial=True, progress=False)
+    run_experiment(Table1(**{**TINY, "runs": 1, "steps": 6_000}), db, serial=True, progress=False)
+    md, files = report(db, tmp_path / "out")
+    assert "2 configurations" in md and "steps" in md
+    tables = sorted(f for f in files if f.name == "table1.md")
+    assert len(tables) == 2
+    runs = sorted(t.read_text().split("Runs: STD ")[1].split(",")[0] for t in tables)
+    assert runs == ["1", "2"]
+    # a sweep's values are one table, but a sweep of other steps is not pooled into it
+    run_experiment(Sweep(param="alpha", values=(0.15, 1.0), runs=1, sets=1, steps=6_000), db, serial=True,
+                   progress=False)
+    md, _ = report(db, tmp_path / "out2", "sweep")
+    assert "configurations" not in md and "| 0.15 | 1 |" in md and "| 1 | 1 |" in md
+    run_experiment(Sweep(param="alpha", values=(0.15,), runs=1, sets=1, steps=7_000), db, serial=True,
+                   progress=False)
+    md, _ = report(db, tmp_path / "out3", "sweep")
+    assert "sweep: 2 configurations" in md
+
+
+def test_rows_of_an_older_configuration_format_stay_valid(tmp_path):
+    """A parameter added later with a default that changes nothing must not orphan old rows."""
+    import hashlib
+    db = tmp_path / "r.db"
+    exp = Table1(**{**TINY, "runs": 2})
+    run_experiment(exp, db, serial=True, progress=False)
+    before = _rows(db)
+    # rewrite the store as an older version wrote it: no approach_steps, hash of the raw config
+    store = ResultStore(db)
+    for _, h, cfg in store._execute("SELECT experiment, config_hash, config FROM experiments"):
+        old = json.loads(cfg)
+        del old["reach"]["approach_steps"]
+        old_hash = hashlib.sha256(json.dumps(old, sort_keys=True).encode()).hexdigest()[:16]
+        store._execute("UPDATE experiments SET config_hash = ?, config = ? WHERE config_hash = ?",
+                       (old_hash, json.dumps(old, sort_keys=True), h))
+        store._execute("UPDATE runs SET config_hash = ? WHERE config_hash = ?", (old_hash, h))
+    store.close()
+    assert set(k[1] for k in _rows(db)) != set(k[1] for k in before)
+    assert run_experiment(exp, db, serial=True, progress=False) == 0      # nothing recomputed
+    assert _rows(db) == before and _count_rows(db) == (2, 2)

@@ -282,11 +282,38 @@ def _make_dir(path) -> Path:
     return out
 
 
+def _calibration_from_args(args):
+    from .experiments.calibrate import Calibration
+    if args.param or args.values or args.checkpoints is not None:
+        raise SurereachError("--param, --values and --checkpoints do not belong to `surereach experiment calibrate`")
+    names = {"trials": "trials", "batch": "batch", "runs": "fit_runs", "sets": "fit_sets", "steps": "steps",
+             "seed": "seed", "validate": "validate", "sensitivity": "sensitivity"}
+    return Calibration(**{field: getattr(args, a) for a, field in names.items() if getattr(args, a) is not None})
+
+
+def _calibration_only(args) -> None:
+    given = [f"--{a}" for a in ("trials", "batch", "validate", "sensitivity") if getattr(args, a) is not None]
+    if given:
+        raise SurereachError(f"{', '.join(given)} belong(s) to `surereach experiment calibrate`")
+
+
 def cmd_experiment(args) -> int:
     from .experiments import report, run_experiment
-    experiment = _experiment_from_args(args)
     out = _check_dir(args.out)
     t0 = time.perf_counter()
+    if args.name == "calibrate":
+        from .experiments.calibrate import run_calibration
+        calibration = _calibration_from_args(args)
+        ran = run_calibration(calibration, args.db, workers=args.workers, scheduler=args.scheduler,
+                              serial=args.serial, progress=not args.quiet)
+        print(f"calibrate: {', '.join(f'{v} {k}' for k, v in ran.items())} setting(s)/run(s) done in "
+              f"{time.perf_counter() - t0:.1f} s")
+        md, files = report(args.db, out, "calibrate")
+        print(md)
+        print("wrote " + ", ".join(str(f) for f in files))
+        return 0
+    _calibration_only(args)
+    experiment = _experiment_from_args(args)
     n = run_experiment(experiment, args.db, workers=args.workers, scheduler=args.scheduler,
                        progress=not args.quiet, serial=args.serial)
     print(f"{experiment.name}: {n} run(s) done in {time.perf_counter() - t0:.1f} s "
@@ -408,17 +435,24 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("experiment", help="one of the paper's experiments, on Dask, into a results database",
                        description="Run an experiment of the paper (table1: Table 1; sweep: Fig. 2; obstacles: "
-                                   "Fig. 3; large: Figs. 4-5). Finished runs are stored in --db at once; rerunning "
+                                   "Fig. 3; large: Figs. 4-5) or the calibration of what the paper leaves open "
+                                   "(calibrate: search, validation, sensitivity). Finished runs are stored in --db at once; rerunning "
                                    "skips them. The tables and figures are written into --out.")
-    p.add_argument("name", choices=("table1", "sweep", "obstacles", "large"))
+    p.add_argument("name", choices=("table1", "sweep", "obstacles", "large", "calibrate"))
     p.add_argument("--param", choices=("alpha", "lambda", "theta_p", "theta_l"), default=None,
                    help="sweep: the parameter varied (Fig. 2 a-d; default alpha)")
     p.add_argument("--values", type=float, nargs="+", help="sweep: its values (default: the Fig. 2 grid)")
-    p.add_argument("--runs", type=int, help="learning runs per setting (default 100; large: 5)")
-    p.add_argument("--sets", type=int, help="sets of 702 trials per run (default 20; large: 2)")
+    p.add_argument("--runs", type=int, help="learning runs per setting (default 100; large: 5; calibrate: 5 "
+                   "while fitting)")
+    p.add_argument("--sets", type=int, help="sets of 702 trials per run (default 20; large: 2; calibrate: 2)")
     p.add_argument("--steps", type=int, help="learning steps per run (default 100000; large: 500000)")
     p.add_argument("--checkpoints", type=int, help="large: evaluations during learning (default 10)")
-    p.add_argument("--seed", type=int, help="first learning seed and start-goal seed (default 0)")
+    p.add_argument("--seed", type=int, help="first learning seed and start-goal seed (default 0; calibrate: "
+                   "the sampler's seed)")
+    p.add_argument("--trials", type=int, help="calibrate: settings the search evaluates (default 200)")
+    p.add_argument("--batch", type=int, help="calibrate: settings proposed and evaluated at once (default 8)")
+    p.add_argument("--validate", type=int, help="calibrate: best settings validated on held-out seeds (default 3)")
+    p.add_argument("--sensitivity", type=int, help="calibrate: values per unknown around the best (default 5; 0: none)")
     p.add_argument("--db", default="surereach-results.db", help="SQLite results database (default surereach-results.db)")
     p.add_argument("--out", default="surereach-results", help="directory for tables and figures")
     p.add_argument("--workers", type=int, default=None, help="local Dask workers (default: one per core)")

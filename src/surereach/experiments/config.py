@@ -18,7 +18,7 @@ from ..arm import PlanarArm
 from ..errors import SurereachError
 from ..params import MODES, LearningParams, ReachParams, check_mode
 
-__all__ = ["RunSpec", "Table1", "Sweep", "Obstacles", "Large", "EXPERIMENTS", "SWEEP_VALUES"]
+__all__ = ["config_hash", "normalize", "RunSpec", "Table1", "Sweep", "Obstacles", "Large", "EXPERIMENTS", "SWEEP_VALUES"]
 
 
 @dataclass(frozen=True)
@@ -41,8 +41,32 @@ class RunSpec:
         return {"experiment": self.experiment, "config": self.config, "seed": self.seed}
 
 
+def normalize(config):
+    """The configuration with every arm, learning and reach dict completed by its class's
+    defaults. A parameter added later with a default that changes nothing (the project's
+    rule for new parameters) thus leaves the hash of an older run's configuration as it was
+    once the older configuration is normalized: stored rows are re-keyed, not recomputed."""
+    if isinstance(config, list):
+        return [normalize(v) for v in config]
+    if not isinstance(config, dict):
+        return config
+    out = {}
+    for k, v in config.items():
+        if k == "arm" and isinstance(v, dict):
+            v = PlanarArm.from_dict(v).to_dict()
+        elif k == "learning" and isinstance(v, dict):
+            v = LearningParams.from_dict(v).to_dict()
+        elif k == "reach" and isinstance(v, dict):
+            v = ReachParams.from_dict(v).to_dict()
+        else:
+            v = normalize(v)
+        out[k] = v
+    return out
+
+
 def config_hash(config: dict) -> str:
-    return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:16]
+    """Hash of a run configuration (normalized, so older rows keep their identity)."""
+    return hashlib.sha256(json.dumps(normalize(config), sort_keys=True).encode()).hexdigest()[:16]
 
 
 def _positive_int(name: str, v) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 from collections import defaultdict
 from pathlib import Path
 
@@ -12,6 +13,7 @@ from ..arm import PlanarArm
 from ..control import Trajectory
 from ..errors import SurereachError
 from ..evaluation import PAPER_TABLE1, TABLE1_METRICS
+from .config import _SWEEP_FIELD, config_hash
 from .store import ResultStore
 
 __all__ = ["report"]
@@ -198,8 +200,197 @@ def _report_large(rows, out):
     return md, files
 
 
+def _setting_cells(result: dict) -> list[str]:
+    arm, p = result["arm"], result["params"]
+    lim = arm["joint_limits"]
+    return [" / ".join(f"{v:.3f}" for v in arm["lengths"]),
+            ", ".join(f"[{a:.2f}, {b:.2f}]" for a, b in lim),
+            f"{p['babble_amplitude']:.3f} / {p['babble_redraw']:.3f}", f"{p['max_step']:.3f}", f"{p['noise']:.4f}",
+            f"{result['tolerance_fraction']:.3f}", f"{result['theta_l_fraction']:.3f}",
+            f"{result['nodes']['0.4']:.0f} / {result['nodes']['0.3']:.0f}"]
+
+
+def _run_stats(runs: list[dict], key: str, fmt: str) -> str:
+    m, sd = _stats(runs)
+    return f"{fmt.format(m)} ± {fmt.format(sd)}"
+
+
+def _std_cells(per_run: list[dict]) -> list[str]:
+    return [_run_stats([r[k] for r in per_run], k, FORMATS[k]) for k in TABLE1_METRICS]
+
+
+def _report_calibrate(rows, out):
+    from ..plots import OKABE_ITO, _pyplot, _save
+    from .calibrate import PAPER_NODES, SPACE, best_trials, feasible
+    search = defaultdict(dict)
+    sensitivity = defaultdict(dict)
+    validation = defaultdict(list)
+    for r in rows:
+        if r["experiment"] == "calibrate-validate":
+            validation[(r["config"]["trial"], r["config"]["rounded"])].append(r)
+        elif r["config"]["phase"] == "search":
+            search[r["config_hash"]][r["seed"]] = r["result"]
+        else:
+            sensitivity[r["config_hash"]][r["seed"]] = r["result"]
+    paper = PAPER_TABLE1["STD"]
+    lines, files = [], []
+    head = ("| trial | segments | joint limits (rad) | babble amplitude / redraw | max step | noise | tolerance / reach "
+            "| theta_L / reach | posture nodes 0.4 / 0.3 | STD reached | QoP | mean steps | median | sd | objective |")
+    for h, history in search.items():
+        ranked = best_trials(history)
+        n_feasible = len(ranked)
+        lines += [f"### Calibration search ({h[:8]}): {len(history)} settings, {n_feasible} within the node-count "
+                  f"constraints", "",
+                  "Fit: learning seeds and trial sets of their own (mean ± sd over runs). Objective: RMS of log "
+                  "ratios to the paper's STD row (failures and QoP only where worse than the paper); constraints: "
+                  f"posture nodes within 15% of {PAPER_NODES[0.4]:.0f} (theta_P 0.4) and {PAPER_NODES[0.3]:.0f} "
+                  "(0.3). Ten best feasible settings:", "", head, "|---" * 15 + "|"]
+        for n, r in ranked[:10]:
+            lines.append(f"| {n} | " + " | ".join(_setting_cells(r) + _std_cells([x["std"] for x in r["runs"]]))
+                         + f" | {r['objective']:.3f} |")
+        lines.append(f"| paper | | | | | | | | ~{PAPER_NODES[0.4]:.0f} / ~{PAPER_NODES[0.3]:.0f} | "
+                     + " | ".join(FORMATS[k].format(paper[k]) for k in TABLE1_METRICS) + " | 0 |")
+        lines.append("")
+        csv_rows = [[n, json.dumps(r["params"]), r["nodes"]["0.4"], r["nodes"]["0.3"]]
+                    + [r["std"][k] for k in TABLE1_METRICS] + [r["objective"], feasible(r)]
+                    for n, r in sorted(history.items())]
+        files.append(_write_csv(out / "calibration.csv", ["trial", "setting", "posture_nodes_0.4",
+                                                          "posture_nodes_0.3"] + list(TABLE1_METRICS)
+                                + ["objective", "feasible"], csv_rows))
+        plt = _pyplot()
+        fig, ax = plt.subplots(figsize=(7, 4))
+        ns = sorted(history)
+        ok = [feasible(history[n]) for n in ns]
+        obj = [history[n]["objective"] for n in ns]
+        ax.scatter([n for n, f in zip(ns, ok) if f], [o for o, f in zip(obj, ok) if f], s=12,
+                   color=OKABE_ITO["blue"], label="within the node-count constraints")
+        ax.scatter([n for n, f in zip(ns, ok) if not f], [o for o, f in zip(obj, ok) if not f], s=12, marker="x",
+                   color=OKABE_ITO["vermillion"], label="outside them")
+        best, curve = float("inf"), []
+        for n, f, o in zip(ns, ok, obj):
+            best = min(best, o) if f else best
+            curve.append(best)
+        ax.step(ns, curve, where="post", color="k", label="best feasible so far")
+        ax.set_yscale("log")
+        ax.set_xlabel("trial")
+        ax.set_ylabel("distance to the paper's STD row")
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+        ax.set_title("Calibration search (TPE)")
+        files.append(_save(fig, out / "calibration_search.png"))
+
+        if validation:
+            lines += ["#### Fit and validation side by side", "",
+                      "Validation: held-out learning seeds and trial sets, every configuration (mean ± sd over runs; "
+                      "STD: reached / QoP / mean / median / sd of steps; the others: reached / QoP). Each of the best "
+                      "settings is validated as found and rounded to the numbers a default is written in; trial 0 is "
+                      "surereach 0.1's defaults.", "",
+                      "| setting | segments | joint limits | babble amplitude / redraw | max step | noise | posture "
+                      "nodes | runs | fit STD | validation STD | 1ACT | ALLACT | NNEM |",
+                      "|---" * 13 + "|"]
+            order = [n for n, _ in ranked if n != 0]
+            keys = sorted(validation, key=lambda k: (k[0] != 0, order.index(k[0]) if k[0] in order else -1, k[1]))
+            for n, rounded in keys:
+                vs = validation[(n, rounded)]
+                cfg = vs[0]["config"]
+                arm, lp = cfg["arm"], cfg["learning"]
+                v = [x["result"]["modes"] for x in vs]
+                fit = history.get(n) if not rounded else None
+                cells = [" / ".join(f"{x:g}" for x in arm["lengths"]) if rounded
+                         else " / ".join(f"{x:.3f}" for x in arm["lengths"]),
+                         ", ".join(f"[{a:.3g}, {b:.3g}]" for a, b in arm["joint_limits"]),
+                         f"{lp['babble_amplitude']:.3g} / {lp['babble_redraw']:.3g}", f"{arm['max_step'][0]:.3g}",
+                         f"{arm['noise']:.3g}",
+                         _run_stats([x["result"]["posture_nodes"] for x in vs], "", "{:.0f}"), str(len(v)),
+                         " / ".join(c.split(" ±")[0] for c in _std_cells([x["std"] for x in fit["runs"]]))
+                         if fit else "",
+                         " / ".join(_std_cells([x["STD"] for x in v]))]
+                for m in ("1ACT", "ALLACT", "NNEM"):
+                    cells.append(" / ".join(_run_stats([x[m][k] for x in v], k, FORMATS[k]) for k in ("reached", "qop")))
+                label = f"trial {n}" + (", rounded" if rounded else "") + (" (surereach 0.1)" if n == 0 else "")
+                lines.append(f"| {label} | " + " | ".join(cells) + " |")
+            lines.append("| paper | | | | | | ~2000 | 100 | | " + " / ".join(FORMATS[k].format(paper[k])
+                                                                      for k in TABLE1_METRICS) + " | "
+                         + " | ".join(f"{PAPER_TABLE1[m]['reached']:.1f} / {PAPER_TABLE1[m]['qop']:.2f}"
+                                      for m in ("1ACT", "ALLACT", "NNEM")) + " |")
+            lines.append("")
+
+    for h, results in sensitivity.items():
+        by_key = defaultdict(list)
+        for n, r in sorted(results.items()):
+            by_key[r["varied"]].append(r)
+        center = next(iter(results.values()))
+        lines += [f"### Sensitivity ({h[:8]}): each unknown over its range, the others at the best setting", "",
+                  "| unknown | values | STD reached (min - max) | QoP (min - max) | mean steps (min - max) | "
+                  "posture nodes 0.4 (min - max) |", "|---|---|---|---|---|---|"]
+        plt = _pyplot()
+        keys = [k for k in SPACE if k in by_key]
+        fig, axes = plt.subplots(4, len(keys), figsize=(2.3 * len(keys), 9), squeeze=False)
+        for j, key in enumerate(keys):
+            rs = by_key[key]
+            xs = [r["params"][key] for r in rs]
+            cat = SPACE[key][0] == "choice"
+            pos = list(range(len(xs))) if cat else xs
+            for i, (metric, label) in enumerate((("reached", "STD reached"), ("qop", "QoP"),
+                                                 ("mean_steps", "mean steps"), ("nodes", "posture nodes"))):
+                ax = axes[i, j]
+                if metric == "nodes":
+                    ys = [r["nodes"]["0.4"] for r in rs]
+                    ax.axhspan(PAPER_NODES[0.4] * 0.85, PAPER_NODES[0.4] * 1.15, color="0.9")
+                else:
+                    ys = [r["std"][metric] for r in rs]
+                    ax.axhline(paper[metric], color="0.5", ls="--", lw=1)
+                ax.plot(pos, ys, marker="o", color=OKABE_ITO["blue"])
+                if cat:
+                    ax.set_xticks(pos, [str(x) for x in xs], fontsize=7)
+                if j == 0:
+                    ax.set_ylabel(label)
+                ax.tick_params(labelsize=7)
+                ax.grid(alpha=0.3)
+            axes[0, j].set_title(key, fontsize=9)
+            rng_ = {m: (min(r["std"][m] for r in rs), max(r["std"][m] for r in rs))
+                    for m in ("reached", "qop", "mean_steps")}
+            nodes = (min(r["nodes"]["0.4"] for r in rs), max(r["nodes"]["0.4"] for r in rs))
+            vals = ", ".join(str(x) if cat else f"{x:.3g}" for x in xs)
+            lines.append(f"| {key} | {vals} | {rng_['reached'][0]:.1f} - {rng_['reached'][1]:.1f} | "
+                         f"{rng_['qop'][0]:.2f} - {rng_['qop'][1]:.2f} | {rng_['mean_steps'][0]:.1f} - "
+                         f"{rng_['mean_steps'][1]:.1f} | {nodes[0]:.0f} - {nodes[1]:.0f} |")
+        fig.suptitle("How each unknown moves the STD row (dashed: the paper; grey band: the node-count constraint)")
+        files.append(_save(fig, out / "calibration_sensitivity.png"))
+        lines.append("")
+        del center
+    md = "\n".join(lines) + "\n"
+    (out / "calibration.md").write_text(md)
+    return md, files + [out / "calibration.md"]
+
+
 REPORTERS = {"table1": _report_table1, "sweep": _report_sweep, "obstacles": _report_obstacles,
-             "large": _report_large}
+             "large": _report_large, "calibrate": _report_calibrate}
+
+
+def _pool_key(row: dict) -> str:
+    """Rows with equal keys may be pooled in one table: equal configurations, except that a
+    sweep's rows differ in the swept value (one table, a row per value)."""
+    cfg = dict(row["config"])
+    if row["experiment"] == "sweep":
+        cfg.pop("value", None)
+        cfg["learning"] = {k: v for k, v in cfg["learning"].items() if k != _SWEEP_FIELD[cfg["param"]]}
+    return config_hash(cfg)
+
+
+def _flatten(d, prefix: str = "") -> dict:
+    if isinstance(d, dict):
+        out = {}
+        for k, v in d.items():
+            out.update(_flatten(v, f"{prefix}{k}."))
+        return out
+    return {prefix[:-1]: json.dumps(d)}
+
+
+def _differences(configs: list[dict]) -> list[str]:
+    flat = [_flatten(c) for c in configs]
+    keys = sorted(set().union(*flat))
+    return [k for k in keys if len({f.get(k) for f in flat}) > 1]
 
 
 def report(db, out, experiment: str | None = None) -> tuple[str, list[Path]]:
@@ -214,17 +405,44 @@ def report(db, out, experiment: str | None = None) -> tuple[str, list[Path]]:
         raise SurereachError(f"cannot create output directory {out}: {exc.strerror}") from exc
     store = ResultStore(db)
     try:
+        store.rekey(config_hash)
         rows = store.results(experiment)
+        if experiment == "calibrate":
+            rows += store.results("calibrate-validate")
     finally:
         store.close()
     if not rows:
         raise SurereachError(f"{db} holds no finished runs" + (f" of experiment {experiment!r}" if experiment else ""))
     by_exp = defaultdict(list)
     for r in rows:
-        by_exp[r["experiment"]].append(r)
+        # a calibration's validation runs are reported beside its search
+        by_exp["calibrate" if r["experiment"] == "calibrate-validate" else r["experiment"]].append(r)
     texts, files = [], []
     for name, exp_rows in by_exp.items():
-        md, f = REPORTERS[name](exp_rows, out)
-        texts.append(md)
-        files += f
+        if name == "calibrate":
+            md, f = REPORTERS[name](exp_rows, out)
+            texts.append(md)
+            files += f
+            continue
+        groups = defaultdict(list)
+        for r in exp_rows:
+            groups[_pool_key(r)].append(r)
+        if len(groups) == 1:
+            md, f = REPORTERS[name](exp_rows, out)
+            texts.append(md)
+            files += f
+            continue
+        # never pool runs of different configurations: one report per configuration
+        differ = _differences([g[0]["config"] for g in groups.values()])
+        texts.append(f"## {name}: {len(groups)} configurations in {db}, reported apart (they differ in "
+                     f"{', '.join(differ[:8])}{' ...' if len(differ) > 8 else ''})\n")
+        for key, g in groups.items():
+            sub = out / f"{name}-{key[:8]}"
+            sub.mkdir(exist_ok=True)
+            values = _flatten(g[0]["config"])
+            md, f = REPORTERS[name](g, sub)
+            texts.append(f"#### configuration {key[:8]} ({len(g)} run(s); "
+                         + ", ".join(f"{k} = {values.get(k, '-')}" for k in differ[:8]) + f"), in {sub}\n\n" + md)
+            files += f
     return "\n".join(texts), files
+

@@ -14,7 +14,7 @@ import os
 from typing import Callable
 
 from ..errors import SurereachError
-from .config import RunSpec
+from .config import RunSpec, config_hash
 from .store import ResultStore
 from .tasks import run_task
 
@@ -23,6 +23,7 @@ __all__ = ["run_experiment", "pending"]
 
 def pending(experiment, store: ResultStore) -> list[RunSpec]:
     """Register the experiment's configurations and return the runs not stored yet."""
+    store.rekey(config_hash)
     specs = experiment.tasks()
     todo = []
     done_by_hash: dict[str, set[int]] = {}

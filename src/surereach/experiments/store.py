@@ -68,6 +68,12 @@ class ResultStore:
                              (experiment, config_hash))
         return {r[0] for r in rows}
 
+    def rows(self, experiment: str, config_hash: str) -> dict[int, dict]:
+        """The stored results of one configuration, by seed."""
+        rows = self._execute("SELECT seed, result FROM runs WHERE experiment = ? AND config_hash = ?",
+                             (experiment, config_hash))
+        return {s: json.loads(r) for s, r in rows}
+
     def insert(self, experiment: str, config_hash: str, seed: int, result: dict) -> bool:
         """Store one finished run; False when that run was stored already."""
         try:
@@ -89,6 +95,30 @@ class ResultStore:
         sql += " ORDER BY e.created, r.config_hash, r.seed"
         return [{"experiment": e, "config_hash": h, "seed": s, "result": json.loads(r), "config": json.loads(c),
                  "description": json.loads(d)} for e, h, s, r, c, d in self._execute(sql, args)]
+
+    def rekey(self, hash_of) -> int:
+        """Re-key every stored configuration whose hash under `hash_of(config)` differs from
+        the stored one (an older hashing rule), rows included; returns how many moved."""
+        moved = 0
+        for experiment, old, cfg in self._execute("SELECT experiment, config_hash, config FROM experiments"):
+            config = json.loads(cfg)
+            new = hash_of(config)
+            if new == old:
+                continue
+            try:
+                with self._db:
+                    self._db.execute("INSERT OR IGNORE INTO experiments SELECT experiment, ?, description, ?, created "
+                                     "FROM experiments WHERE experiment = ? AND config_hash = ?",
+                                     (new, cfg, experiment, old))
+                    self._db.execute("UPDATE OR IGNORE runs SET config_hash = ? WHERE experiment = ? AND "
+                                     "config_hash = ?", (new, experiment, old))
+                    self._db.execute("DELETE FROM runs WHERE experiment = ? AND config_hash = ?", (experiment, old))
+                    self._db.execute("DELETE FROM experiments WHERE experiment = ? AND config_hash = ?",
+                                     (experiment, old))
+            except sqlite3.DatabaseError as exc:
+                raise self._error(exc) from exc
+            moved += 1
+        return moved
 
     def count(self) -> int:
         return self._execute("SELECT COUNT(*) FROM runs")[0][0]
