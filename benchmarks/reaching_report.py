@@ -19,9 +19,10 @@ import numpy as np
 
 import surereach as sr
 from surereach.cli import _table
+from surereach.evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
 from surereach.evaluation import summarize_runs
 
-OBSTACLES = [(-0.575, -0.564, -0.275, -0.264), (-0.545, -0.855, -0.245, -0.555)]
+OBSTACLES = FIG3_OBSTACLES
 
 VARIANTS = {
     "defaults (global stop rule, tolerance 0.2)": dict(modes=sr.MODES),

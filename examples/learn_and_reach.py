@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import surereach as sr
+from surereach.evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
 from surereach.plots import animate_trajectory, plot_goal_manifold, plot_trajectory
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else ".")
@@ -18,7 +19,7 @@ out.mkdir(parents=True, exist_ok=True)
 model = sr.learn(steps=100_000, seed=0)                       # about a second
 print(model)                                                  # ~2,000 posture and ~390 hand location nodes
 
-start, target = [1.15, -1.93, -0.62], [-1.15, 1.18]
+start, target = FIG3_START, FIG3_TARGET
 traj = model.reach(start, target, mode="STD")
 print(f"reached: {traj.success} ({traj.reason}) in {traj.steps} steps, QoP {traj.qop:.2f}, "
       f"final hand {traj.hands[-1].round(3).tolist()}")

@@ -12,13 +12,14 @@ import sys
 from pathlib import Path
 
 import surereach as sr
+from surereach.evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
 from surereach.plots import plot_activity, plot_trajectories
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else ".")
 out.mkdir(parents=True, exist_ok=True)
 
 model = sr.learn(steps=100_000, seed=0, progress=False)
-start, target = [1.15, -1.93, -0.62], [-1.15, 1.18]
+start, target = FIG3_START, FIG3_TARGET
 obstacles = [sr.Obstacle.square(-0.425, -0.414, 0.3), sr.Obstacle.square(-0.395, -0.705, 0.3)]
 
 free = model.reach(start, target)

@@ -24,10 +24,11 @@ import surereach.experiments as sx
 from surereach.body import FORMAT_VERSION, BodyModel
 from surereach.cli import main
 from surereach.control import run_batch
+from surereach.evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
 from surereach.experiments import Large, Sweep, Table1, run_experiment
 
-START = [1.15, -1.93, -0.62]
-TARGET = [-1.15, 1.18]
+START = list(FIG3_START)
+TARGET = list(FIG3_TARGET)
 S = [str(v) for v in START]
 T = [str(v) for v in TARGET]
 BASE_OBSTACLE = (-0.1, -0.1, 0.1, 0.1)          # overlaps the arm's base at (0, 0)
@@ -333,7 +334,7 @@ REACH_CASES = {
     "obstacle over the base (posture goal)": (lambda m: m.reach_posture(START, [0, 0, 0], obstacles=[BASE_OBSTACLE]),
                                               ("an obstacle covers the start posture",)),
     "obstacle covering the start": (lambda m: m.reach(START, TARGET, obstacles=[_start_obstacle(m)]),
-                                    ("an obstacle covers the start posture", "[1.15, -1.93, -0.62]")),
+                                    ("an obstacle covers the start posture", str(list(FIG3_START)))),
     # modes and goal kinds
     "mode XYZ": (lambda m: m.reach(START, TARGET, mode="XYZ"), ("mode must be one of", "STD", "'XYZ'")),
     "mode None": (lambda m: m.reach(START, TARGET, mode=None), ("mode must be one of", "None")),

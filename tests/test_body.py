@@ -343,3 +343,19 @@ def test_any_flipped_header_byte_raises_surereach_error_or_changes_nothing(tmp_p
         got = m._arrays()
         assert got.keys() == own.keys() and all(np.array_equal(got[k], own[k]) for k in own), pos
     assert not escaped, f"non-SurereachError exceptions for flipped bytes: {escaped[:5]}"
+
+
+def test_a_model_file_of_the_old_defaults_loads_and_gives_its_old_numbers():
+    """surereach 0.1 had another default arm and babbling; its files carry theirs. The numbers
+    below were computed by surereach 0.1 (5,000 steps, seed 7; evaluate STD, trial set 3)."""
+    from pathlib import Path
+    from surereach.evaluation import evaluate
+    m = BodyModel.load(Path(__file__).parent / "data" / "model-0.1-defaults.npz")
+    assert m.arm == PlanarArm([1.0, 0.8, 0.6], [(-3.0, 3.0)] * 3, 0.1, 0.005)
+    assert (m.params.babble_amplitude, m.params.babble_redraw) == (0.1, 0.2)
+    assert m.fingerprint() == "86e969cff04e4d8c7a9cd3d59c0eb56e763f41e0e1d9d0c72d9d861825f22a74"
+    r = evaluate(m, "STD", seed=3)
+    assert (r["reached"], r["median_steps"]) == (529.0, 174.0)
+    assert r["qop"] == pytest.approx(14.710979409431902, rel=1e-12)
+    assert r["mean_steps"] == pytest.approx(258.14555765595463, rel=1e-12)
+    assert m.learn_more(1000).fingerprint() == "1020eb554213f2247364c0e8a901932fbbd39a9dce620d9161a1bed2707d1f49"

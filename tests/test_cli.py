@@ -12,9 +12,10 @@ import pytest
 
 import surereach as sr
 from surereach.cli import main
+from surereach.evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
 
-START = ["1.15", "-1.93", "-0.62"]
-TARGET = ["-1.15", "1.18"]
+START = [str(v) for v in FIG3_START]
+TARGET = [str(v) for v in FIG3_TARGET]
 
 
 @pytest.fixture(scope="module")
@@ -122,16 +123,16 @@ def test_reach_json_equals_the_api(model_file, model, capsys):
     code, out, err = run(capsys, "reach", model_file, "--start", *START, "--target", *TARGET, "--json", "--seed", 3)
     assert code == 0
     d = json.loads(out)
-    t = model.reach([1.15, -1.93, -0.62], [-1.15, 1.18], seed=3)
+    t = model.reach(FIG3_START, FIG3_TARGET, seed=3)
     assert d["steps"] == t.steps and d["reason"] == t.reason and d["success"] == t.success
-    assert d["start_posture"] == [1.15, -1.93, -0.62] and d["goal"] == [-1.15, 1.18]
+    assert d["start_posture"] == list(FIG3_START) and d["goal"] == list(FIG3_TARGET)
     np.testing.assert_allclose(d["final_hand"], t.hands[-1])
     assert d["path_length"] == pytest.approx(t.path_length)
     assert d["mode"] == "STD" and d["goal_kind"] == "location"
 
 
 def test_reach_options_mode_obstacles_params_posture(model_file, model, capsys):
-    obstacles = [(-0.575, -0.564, -0.275, -0.264), (-0.545, -0.855, -0.245, -0.555)]
+    obstacles = FIG3_OBSTACLES
     argv = ["reach", model_file, "--start", *START, "--target", *TARGET, "--json", "--mode", "allact",
             "--tolerance", "0.1", "--stop-rule", "local"]
     for o in obstacles:
@@ -139,14 +140,14 @@ def test_reach_options_mode_obstacles_params_posture(model_file, model, capsys):
     code, out, _ = run(capsys, *argv)
     assert code == 0
     d = json.loads(out)
-    t = model.reach([1.15, -1.93, -0.62], [-1.15, 1.18], "ALLACT", obstacles,
+    t = model.reach(FIG3_START, FIG3_TARGET, "ALLACT", obstacles,
                     sr.ReachParams(tolerance=0.1, stop_rule="local"))
     assert (d["steps"], d["reason"], d["mode"]) == (t.steps, t.reason, "ALLACT")
     assert d["obstacles"] == [list(o) for o in obstacles]
     code, out, _ = run(capsys, "reach", model_file, "--start", *START, "--goal-posture", "0.5", "0.5", "0.5", "--json")
     assert code == 0
     d = json.loads(out)
-    t = model.reach_posture([1.15, -1.93, -0.62], [0.5, 0.5, 0.5])
+    t = model.reach_posture(FIG3_START, [0.5, 0.5, 0.5])
     assert d["goal_kind"] == "posture" and (d["steps"], d["reason"]) == (t.steps, t.reason)
     code, out, _ = run(capsys, "reach", model_file, "--start", *START, "--target", *TARGET)
     assert code == 0 and "STD, location goal" in out

@@ -16,10 +16,10 @@ from hypothesis import strategies as st
 import surereach as sr
 from surereach.arm import arm_hits, obstacles_array
 from surereach.control import REASONS, reach, reach_posture, run_batch
+from surereach.evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
 
-FIG3_OBSTACLES = [(-0.575, -0.564, -0.275, -0.264), (-0.545, -0.855, -0.245, -0.555)]
-START = [1.15, -1.93, -0.62]
-TARGET = [-1.15, 1.18]
+START = list(FIG3_START)
+TARGET = list(FIG3_TARGET)
 
 
 @functools.lru_cache(maxsize=None)

@@ -13,8 +13,8 @@ import surereach as sr
 from surereach import evaluation
 from surereach.arm import arm_hits, obstacles_array
 from surereach.control import REASONS, run_batch
+from surereach.evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
 
-FIG3_OBSTACLES = [(-0.575, -0.564, -0.275, -0.264), (-0.545, -0.855, -0.245, -0.555)]
 KEYS = {"mode", "goal", "sets", "trials_per_set", "reached", "qop", "mean_steps", "median_steps",
         "std_steps", "reasons", "fallbacks", "mean_final_distance"}
 

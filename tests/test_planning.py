@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 import surereach as sr
 from surereach import planning
 from surereach.arm import arm_hits, obstacles_array
+from surereach.evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
 from surereach.planning import MODE_CODES, PlanningGraph, activate_location, obstacle_inhibition, propagate
 
 # --------------------------------------------------------------------------------------
@@ -374,7 +375,6 @@ def test_planning_graph_cache_follows_learning():
 # obstacle inhibition
 # --------------------------------------------------------------------------------------
 
-FIG3_OBSTACLES = [(-0.575, -0.564, -0.275, -0.264), (-0.545, -0.855, -0.245, -0.555)]
 
 
 def _has_rules():

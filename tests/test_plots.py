@@ -11,10 +11,11 @@ import pytest
 import surereach as sr
 from surereach import plots
 from surereach.cli import main
+from surereach.evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
 from surereach.planning import PlanningGraph
 
-TARGET = [-1.15, 1.18]
-START = [1.15, -1.93, -0.62]
+TARGET = list(FIG3_TARGET)
+START = list(FIG3_START)
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +51,7 @@ def run(capsys, *argv):
 @pytest.mark.parametrize("kind, extra", [
     ("manifold", ["--target", *TARGET]),
     ("manifold", ["--target", "1.0", "1.0", "--mode", "allact"]),
-    ("activity", ["--target", *TARGET, "--start", *START, "--obstacle", "-0.575", "-0.564", "-0.275", "-0.264"]),
+    ("activity", ["--target", *TARGET, "--start", *START, "--obstacle", *[str(v) for v in FIG3_OBSTACLES[0]]]),
     ("activity", []),
 ])
 def test_figure_commands_write_images(capsys, tmp_path, model_file, kind, extra):
@@ -120,7 +121,7 @@ def test_goal_set_is_what_planning_activates(model):
 
 def test_obstacles_inhibit_postures_in_the_activity(model):
     free = plots._goal_activation(model, TARGET, "STD")
-    blocked = plots._goal_activation(model, TARGET, "STD", obstacles=[(-0.575, -0.564, -0.275, -0.264)])
+    blocked = plots._goal_activation(model, TARGET, "STD", obstacles=[FIG3_OBSTACLES[0]])
     assert not free["inhibited"].any() and blocked["inhibited"].any()
 
 

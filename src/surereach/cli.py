@@ -202,7 +202,7 @@ def cmd_evaluate(args) -> int:
 
 def cmd_demo(args) -> int:
     from .body import learn
-    from .evaluation import PAPER_TABLE1, evaluate, table1
+    from .evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET, PAPER_TABLE1, evaluate, table1
     from .params import ReachParams
     from .plots import plot_networks, plot_trajectories
     for name in ("runs", "sets", "steps"):
@@ -230,8 +230,7 @@ def cmd_demo(args) -> int:
                  model, "STD", sets=args.sets, seed=args.seed, params=ReachParams(motor="node", extra_transitions=10))}
     for name, r in extra.items():
         print(f"  {name}: {r['reached']:.1f} of 702 reached, QoP {r['qop']:.2f}, mean steps {r['mean_steps']:.1f}")
-    start, target = [1.15, -1.93, -0.62], [-1.15, 1.18]
-    obstacles = [(-0.575, -0.564, -0.275, -0.264), (-0.545, -0.855, -0.245, -0.555)]
+    start, target, obstacles = FIG3_START, FIG3_TARGET, FIG3_OBSTACLES
     free = model.reach(start, target)
     blocked = model.reach(start, target, obstacles=obstacles)
     fig3 = plot_trajectories(model, [free, blocked], ["(a) without obstacles", "(b) with two obstacles"],
@@ -336,7 +335,8 @@ def cmd_figure(args) -> int:
     from . import plots
     from .params import ReachParams
     out = plots.output_path(args.out or f"{args.kind}.png")
-    target = args.target if args.target is not None else [-1.15, 1.18]
+    from .evaluation import FIG3_TARGET
+    target = args.target if args.target is not None else list(FIG3_TARGET)
     if args.kind == "learning-curve":
         if args.model is None and args.steps is None:
             raise SurereachError("learning-curve needs a model file (its learning is rerun, in chunks) or --steps N")
@@ -475,7 +475,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("model", nargs="?", help="model file (learning-curve: its learning is rerun; or give --steps)")
     p.add_argument("--out", metavar="PNG", help="image to write (default KIND.png)")
     p.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"),
-                   help="manifold, activity: the location target (default -1.15 1.18)")
+                   help="manifold, activity: the location target (default: the Fig. 3 scene's, "
+                        "evaluation.FIG3_TARGET)")
     p.add_argument("--mode", default="STD", type=str.upper, choices=_FIGURE_MODES,
                    help="goal activation (default STD)")
     p.add_argument("--start", type=float, nargs="+", metavar="ANGLE", help="activity: mark this start posture")

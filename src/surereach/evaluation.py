@@ -17,9 +17,18 @@ from .errors import SurereachError
 from .params import MODES, ReachParams, check_mode
 
 __all__ = ["start_goal_set", "evaluate", "evaluate_all", "table1", "summarize_runs", "N_POSTURES",
-           "PAPER_TABLE1"]
+           "PAPER_TABLE1", "FIG3_START", "FIG3_TARGET", "FIG3_OBSTACLES"]
 
 N_POSTURES = 27
+
+FIG3_START = (1.15, -1.93, -0.62)
+"""Start posture of the Fig. 3 scene (one reaching movement without and with two obstacles)."""
+FIG3_TARGET = (-1.15, 1.18)
+"""Location target of the Fig. 3 scene, for the default arm."""
+FIG3_OBSTACLES = ((-0.575, -0.564, -0.275, -0.264), (-0.545, -0.855, -0.245, -0.555))
+"""The two square obstacles (x0, y0, x1, y1) of the Fig. 3 scene, for the default arm: beside
+the path the arm takes without them (the paper's figure shows "two obstacles (red squares)"
+but gives no coordinates)."""
 
 PAPER_TABLE1 = {
     "STD": {"reached": 676.7, "qop": 2.46, "mean_steps": 44.7, "median_steps": 36.5, "std_steps": 52.1},

@@ -16,6 +16,7 @@ from typing import ClassVar
 
 from ..arm import PlanarArm
 from ..errors import SurereachError
+from ..evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
 from ..params import MODES, LearningParams, ReachParams, check_mode
 
 __all__ = ["config_hash", "normalize", "RunSpec", "Table1", "Sweep", "Obstacles", "Large", "EXPERIMENTS", "SWEEP_VALUES"]
@@ -175,9 +176,6 @@ class Sweep(_Experiment):
         return out
 
 
-FIG3_START = (1.15, -1.93, -0.62)
-FIG3_TARGET = (-1.15, 1.18)
-FIG3_OBSTACLES = ((-0.575, -0.564, -0.275, -0.264), (-0.545, -0.855, -0.245, -0.555))
 
 
 @dataclass(frozen=True)
@@ -186,7 +184,7 @@ class Obstacles(_Experiment):
     trials (STD) without and with the obstacles."""
 
     obstacles: tuple[tuple[float, float, float, float], ...] = FIG3_OBSTACLES
-    """The obstacles (x0, y0, x1, y1); our two squares of side 0.3."""
+    """The obstacles (x0, y0, x1, y1); our two squares (evaluation.FIG3_OBSTACLES)."""
     start: tuple[float, ...] = FIG3_START
     """Start posture of the Fig. 3 movement."""
     target: tuple[float, float] = FIG3_TARGET
