@@ -45,11 +45,11 @@ def arm_and_posture(draw, max_joints=7):
 
 def test_default_geometry():
     arm = PlanarArm()
-    assert arm.lengths.tolist() == [1.0, 0.8, 0.6]
-    assert arm.joint_limits.tolist() == [[-3.0, 3.0]] * 3
-    assert arm.max_step.tolist() == [0.1] * 3 and arm.noise == 0.005
+    assert arm.lengths.tolist() == [1.01, 0.42, 0.31]        # the calibrated setting (README)
+    assert arm.joint_limits.tolist() == [[-2.9, 2.9]] * 3
+    assert arm.max_step.tolist() == [0.089] * 3 and arm.noise == 0.008
     assert arm.point_names == ("elbow", "wrist", "hand")
-    assert math.isclose(arm.reach, 2.4)
+    assert math.isclose(arm.reach, 1.74)
 
 
 def test_point_names_for_other_sizes():

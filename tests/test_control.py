@@ -104,11 +104,13 @@ def check_trajectory(model, traj, start, goal, goal_kind, params=None, obstacles
     assert d["steps"] == traj.steps and d["reason"] == traj.reason and d["success"] == traj.success
 
 
-postures3 = st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3)
+LIMIT = float(sr.PlanarArm().joint_limits[0, 1])
+REACH = sr.PlanarArm().reach
+postures3 = st.lists(st.floats(-LIMIT, LIMIT), min_size=3, max_size=3)
 
 
 @st.composite
-def targets(draw, reach=2.4):
+def targets(draw, reach=REACH):
     r = draw(st.floats(0.0, reach))
     a = draw(st.floats(-math.pi, math.pi))
     return [r * math.cos(a), r * math.sin(a)]
@@ -208,7 +210,7 @@ def test_collisions_are_detected_and_end_the_trial():
         q = model.arm.random_postures(1, rng)[0]
         if model.arm.collides(q, FIG3_OBSTACLES):
             continue
-        r, a = rng.uniform(0.2, 2.4), rng.uniform(-np.pi, np.pi)
+        r, a = rng.uniform(0.2, REACH), rng.uniform(-np.pi, np.pi)
         t = [r * np.cos(a), r * np.sin(a)]
         traj = reach(model, q, t, obstacles=FIG3_OBSTACLES, params=params, seed=i)
         check_trajectory(model, traj, q, t, "location", params, FIG3_OBSTACLES)
@@ -396,7 +398,7 @@ def test_start_at_goal_is_reached_without_moving():
 
 BAD_LOCATION_CALLS = [
     (dict(target=[3.0, 0.0]), r"outside the workspace"),
-    (dict(target=[0.0, -2.41]), r"outside the workspace"),
+    (dict(target=[0.0, -REACH - 0.01]), r"outside the workspace"),
     (dict(target=[np.nan, 0.0]), r"finite"),
     (dict(target=[np.inf, 0.0]), r"finite"),
     (dict(target=[1.0, 0.0, 0.0]), r"two numbers"),
@@ -509,10 +511,10 @@ def test_error_messages_name_the_value():
     model = model_20k()
     with pytest.raises(sr.SurereachError) as e:
         reach(model, START, [3.0, 1.0])
-    assert "3.0" in str(e.value) and "2.4" in str(e.value)
+    assert "3.0" in str(e.value) and str(REACH) in str(e.value)
     with pytest.raises(sr.SurereachError) as e:
         reach(model, [0.0, 4.0, 0.0], TARGET)
-    assert "4.0" in str(e.value) and "3.0" in str(e.value)
+    assert "4.0" in str(e.value) and str(LIMIT) in str(e.value)
     with pytest.raises(sr.SurereachError) as e:
         reach(model, START, TARGET, mode="5ACT")
     assert "5ACT" in str(e.value) and all(m in str(e.value) for m in sr.MODES)

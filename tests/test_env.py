@@ -16,7 +16,10 @@ import surereach as sr
 from surereach.env import ENV_ID, PlanarReachEnv
 
 # A noise-free arm: a step then moves every joint by exactly action * max_step.
-EXACT = sr.PlanarArm(noise=0.0)
+# The mechanics below are checked on a 2.4-long arm with +-3 rad joints and max step 0.1
+# (the numbers in them are for it), noise-free unless said.
+LONG = dict(lengths=(1.0, 0.8, 0.6), joint_limits=(-3.0, 3.0))
+EXACT = sr.PlanarArm(**LONG, max_step=0.1, noise=0.0)
 
 
 def no_warnings(fn, *args, **kwargs):
@@ -96,7 +99,7 @@ def test_observation_layout_and_reward_is_minus_hand_distance():
 
 
 def test_action_is_scaled_to_max_step_and_clipped():
-    env = PlanarReachEnv(sr.PlanarArm(noise=0.0, max_step=[0.1, 0.05, 0.02]))
+    env = PlanarReachEnv(sr.PlanarArm(**LONG, noise=0.0, max_step=[0.1, 0.05, 0.02]))
     q0 = np.array([0.3, -0.4, 0.5])
     env.reset(seed=0, options={"start": q0, "target": [-2.0, 0.0]})
     env.step(np.array([0.5, -1.0, 1.0], np.float32))
@@ -106,7 +109,7 @@ def test_action_is_scaled_to_max_step_and_clipped():
 
 
 def test_joint_limits_hold():
-    env = PlanarReachEnv(sr.PlanarArm(noise=0.0), max_steps=50)
+    env = PlanarReachEnv(sr.PlanarArm(**LONG, max_step=0.1, noise=0.0), max_steps=50)
     env.reset(seed=0, options={"start": [2.95, -2.95, 0.0], "target": [0.0, 1.0]})
     for _ in range(3):
         obs, *_ = env.step(np.array([1.0, -1.0, 0.0], np.float32))
@@ -149,7 +152,7 @@ def test_reset_without_seed_continues_the_generator():
 
 
 def test_motor_noise_comes_from_np_random():
-    env = PlanarReachEnv(sr.PlanarArm(noise=0.01))
+    env = PlanarReachEnv(sr.PlanarArm(**LONG, max_step=0.1, noise=0.01))
     q0 = [0.1, 0.2, 0.3]
     env.reset(seed=0, options={"start": q0, "target": [-2.0, 0.0]})
     env.step(np.zeros(3, np.float32))

@@ -79,8 +79,8 @@ def test_start_goal_set_other_arms_separation_and_obstacles():
     s, g = sr.start_goal_set(arm2, 0, min_separation=0.2)
     check_set(arm2, s, g, min_separation=0.2)
     arm = sr.PlanarArm()
-    s, g = sr.start_goal_set(arm, 5, min_separation=0.7)
-    check_set(arm, s, g, min_separation=0.7)
+    s, g = sr.start_goal_set(arm, 5, min_separation=0.5)
+    check_set(arm, s, g, min_separation=0.5)
     s, g = sr.start_goal_set(arm, 5, obstacles=FIG3_OBSTACLES)
     check_set(arm, s, g, obstacles=FIG3_OBSTACLES)
 

@@ -466,8 +466,8 @@ def test_obstacle_inhibition_fig3_and_edge_cases():
 
 def test_check_target():
     arm = sr.PlanarArm()
-    np.testing.assert_array_equal(planning.check_target(arm, [2.4, 0.0]), [2.4, 0.0])
-    for bad, msg in [([2.5, 0.0], "outside the workspace"), ([np.nan, 0.0], "finite"),
+    np.testing.assert_array_equal(planning.check_target(arm, [arm.reach, 0.0]), [arm.reach, 0.0])
+    for bad, msg in [([arm.reach + 0.1, 0.0], "outside the workspace"), ([np.nan, 0.0], "finite"),
                      ([0.0, np.inf], "finite"), ([1.0, 0.0, 0.0], "two numbers"), ("ab", "two numbers")]:
         with pytest.raises(sr.SurereachError, match=msg):
             planning.check_target(arm, bad)

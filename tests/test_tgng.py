@@ -15,7 +15,7 @@ from surereach.babbling import Babbler
 
 
 def babbling_data(n_joints=3, steps=3000, seed=0):
-    arm = PlanarArm([1.0, 0.8, 0.6, 0.5, 0.4, 0.3, 0.2][:n_joints])
+    arm = PlanarArm([1.0, 0.8, 0.6, 0.5, 0.4, 0.3, 0.2][:n_joints], (-3.0, 3.0), 0.1, 0.005)
     P, C = Babbler(arm, 0.1, 0.2, seed).run(steps)
     return arm, P, C
 

@@ -5,10 +5,12 @@ the origin. A motor command is a vector of small joint-angle changes; executing 
 adds Gaussian motor noise, clips the change to the maximum step per joint (the
 paper's "torque constraints") and the posture to the joint limits.
 
-Default geometry (ours; the paper gives none): segments 1.0, 0.8, 0.6, every joint
-limited to +-3.0 rad, maximum step 0.1 rad, noise 0.005 rad. It was calibrated so that
-100,000 babbling steps at the paper's defaults give about 2,000 posture nodes at
-theta_P = 0.4 and about 4,000 at 0.3, as the paper reports (README, "Calibration").
+Default geometry (the paper gives none): segments 1.01, 0.42, 0.31, every joint limited
+to +-2.9 rad, maximum step 0.089 rad, motor noise 0.008 rad. These are the calibrated
+setting (`surereach experiment calibrate`, README "The arm and how it was calibrated"):
+with the babbling of LearningParams' defaults they give the paper's network sizes
+(about 2,000 posture nodes at theta_P = 0.4, 4,000 at 0.3) and the STD row of its Table 1
+closest to the paper's, on learning seeds and trial sets kept apart from the evaluation's.
 """
 
 from __future__ import annotations
@@ -23,6 +25,13 @@ import numpy as np
 from .errors import SurereachError
 
 __all__ = ["PlanarArm", "Obstacle"]
+
+# The calibrated default arm (module docstring). surereach 0.1 had 1.0/0.8/0.6, +-3.0 rad,
+# 0.1 rad and 0.005 rad; its model files carry their arm and still load as they were.
+DEFAULT_LENGTHS = (1.01, 0.42, 0.31)
+DEFAULT_JOINT_LIMIT = 2.9
+DEFAULT_MAX_STEP = 0.089
+DEFAULT_NOISE = 0.008
 
 
 @nb.njit(cache=True)
@@ -195,15 +204,15 @@ class PlanarArm:
     lengths : sequence of float
         Segment lengths, base to hand; their number is the number of joints.
     joint_limits : array (n_joints, 2) or (2,), optional
-        Lower and upper limit of each joint angle, radians (default +-3.0 each).
+        Lower and upper limit of each joint angle, radians (default +-2.9 each).
     max_step : float or sequence of float
         Largest change of each joint angle per step, radians.
     noise : float
         Standard deviation of the Gaussian motor noise added to every command, radians.
     """
 
-    def __init__(self, lengths: Sequence[float] = (1.0, 0.8, 0.6),
-                 joint_limits=None, max_step=0.1, noise: float = 0.005) -> None:
+    def __init__(self, lengths: Sequence[float] = DEFAULT_LENGTHS,
+                 joint_limits=None, max_step=DEFAULT_MAX_STEP, noise: float = DEFAULT_NOISE) -> None:
         lengths_a = _as_float_array("lengths", lengths)
         if lengths_a.ndim != 1 or not 1 <= lengths_a.size <= 32:
             raise SurereachError(f"lengths must be a list of 1 to 32 segment lengths, got {lengths!r}")
@@ -211,7 +220,7 @@ class PlanarArm:
             raise SurereachError(f"segment lengths must be positive, got {lengths!r}")
         n = lengths_a.size
         if joint_limits is None:
-            joint_limits = [(-3.0, 3.0)] * n
+            joint_limits = [(-DEFAULT_JOINT_LIMIT, DEFAULT_JOINT_LIMIT)] * n
         lim = _as_float_array("joint_limits", joint_limits)
         if lim.shape == (2,):
             lim = np.tile(lim, (n, 1))

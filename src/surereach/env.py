@@ -72,7 +72,7 @@ class PlanarReachEnv(Env):
     Parameters
     ----------
     arm : PlanarArm, optional
-        The arm (default ``PlanarArm()``: segments 1.0, 0.8, 0.6).
+        The arm (default ``PlanarArm()``: the calibrated default arm).
     tolerance : float
         The episode terminates when the hand is this close to the target (default 0.2).
     max_steps : int

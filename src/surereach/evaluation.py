@@ -23,12 +23,13 @@ N_POSTURES = 27
 
 FIG3_START = (1.15, -1.93, -0.62)
 """Start posture of the Fig. 3 scene (one reaching movement without and with two obstacles)."""
-FIG3_TARGET = (-1.15, 1.18)
+FIG3_TARGET = (-0.83, 0.86)
 """Location target of the Fig. 3 scene, for the default arm."""
-FIG3_OBSTACLES = ((-0.575, -0.564, -0.275, -0.264), (-0.545, -0.855, -0.245, -0.555))
-"""The two square obstacles (x0, y0, x1, y1) of the Fig. 3 scene, for the default arm: beside
-the path the arm takes without them (the paper's figure shows "two obstacles (red squares)"
-but gives no coordinates)."""
+FIG3_OBSTACLES = ((-0.6, 0.0, -0.4, 0.2), (-1.0, 0.2, -0.8, 0.4))
+"""The two square obstacles (x0, y0, x1, y1; side 0.2) of the Fig. 3 scene, for the default
+arm: where the arm passes on its way without them, leaving a way around (the paper's figure
+shows "two obstacles (red squares)" but gives no coordinates). Chosen so that with them 7
+of 8 models (seeds 0-7) still reach the target, on another path."""
 
 PAPER_TABLE1 = {
     "STD": {"reached": 676.7, "qop": 2.46, "mean_steps": 44.7, "median_steps": 36.5, "std_steps": 52.1},

@@ -102,12 +102,14 @@ class LearningParams(_Params):
     max_weights: int = 48
     """At most this many location weights are kept per posture node and location
     space; the weakest is replaced when full (ours, DESIGN.md 1b)."""
-    babble_amplitude: float = 0.1
+    babble_amplitude: float = 0.34
     """Motor babbling: each new random command is uniform in +-this (rad per joint
-    per step), Sec. 2.1 "random arm movements"; calibrated, see README."""
-    babble_redraw: float = 0.2
+    per step; clipped to the arm's max_step when executed), Sec. 2.1 "random arm
+    movements". Calibrated (README; surereach 0.1: 0.1)."""
+    babble_redraw: float = 0.082
     """Motor babbling: probability per step of drawing a new command; otherwise the
-    command is held, so movements are smooth (mean hold 1/p = 5 steps). Ours."""
+    command is held, so movements are smooth (mean hold 1/p = 12 steps). Calibrated
+    (README; surereach 0.1: 0.2)."""
 
     def __post_init__(self) -> None:
         hint = " (a threshold is a distance, so it must be positive)"
