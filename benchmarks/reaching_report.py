@@ -57,11 +57,16 @@ def main() -> None:
     models = [sr.learn(steps=100_000, seed=s, progress=False) for s in seeds]
     lines = [f"# Reaching report: {args.runs} learning runs of 100,000 steps (seeds {seeds[0]}-{seeds[-1]}), "
              f"702 trials each (set {args.eval_seed})\n"]
+    summary = ["## Summary (the first configuration of each variant: STD unless named)", "",
+               "| variant | reached of 702 | QoP | mean steps |", "|---|---|---|---|"]
     for name, v in VARIANTS.items():
         per_run = [{m: sr.evaluate(model, m, seed=args.eval_seed, goal=v.get("goal", "location"),
                                    obstacles=v.get("obstacles", ()), params=v.get("params")) for m in v["modes"]}
                    for model in models]
         summ = summarize_runs(per_run)
+        first = summ[v["modes"][0]]
+        summary.append(f"| {name} | {first['reached']['mean']:.1f} ± {first['reached']['std']:.1f} | "
+                       f"{first['qop']['mean']:.2f} ± {first['qop']['std']:.2f} | {first['mean_steps']['mean']:.1f} |")
         lines.append(f"## {name}\n")
         lines.append(_table(summ, sr.PAPER_TABLE1 if v.get("goal", "location") == "location" else None))
         reasons = {m: {k[7:]: round(s["mean"], 1) for k, s in summ[m].items() if k.startswith("reason:")}
@@ -69,6 +74,7 @@ def main() -> None:
         lines.append(f"\nending reasons (mean per 702): {reasons}; fallbacks: "
                      f"{ {m: round(summ[m]['fallbacks']['mean'], 1) for m in summ} }\n")
         print(f"{name}: done ({time.perf_counter() - t0:.0f} s)", flush=True)
+    lines[1:1] = summary + [""]
     lines.append(f"\n(whole report: {time.perf_counter() - t0:.0f} s; numpy {np.__version__})\n")
     with open(args.out, "w") as f:
         f.write("\n".join(lines))

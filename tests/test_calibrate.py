@@ -178,6 +178,10 @@ def test_a_row_of_another_search_version_is_refused(tmp_path):
     store._execute("UPDATE runs SET result = json_set(result, '$.params.reach', 9.0) WHERE seed = 3 AND "
                    "config_hash = ?", (h,))
     store.close()
+    run_calibration(cal, db, serial=True, progress=False)      # batches already done are not proposed again
+    store = ResultStore(db)
+    store._execute("DELETE FROM runs WHERE seed = 2 AND config_hash = ?", (h,))   # batch 1 (trials 2, 3) to do
+    store.close()
     with pytest.raises(sr.SurereachError, match="another setting"):
         run_calibration(cal, db, serial=True, progress=False)
 

@@ -259,7 +259,7 @@ def test_a_report_never_pools_runs_of_different_configurations(tmp_path):
     run_experiment(Sweep(param="alpha", values=(0.15,), runs=1, sets=1, steps=7_000), db, serial=True,
                    progress=False)
     md, _ = report(db, tmp_path / "out3", "sweep")
-    assert "sweep: 2 configurations" in md
+    assert "sweep alpha: 2 configurations" in md
 
 
 def test_rows_of_an_older_configuration_format_stay_valid(tmp_path):

@@ -401,11 +401,15 @@ def run_calibration(calibration: Calibration, db, workers: int | None = None, sc
         batches = math.ceil(calibration.trials / calibration.batch)
         for b in range(batches):
             history = store.rows("calibrate", h)
-            todo = {n: p for n, p in propose(calibration, history, b).items() if n not in history}
-            for n, p in propose(calibration, history, b).items():
+            numbers = range(b * calibration.batch, min((b + 1) * calibration.batch, calibration.trials))
+            if all(n in history for n in numbers):
+                continue
+            proposed = propose(calibration, history, b)
+            for n, p in proposed.items():
                 if n in history and history[n]["params"] != p:
                     raise SurereachError(f"trial {n} in {db} holds another setting than this search proposes; "
                                          "the database was written by a different version of the search")
+            todo = {n: p for n, p in proposed.items() if n not in history}
             run_specs([(n, {"params": p, "protocol": protocol}) for n, p in sorted(todo.items())], h,
                       f"calibration batch {b + 1}/{batches}")
             ran["search"] += len(todo)

@@ -221,7 +221,7 @@ def _std_cells(per_run: list[dict]) -> list[str]:
 
 def _report_calibrate(rows, out):
     from ..plots import OKABE_ITO, _pyplot, _save
-    from .calibrate import PAPER_NODES, SPACE, best_trials, feasible
+    from .calibrate import PAPER_NODES, SPACE, best_trials, feasible, objective
     search = defaultdict(dict)
     sensitivity = defaultdict(dict)
     validation = defaultdict(list)
@@ -286,8 +286,8 @@ def _report_calibrate(rows, out):
                       "settings is validated as found and rounded to the numbers a default is written in; trial 0 is "
                       "surereach 0.1's defaults.", "",
                       "| setting | segments | joint limits | babble amplitude / redraw | max step | noise | posture "
-                      "nodes | runs | fit STD | validation STD | 1ACT | ALLACT | NNEM |",
-                      "|---" * 13 + "|"]
+                      "nodes | runs | fit STD | validation STD | 1ACT | ALLACT | NNEM | objective (validation) |",
+                      "|---" * 14 + "|"]
             order = [n for n, _ in ranked if n != 0]
             keys = sorted(validation, key=lambda k: (k[0] != 0, order.index(k[0]) if k[0] in order else -1, k[1]))
             for n, rounded in keys:
@@ -307,12 +307,13 @@ def _report_calibrate(rows, out):
                          " / ".join(_std_cells([x["STD"] for x in v]))]
                 for m in ("1ACT", "ALLACT", "NNEM"):
                     cells.append(" / ".join(_run_stats([x[m][k] for x in v], k, FORMATS[k]) for k in ("reached", "qop")))
+                cells.append(f"{objective({k: _stats([x['STD'][k] for x in v])[0] for k in TABLE1_METRICS}):.3f}")
                 label = f"trial {n}" + (", rounded" if rounded else "") + (" (surereach 0.1)" if n == 0 else "")
                 lines.append(f"| {label} | " + " | ".join(cells) + " |")
             lines.append("| paper | | | | | | ~2000 | 100 | | " + " / ".join(FORMATS[k].format(paper[k])
                                                                       for k in TABLE1_METRICS) + " | "
                          + " | ".join(f"{PAPER_TABLE1[m]['reached']:.1f} / {PAPER_TABLE1[m]['qop']:.2f}"
-                                      for m in ("1ACT", "ALLACT", "NNEM")) + " |")
+                                      for m in ("1ACT", "ALLACT", "NNEM")) + " | 0 |")
             lines.append("")
 
     for h, results in sensitivity.items():
@@ -424,25 +425,30 @@ def report(db, out, experiment: str | None = None) -> tuple[str, list[Path]]:
             texts.append(md)
             files += f
             continue
-        groups = defaultdict(list)
+        # never pool runs of different configurations: a sweep's parameters are reported
+        # together, but where one table would mix configurations each gets its own report
+        by_label = defaultdict(lambda: defaultdict(list))
         for r in exp_rows:
-            groups[_pool_key(r)].append(r)
-        if len(groups) == 1:
-            md, f = REPORTERS[name](exp_rows, out)
+            by_label[r["config"].get("param", "")][_pool_key(r)].append(r)
+        single = [r for groups in by_label.values() if len(groups) == 1 for g in groups.values() for r in g]
+        if single:
+            md, f = REPORTERS[name](single, out)
             texts.append(md)
             files += f
-            continue
-        # never pool runs of different configurations: one report per configuration
-        differ = _differences([g[0]["config"] for g in groups.values()])
-        texts.append(f"## {name}: {len(groups)} configurations in {db}, reported apart (they differ in "
-                     f"{', '.join(differ[:8])}{' ...' if len(differ) > 8 else ''})\n")
-        for key, g in groups.items():
-            sub = out / f"{name}-{key[:8]}"
-            sub.mkdir(exist_ok=True)
-            values = _flatten(g[0]["config"])
-            md, f = REPORTERS[name](g, sub)
-            texts.append(f"#### configuration {key[:8]} ({len(g)} run(s); "
-                         + ", ".join(f"{k} = {values.get(k, '-')}" for k in differ[:8]) + f"), in {sub}\n\n" + md)
-            files += f
+        for label, groups in by_label.items():
+            if len(groups) == 1:
+                continue
+            differ = _differences([g[0]["config"] for g in groups.values()])
+            texts.append(f"## {name}{' ' + label if label else ''}: {len(groups)} configurations in {db}, reported "
+                         f"apart (they differ in {', '.join(differ[:8])}{' ...' if len(differ) > 8 else ''})\n")
+            for key, g in groups.items():
+                sub = out / f"{name}-{key[:8]}"
+                sub.mkdir(exist_ok=True)
+                values = _flatten(g[0]["config"])
+                md, f = REPORTERS[name](g, sub)
+                texts.append(f"#### configuration {key[:8]} ({len(g)} run(s); "
+                             + ", ".join(f"{k} = {values.get(k, '-')}" for k in differ[:8]) + f"), in {sub}\n\n"
+                             + md)
+                files += f
     return "\n".join(texts), files
 
