@@ -13,6 +13,7 @@ import pytest
 
 import reference as ref
 from reference import assert_models_equal, model_arrays_equal
+from conftest import pinned
 from surereach import BodyModel, LearningParams, PlanarArm, SurereachError, learn
 from surereach.body import FORMAT_VERSION
 
@@ -345,14 +346,21 @@ def test_any_flipped_header_byte_raises_surereach_error_or_changes_nothing(tmp_p
     assert not escaped, f"non-SurereachError exceptions for flipped bytes: {escaped[:5]}"
 
 
-def test_a_model_file_of_the_old_defaults_loads_and_gives_its_old_numbers():
+def test_a_model_file_of_the_old_defaults_loads():
+    from pathlib import Path
+    m = BodyModel.load(Path(__file__).parent / "data" / "model-0.1-defaults.npz")
+    assert m.arm == PlanarArm([1.0, 0.8, 0.6], [(-3.0, 3.0)] * 3, 0.1, 0.005)
+    assert (m.params.babble_amplitude, m.params.babble_redraw) == (0.1, 0.2)
+    assert m.arm != PlanarArm() and m.params != LearningParams()
+
+
+@pinned
+def test_a_model_file_of_the_old_defaults_gives_its_old_numbers():
     """surereach 0.1 had another default arm and babbling; its files carry theirs. The numbers
     below were computed by surereach 0.1 (5,000 steps, seed 7; evaluate STD, trial set 3)."""
     from pathlib import Path
     from surereach.evaluation import evaluate
     m = BodyModel.load(Path(__file__).parent / "data" / "model-0.1-defaults.npz")
-    assert m.arm == PlanarArm([1.0, 0.8, 0.6], [(-3.0, 3.0)] * 3, 0.1, 0.005)
-    assert (m.params.babble_amplitude, m.params.babble_redraw) == (0.1, 0.2)
     assert m.fingerprint() == "86e969cff04e4d8c7a9cd3d59c0eb56e763f41e0e1d9d0c72d9d861825f22a74"
     r = evaluate(m, "STD", seed=3)
     assert (r["reached"], r["median_steps"]) == (529.0, 174.0)
