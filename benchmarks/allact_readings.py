@@ -30,11 +30,10 @@ READINGS = {
     "exact trace (cut at 1e-300), floor 0, 1000 per node": dict(trace_cutoff=1e-300, weight_floor=0.0,
                                                                 max_weights=1000),
     "location trace (a_l by Eq. 4)": dict(location_activity="trace"),
-    "location trace, exact trace, floor 0, 1000 per node": dict(location_activity="trace", trace_cutoff=1e-300,
-                                                                weight_floor=0.0, max_weights=1000),
-    "long trace (lambda 0.1), exact, floor 0, 1000 per node": dict(lam=0.1, trace_cutoff=1e-300, weight_floor=0.0,
-                                                                   max_weights=1000),
+    "long trace (lambda 0.1), floor 0, 1000 per node": dict(lam=0.1, weight_floor=0.0, max_weights=1000),
 }
+"""(An exact trace with a location trace, or with lambda 0.1, would update hundreds of thousands
+of weights per step, hours per run here, so they are left out.)"""
 
 
 def goal_set_breadth(model) -> tuple[float, float]:

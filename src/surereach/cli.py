@@ -436,8 +436,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("experiment", help="one of the paper's experiments, on Dask, into a results database",
                        description="Run an experiment of the paper (table1: Table 1; sweep: Fig. 2; obstacles: "
                                    "Fig. 3; large: Figs. 4-5) or the calibration of what the paper leaves open "
-                                   "(calibrate: search, validation, sensitivity). Finished runs are stored in --db at once; rerunning "
-                                   "skips them. The tables and figures are written into --out.")
+                                   "(calibrate: search, validation, sensitivity). Finished runs are stored in --db at "
+                                   "once; rerunning skips them. The tables and figures are written into --out.")
     p.add_argument("name", choices=("table1", "sweep", "obstacles", "large", "calibrate"))
     p.add_argument("--param", choices=("alpha", "lambda", "theta_p", "theta_l"), default=None,
                    help="sweep: the parameter varied (Fig. 2 a-d; default alpha)")

@@ -17,9 +17,9 @@ from .errors import SurereachError
 __all__ = ["LearningParams", "ReachParams", "SurereachError", "MODES"]
 
 MODES = ("STD", "1ACT", "ALLACT", "NNEM")
+"""The goal-activation configurations of Table 1."""
 MAX_TRACE = 10_000
 """Most nodes an activity trace may hold (memory per learning chunk grows with it)."""
-"""The goal-activation configurations of Table 1."""
 
 
 def _check_number(name: str, value: Any, lo: float, hi: float, lo_open: bool, hi_open: bool,
@@ -88,7 +88,7 @@ class LearningParams(_Params):
     alpha * alpha_decay**n, n counted as `decay_count` says. 1.0 switches it off."""
     decay_count: str = "trace"
     """What n in alpha * alpha_decay**n counts (the paper does not say): "trace" sums
-    the node's trace activity a_p over its updates (DESIGN.md 1b: works better),
+    the node's trace activity a_p over its updates (our default),
     "updates" counts every update of the node however small its trace."""
     location_activity: str = "winner"
     """a_l of Eq. 3 (not specified in the paper): "winner" is 1 for the nearest
@@ -101,7 +101,7 @@ class LearningParams(_Params):
     a posture node is "connected" to a location node iff it keeps a weight."""
     max_weights: int = 48
     """At most this many location weights are kept per posture node and location
-    space; the weakest is replaced when full (ours, DESIGN.md 1b)."""
+    space; the weakest is replaced when full (ours)."""
     babble_amplitude: float = 0.34
     """Motor babbling: each new random command is uniform in +-this (rad per joint
     per step; clipped to the arm's max_step when executed), Sec. 2.1 "random arm
@@ -176,7 +176,7 @@ class ReachParams(_Params):
     motor: str = "code"
     """What is executed toward the chosen neighbour: "code" the edge's mean motor
     command (the paper); "node" a step toward the neighbour's node position, scaled to
-    the maximum step (an option inside the architecture, DESIGN.md 1b)."""
+    the maximum step (an option inside the architecture; benchmarks/reaching_report.md)."""
     inhibition: float = 0.5
     """Inhibition of visited nodes (Sec. 2.2: a visited node becomes "less interesting
     for the arm to aim at"): when the next neighbour is chosen, a node visited k times
@@ -189,7 +189,7 @@ class ReachParams(_Params):
     paper suggests it (Sec. 3.2, "Low-pass filters in the motion generation may
     alleviate this problem"). 0 = none (the paper's system)."""
     approach_steps: int = 0
-    """A final approach phase for location goals (ours, DESIGN.md 1b; 0 = none, the
+    """A final approach phase for location goals (ours, benchmarks/reaching_report.md; 0 = none, the
     paper): when the stop rule fires, up to this many damped least-squares steps move
     the sensed hand toward the target, with a Jacobian fitted to learned data only (the
     current node's neighbours and the hand positions the mapping expects for them)."""

@@ -45,8 +45,8 @@ from ..evaluation import PAPER_TABLE1, TABLE1_METRICS, evaluate
 from ..params import LearningParams, ReachParams
 from .config import Table1, config_hash
 
-__all__ = ["Calibration", "SPACE", "INITIAL", "setting_arm", "setting_learning", "rounded_setting", "objective", "constraints",
-           "evaluate_setting", "run_calibration", "PAPER_NODES"]
+__all__ = ["Calibration", "SPACE", "INITIAL", "setting_arm", "setting_learning", "rounded_setting", "objective",
+           "constraints", "evaluate_setting", "run_calibration", "PAPER_NODES"]
 
 PAPER_NODES = {0.4: 2000.0, 0.3: 4000.0}
 """Posture nodes after 100,000 steps (Sec. 3.2: "approximately 4000 nodes for a threshold of
@@ -168,7 +168,8 @@ def evaluate_setting(spec: dict) -> dict:
     mean = {k: float(np.nanmean([r["std"][k] for r in runs])) for k in TABLE1_METRICS}
     nodes = {0.4: float(np.mean([r["posture_nodes"] for r in runs])),
              0.3: float(np.mean([r["posture_nodes_0.3"] for r in runs]))}
-    return {"params": params, "varied": spec.get("varied"), "arm": arm.to_dict(), "learning": learning.to_dict(), "runs": runs, "std": mean,
+    return {"params": params, "varied": spec.get("varied"), "arm": arm.to_dict(), "learning": learning.to_dict(),
+            "runs": runs, "std": mean,
             "nodes": {f"{k:g}": v for k, v in nodes.items()}, "objective": objective(mean),
             "constraints": constraints(nodes), "tolerance_fraction": reach.tolerance / arm.reach,
             "theta_l_fraction": learning.theta_l / arm.reach, "seconds": time.perf_counter() - t0}

@@ -19,7 +19,8 @@ from ..errors import SurereachError
 from ..evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
 from ..params import MODES, LearningParams, ReachParams, check_mode
 
-__all__ = ["config_hash", "normalize", "RunSpec", "Table1", "Sweep", "Obstacles", "Large", "EXPERIMENTS", "SWEEP_VALUES"]
+__all__ = ["config_hash", "normalize", "RunSpec", "Table1", "Sweep", "Obstacles", "Large", "EXPERIMENTS",
+           "SWEEP_VALUES"]
 
 
 @dataclass(frozen=True)
@@ -174,8 +175,6 @@ class Sweep(_Experiment):
             learning = self.learning.replace(**{_SWEEP_FIELD[self.param]: v})
             out.append({**self._base(learning), "modes": ["STD"], "param": self.param, "value": v})
         return out
-
-
 
 
 @dataclass(frozen=True)
