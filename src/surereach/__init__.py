@@ -17,7 +17,7 @@ from .errors import SurereachError  # noqa: E402
 from .params import MODES, LearningParams, ReachParams  # noqa: E402
 from .tgng import TGNG  # noqa: E402
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = ["BodyModel", "LearningParams", "MODES", "Obstacle", "PAPER_TABLE1", "PlanarArm", "REASONS",
            "ReachParams", "SurereachError", "TGNG", "Trajectory", "evaluate", "evaluate_all", "learn",
