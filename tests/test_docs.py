@@ -1,0 +1,60 @@
+"""The numbers in README.md and REPRODUCTION.md are the results' own: every table the report
+builds from results/*.db appears in the committed results/*.md, and every result row the
+documents show (a mean ± sd) is, verbatim, a row of those reports or of a committed benchmark
+report (benchmarks/*.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from surereach.experiments import report
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results"
+
+
+def _tables(md: str) -> list[str]:
+    """Every Markdown table (consecutive lines starting with '|') in md."""
+    out, cur = [], []
+    for line in md.splitlines() + [""]:
+        if line.startswith("|"):
+            cur.append(line.rstrip())
+        elif cur:
+            out.append("\n".join(cur))
+            cur = []
+    return out
+
+
+@pytest.fixture(scope="module")
+def rebuilt(tmp_path_factory):
+    """The report of every committed results database, rebuilt from the databases alone."""
+    pytest.importorskip("optuna")
+    out = tmp_path_factory.mktemp("report")
+    tables = []
+    for db in sorted(RESULTS.glob("*.db")):
+        md, _ = report(db, out / db.stem)
+        tables += _tables(md)
+    return out, tables
+
+
+def test_committed_results_are_the_databases_report(rebuilt):
+    out, _ = rebuilt
+    for fresh in sorted(out.glob("*/*.md")):
+        committed = RESULTS / fresh.name
+        assert committed.is_file(), f"results/{fresh.name} is missing: run surereach report"
+        assert committed.read_text() == fresh.read_text(), f"results/{fresh.name} differs from its database's report"
+
+
+@pytest.mark.parametrize("doc", ["README.md", "REPRODUCTION.md"])
+def test_result_tables_in_the_documents_come_from_the_databases(rebuilt, doc):
+    _, tables = rebuilt
+    for bench in sorted((ROOT / "benchmarks").glob("*.md")):
+        tables = tables + _tables(bench.read_text())
+    lines = {line for t in tables for line in t.splitlines()}
+    text = (ROOT / doc).read_text()
+    rows = [line for t in _tables(text) for line in t.splitlines() if "±" in line]   # mean ± sd: results
+    assert rows, f"{doc} shows no result table"
+    for line in rows:
+        assert line in lines, f"{doc}: a row in no report of results/*.db or benchmarks/*.md:\n{line}"
