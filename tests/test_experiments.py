@@ -150,16 +150,23 @@ def test_a_worker_killed_mid_run_loses_and_duplicates_nothing(tmp_path):
     exp = Table1(runs=8, sets=1, steps=20_000)
     db = tmp_path / "killed.db"
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as cluster, Client(cluster) as client:
+                      dashboard_address=None) as cluster:
         import os
         import signal
-        pids = client.run(os.getpid)              # {worker address: pid}
+        with Client(cluster) as client:            # closed before the run: one client per process, as
+            pids = client.run(os.getpid)           # users have (two clients' loops raced here once)
         killed = []
+
+        def busy_workers():
+            try:                                   # the scheduler runs in this process; read its state
+                return [w.address for w in list(cluster.scheduler.workers.values()) if w.processing]
+            except RuntimeError:                   # changed while read: try again
+                return []
 
         def kill_one_busy_worker():
             deadline = time.time() + 120
             while time.time() < deadline and not killed:
-                busy = [w for w, tasks in client.processing().items() if tasks]
+                busy = [w for w in busy_workers() if w in pids]
                 done = db.exists() and _count_rows(db)[0] >= 1
                 if busy and done:
                     os.kill(pids[busy[0]], signal.SIGKILL)      # mid-run; the nanny starts a new worker
