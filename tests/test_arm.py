@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 import reference as ref
 from surereach import Obstacle, PlanarArm, SurereachError
-from surereach.arm import arm_hits, arm_step, forward_one, obstacles_array, segment_hits_rect
+from surereach.arm import arm_step, forward_one, obstacles_array, segment_hits_rect
 
 # -- strategies ------------------------------------------------------------------------
 
@@ -320,8 +320,6 @@ def test_collides_equals_reference(arg, rects):
         grown = ref.arm_collides(pts, [(a - m, b - m, c + m, d + m) for a, b, c, d in rects])
         shrunk = ref.arm_collides(pts, [(a + m, b + m, c - m, d - m) for a, b, c, d in rects])
         assert grown != shrunk
-    if rects:
-        assert bool(arm_hits(pts, np.array(rects, float))) == got
 
 
 def test_collides_hand_made():

@@ -198,10 +198,11 @@ def test_the_file_a_command_says_it_wrote_exists(model_file, tmp_path, capsys, m
     assert written and all((tmp_path / w).is_file() for w in written), (written, sorted(p.name for p in tmp_path.iterdir()))
 
 
-@pytest.mark.parametrize("opt, name", [("--animate", "movie"), ("--animate", "movie.xyz"), ("--plot", "fig.xyz")])
-def test_reach_figure_names_without_a_known_format(model_file, tmp_path, capsys, opt, name):
-    """Either the figure is written (under the name given, or with the format's suffix
-    added when the name has none, as the command says), or one line and status 2."""
+@pytest.mark.parametrize("opt, name, writes", [("--animate", "movie", "movie.gif"), ("--animate", "movie.xyz", None),
+                                               ("--plot", "fig.xyz", None)])
+def test_reach_figure_names_without_a_known_format(model_file, tmp_path, capsys, opt, name, writes):
+    """A name without a suffix gets the format's (as the command says); an unknown suffix is
+    one line and status 2."""
     out = tmp_path / name
     code = None
     try:
@@ -209,12 +210,13 @@ def test_reach_figure_names_without_a_known_format(model_file, tmp_path, capsys,
                                 "--step-cap", "3", opt, out)
     except Exception as exc:        # what the user would see as a traceback
         pytest.fail(f"{opt} {name}: {type(exc).__name__}: {exc} escaped as a traceback")
-    if code == 0:
+    if writes:
+        assert code == 0
         written = [tmp_path / w for w in _wrote(stdout + err)]
-        assert written and all(w.is_file() and w.stat().st_size > 0 for w in written)
-        assert all(w == out or (out.suffix == "" and w.with_suffix("") == out) for w in written)
+        assert written == [tmp_path / writes] and written[0].is_file() and written[0].stat().st_size > 0
     else:
         assert_one_line_error(code, err)
+        assert "unknown image format" in err and not out.exists()
 
 
 def test_evaluate_json_equals_the_api(model_file, model, capsys):

@@ -52,6 +52,7 @@ import surereach as sr
 from surereach.arm import arm_hits, obstacles_array
 from surereach.babbling import Babbler
 from surereach.body import BodyModel
+from surereach.params import MAX_TRACE
 
 EXAMPLES = Counter()
 # No "explain" phase: it reruns a failing example hundreds of times (minutes here).
@@ -322,14 +323,19 @@ def test_learning(arm, params, steps, seed):
 @example(lam=1e-12, cutoff=1e-2, steps=10)
 def test_learning_with_extreme_traces(lam, cutoff, steps):
     """The rest of lam's and trace_cutoff's range, a few steps each: the parameters are
-    refused (the trace would hold too many nodes) with SurereachError, or learning works."""
+    refused exactly when the trace would hold more than MAX_TRACE nodes (a winner's activity
+    1 decays by 1 - lam per step until it falls below trace_cutoff), else learning works."""
     EXAMPLES["test_learning_with_extreme_traces"] += 1
+    decay = math.log1p(-lam)
+    too_long = decay == 0.0 or math.log(cutoff) / decay > MAX_TRACE - 1
     try:
         params = sr.LearningParams(lam=lam, trace_cutoff=cutoff)
         model = sr.learn(steps=steps, params=params, progress=False)
-    except sr.SurereachError:
+    except sr.SurereachError as exc:
         event("refused: SurereachError")
+        assert too_long and "trace" in str(exc), (lam, cutoff, str(exc))
         return
+    assert not too_long, (lam, cutoff)
     check_weights(model)
 
 

@@ -170,8 +170,7 @@ def test_propagated_activity_is_below_external_activity(g, data, gamma, u):
     reaches the smallest external one (the paper: "propagated activity will always be
     smaller than externally induced activity"), so sources keep their own a_ext."""
     n, edges, inhibited = g
-    xi = u * (1.0 / gamma - 1.0)
-    assert xi < 1.0 / gamma - 1.0
+    xi = u * (1.0 / gamma - 1.0)                 # u < 1: xi < 1/gamma - 1 by construction
     is_src = np.array(data.draw(st.lists(st.booleans(), min_size=n, max_size=n)))
     assume(is_src.any())
     w = np.array(data.draw(st.lists(st.floats(0.0, 1.0), min_size=n, max_size=n)))

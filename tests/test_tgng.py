@@ -164,8 +164,6 @@ def test_growth_rule_replayed_one_input_at_a_time(case):
         if len(before) == 0 or np.min(np.linalg.norm(before - x, axis=1)) > theta:
             assert net.n_nodes == len(before) + 1 and w == len(before)
             assert np.array_equal(net.nodes[w], x)
-            if len(before):
-                assert np.min(np.linalg.norm(before - x, axis=1)) > theta
         else:
             assert net.n_nodes == len(before)
             j, _ = ref.nearest(before, x)
@@ -193,7 +191,14 @@ def test_inserted_nodes_are_farther_than_theta_from_older_nodes(case):
     net.partial_fit(X, M)
     assert net.n_nodes == len(r.nodes) == len(r.insertions)
     assert np.array_equal(net.nodes, r.nodes)
-    assert all(d > theta for _, _, d in r.insertions)
+    one = TGNG(dim, theta, eps, [(-1, 1)] * dim, 2)          # the same inputs one at a time
+    for x, m in zip(X, M):
+        before = one.nodes.copy()
+        one.partial_fit(x[None], m[None])
+        if one.n_nodes > len(before) and len(before):
+            assert np.min(np.linalg.norm(before - x, axis=1)) > theta
+        elif len(before):
+            assert np.min(np.linalg.norm(before - x, axis=1)) <= theta
 
 
 @st.composite
