@@ -27,24 +27,13 @@ from .errors import SurereachError
 from .mapping import ActivityTrace, HebbianMapping
 from .params import LearningParams
 from .tgng import TGNG
+from .validation import check_int
 
 __all__ = ["BodyModel", "learn", "FORMAT_VERSION"]
 
 FORMAT_NAME = "surereach-body-model"
 FORMAT_VERSION = 1
 CHUNK = 20_000
-
-
-def _check_steps(steps) -> int:
-    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0:
-        raise SurereachError(f"steps must be a non-negative integer, got {steps!r}")
-    return int(steps)
-
-
-def _check_seed(seed) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise SurereachError(f"seed must be a non-negative integer, got {seed!r}")
-    return int(seed)
 
 
 class BodyModel:
@@ -75,7 +64,7 @@ class BodyModel:
             raise SurereachError(f"params must be a LearningParams, got {type(params).__name__}")
         self.arm = arm if arm is not None else PlanarArm()
         self.params = params if params is not None else LearningParams()
-        self.seed = _check_seed(seed)
+        self.seed = check_int("seed", seed)
         self.steps = 0
         p, nj = self.params, self.arm.n_joints
         self.posture_net = TGNG(nj, p.theta_p, p.eps_p, self.arm.joint_limits, nj)
@@ -109,11 +98,9 @@ class BodyModel:
         the total number of learning steps reaches a multiple of `checkpoint_every`; a
         model loaded from it continues bit-identically (:meth:`load`, then learn_more).
         """
-        steps = _check_steps(steps)
+        steps = check_int("steps", steps)
         if checkpoint is not None:
-            if isinstance(checkpoint_every, bool) or not isinstance(checkpoint_every, (int, np.integer)) \
-                    or checkpoint_every < 1:
-                raise SurereachError(f"checkpoint_every must be a positive number of steps, got {checkpoint_every!r}")
+            check_int("checkpoint_every", checkpoint_every, 1, "a positive number of steps")
             directory = Path(checkpoint).parent if str(Path(checkpoint).parent) else Path(".")
             if not directory.is_dir():
                 raise SurereachError(f"cannot write checkpoint {checkpoint}: directory {directory} does not exist")
@@ -305,7 +292,7 @@ class BodyModel:
             model = cls(PlanarArm.from_dict(meta["arm"]), LearningParams.from_dict(meta["params"]),
                         seed=meta["seed"])
             model._set_arrays(arrays)
-            model.steps = _check_steps(meta["steps"])
+            model.steps = check_int("steps", meta["steps"])
         except SurereachError as exc:
             raise SurereachError(f"{path} is inconsistent: {exc}") from exc
         except KeyError as exc:
@@ -334,5 +321,5 @@ class BodyModel:
 def learn(arm: PlanarArm | None = None, steps: int = 100_000, params: LearningParams | None = None,
           seed: int = 0, progress: bool = True) -> BodyModel:
     """Learn a body model from scratch by `steps` steps of random motor babbling (Sec. 3)."""
-    steps = _check_steps(steps)
+    steps = check_int("steps", steps)
     return BodyModel(arm, params, seed).learn_more(steps, progress=progress)

@@ -32,6 +32,7 @@ import numpy as np
 from .arm import arm_hits, arm_step, forward_one, standard_normal
 from .planning import activate_location, propagate
 from .tgng import grid_nearest
+from .validation import check_int
 
 __all__ = ["Trajectory", "REASONS"]
 
@@ -530,10 +531,7 @@ def _check_start(model, start, rects):
 
 def _trial_seeds(seed, n: int) -> np.ndarray:
     """The noise seeds of n trials, from the user's seed."""
-    from .errors import SurereachError
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise SurereachError(f"seed must be a non-negative integer, got {seed!r}")
-    return np.random.default_rng(int(seed)).integers(0, 2 ** 63, size=n, dtype=np.uint64)
+    return np.random.default_rng(check_int("seed", seed)).integers(0, 2 ** 63, size=n, dtype=np.uint64)
 
 
 def _reach(model, start, goal, goal_kind, mode, obstacles, params, seed) -> Trajectory:

@@ -15,6 +15,7 @@ import numpy as np
 from .control import REASONS, run_batch
 from .errors import SurereachError
 from .params import MODES, ReachParams, check_mode
+from .validation import check_int
 
 __all__ = ["start_goal_set", "evaluate", "evaluate_all", "table1", "summarize_runs", "N_POSTURES",
            "PAPER_TABLE1", "FIG3_START", "FIG3_TARGET", "FIG3_OBSTACLES"]
@@ -87,10 +88,7 @@ def evaluate(model, mode: str = "STD", sets: int = 1, seed: int = 0, goal: str =
     mode = check_mode(mode)
     if goal not in ("location", "posture"):
         raise SurereachError(f"goal must be 'location' or 'posture', got {goal!r}")
-    if isinstance(sets, bool) or not isinstance(sets, (int, np.integer)) or sets < 1:
-        raise SurereachError(f"sets must be a positive integer, got {sets!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise SurereachError(f"seed must be a non-negative integer, got {seed!r}")
+    sets, seed = check_int("sets", sets, 1), check_int("seed", seed)
     runs = []
     for k in range(int(sets)):
         starts, goal_postures = start_goal_set(model.arm, seed + k, obstacles=obstacles)
@@ -145,8 +143,7 @@ def table1(runs: int = 10, steps: int = 100_000, sets: int = 1, seed: int = 0, a
     results], "summary": summarize_runs(...)}. (Serial; the experiments runner
     distributes the same work.)"""
     from .body import learn
-    if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
-        raise SurereachError(f"runs must be a positive integer, got {runs!r}")
+    runs = check_int("runs", runs, 1)
     modes = [check_mode(m) for m in modes]
     per_run = []
     it = range(int(runs))

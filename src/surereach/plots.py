@@ -414,16 +414,17 @@ def learning_curve(steps: int = 100_000, every: int | None = None, seed: int = 0
     lists: steps, nodes and edges of each network ("posture", "hand", ...), and, if
     evaluated, eval_steps, reached, qop; plus the final model under "model".
     """
-    from .body import BodyModel, _check_steps
+    from .body import BodyModel
+    from .validation import check_int
     from .evaluation import evaluate
 
-    steps = _check_steps(steps)
+    steps = check_int("steps", steps)
     if steps == 0:
         raise SurereachError("steps must be positive for a learning curve")
-    every = max(1, steps // 25) if every is None else _check_steps(every)
+    every = max(1, steps // 25) if every is None else check_int("every", every)
     if every == 0:
         raise SurereachError("every must be a positive number of steps")
-    evaluate_every = _check_steps(evaluate_every)
+    evaluate_every = check_int("evaluate_every", evaluate_every)
     model = BodyModel(arm, params, seed)
     names = ("posture",) + tuple(model.arm.point_names)
     out = {"steps": [0], "nodes": {n: [0] for n in names}, "edges": {n: [0] for n in names},

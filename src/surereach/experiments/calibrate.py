@@ -43,6 +43,7 @@ from ..body import BodyModel
 from ..errors import SurereachError
 from ..evaluation import PAPER_TABLE1, TABLE1_METRICS, evaluate
 from ..params import LearningParams, ReachParams
+from ..validation import check_int
 from .config import Table1, config_hash
 
 __all__ = ["Calibration", "SPACE", "INITIAL", "setting_arm", "setting_learning", "rounded_setting", "objective",
@@ -225,14 +226,10 @@ class Calibration:
 
     def __post_init__(self) -> None:
         for f in ("trials", "batch", "fit_runs", "fit_sets", "steps"):
-            v = getattr(self, f)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise SurereachError(f"{f} must be a positive integer, got {v!r}")
+            object.__setattr__(self, f, check_int(f, getattr(self, f), 1))
         for f in ("seed", "fit_seed", "startup", "validate", "validate_runs", "validate_sets", "validate_seed",
                   "sensitivity"):
-            v = getattr(self, f)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                raise SurereachError(f"{f} must be a non-negative integer, got {v!r}")
+            object.__setattr__(self, f, check_int(f, getattr(self, f)))
         if self.sensitivity == 1:
             raise SurereachError("sensitivity needs at least 2 values per unknown (or 0 for none)")
 
@@ -360,14 +357,14 @@ def run_calibration(calibration: Calibration, db, workers: int | None = None, sc
     evaluate: the function that evaluates a setting (default `evaluate_setting`; tests
     count calls through it).
     """
-    from .runner import _client, run_experiment
+    from .runner import dask_client, run_experiment
     from .store import ResultStore
 
     _optuna()
     evaluate = evaluate or evaluate_setting
     client = cluster = None
     if scheduler and not serial:
-        client, cluster = _client(workers, scheduler, timeout)
+        client, cluster = dask_client(workers, scheduler, timeout)
     store = ResultStore(db)
     store.rekey(config_hash)
     ran = {"search": 0, "validate": 0, "sensitivity": 0}
@@ -385,7 +382,7 @@ def run_calibration(calibration: Calibration, db, workers: int | None = None, sc
                     return
                 from distributed import as_completed
                 if client is None:
-                    client, cluster = _client(workers, scheduler, timeout)
+                    client, cluster = dask_client(workers, scheduler, timeout)
                 futures = {client.submit(evaluate, spec, key=f"surereach-calibrate-{h}-{n}", pure=False,
                                          retries=3): n for n, spec in specs}
                 for fut in as_completed(futures):

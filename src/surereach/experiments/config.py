@@ -18,6 +18,7 @@ from ..arm import PlanarArm
 from ..errors import SurereachError
 from ..evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
 from ..params import MODES, LearningParams, ReachParams, check_mode
+from ..validation import check_int
 
 __all__ = ["config_hash", "normalize", "RunSpec", "Table1", "Sweep", "Obstacles", "Large", "EXPERIMENTS",
            "SWEEP_VALUES"]
@@ -71,11 +72,6 @@ def config_hash(config: dict) -> str:
     return hashlib.sha256(json.dumps(normalize(config), sort_keys=True).encode()).hexdigest()[:16]
 
 
-def _positive_int(name: str, v) -> None:
-    if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-        raise SurereachError(f"{name} must be a positive integer, got {v!r}")
-
-
 @dataclass(frozen=True)
 class _Experiment:
     runs: int = 100
@@ -96,11 +92,8 @@ class _Experiment:
     name: ClassVar[str] = ""
 
     def __post_init__(self) -> None:
-        _positive_int("runs", self.runs)
-        _positive_int("sets", self.sets)
-        _positive_int("steps", self.steps)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise SurereachError(f"seed must be a non-negative integer, got {self.seed!r}")
+        for name, minimum in (("runs", 1), ("sets", 1), ("steps", 1), ("seed", 0)):
+            object.__setattr__(self, name, check_int(name, getattr(self, name), minimum))
 
     def _base(self, learning: LearningParams | None = None) -> dict:
         return {"kind": self.name, "steps": self.steps, "sets": self.sets, "eval_seed": self.seed,
@@ -144,7 +137,8 @@ SWEEP_VALUES = {
 }
 """Fig. 2's parameters and our default grids (the paper: alpha from 0.04 to 1.0)."""
 
-_SWEEP_FIELD = {"alpha": "alpha", "lambda": "lam", "theta_p": "theta_p", "theta_l": "theta_l"}
+SWEEP_FIELDS = {"alpha": "alpha", "lambda": "lam", "theta_p": "theta_p", "theta_l": "theta_l"}
+"""The LearningParams field each sweep parameter varies."""
 
 
 @dataclass(frozen=True)
@@ -159,20 +153,20 @@ class Sweep(_Experiment):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.param not in _SWEEP_FIELD:
-            raise SurereachError(f"--param must be one of {', '.join(_SWEEP_FIELD)}, got {self.param!r}")
+        if self.param not in SWEEP_FIELDS:
+            raise SurereachError(f"--param must be one of {', '.join(SWEEP_FIELDS)}, got {self.param!r}")
         try:
             values = tuple(float(v) for v in (self.values or SWEEP_VALUES[self.param]))
         except (TypeError, ValueError) as exc:
             raise SurereachError(f"the values of {self.param} must be numbers, got {self.values!r}") from exc
         for v in values:  # validated by LearningParams, with its message
-            self.learning.replace(**{_SWEEP_FIELD[self.param]: v})
+            self.learning.replace(**{SWEEP_FIELDS[self.param]: v})
         object.__setattr__(self, "values", values)
 
     def settings(self) -> list[dict]:
         out = []
         for v in self.values:
-            learning = self.learning.replace(**{_SWEEP_FIELD[self.param]: v})
+            learning = self.learning.replace(**{SWEEP_FIELDS[self.param]: v})
             out.append({**self._base(learning), "modes": ["STD"], "param": self.param, "value": v})
         return out
 
@@ -212,7 +206,7 @@ class Large(_Experiment):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        _positive_int("checkpoints", self.checkpoints)
+        object.__setattr__(self, "checkpoints", check_int("checkpoints", self.checkpoints, 1))
 
     def settings(self) -> list[dict]:
         return [{**self._base(), "checkpoints": self.checkpoints}]

@@ -13,7 +13,7 @@ from ..arm import PlanarArm
 from ..control import Trajectory
 from ..errors import SurereachError
 from ..evaluation import PAPER_TABLE1, TABLE1_METRICS
-from .config import _SWEEP_FIELD, config_hash
+from .config import SWEEP_FIELDS, config_hash
 from .store import ResultStore
 
 __all__ = ["report"]
@@ -375,7 +375,7 @@ def _pool_key(row: dict) -> str:
     cfg = dict(row["config"])
     if row["experiment"] == "sweep":
         cfg.pop("value", None)
-        cfg["learning"] = {k: v for k, v in cfg["learning"].items() if k != _SWEEP_FIELD[cfg["param"]]}
+        cfg["learning"] = {k: v for k, v in cfg["learning"].items() if k != SWEEP_FIELDS[cfg["param"]]}
     return config_hash(cfg)
 
 

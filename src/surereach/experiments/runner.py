@@ -14,11 +14,12 @@ import os
 from typing import Callable
 
 from ..errors import SurereachError
+from ..validation import check_int
 from .config import RunSpec, config_hash
 from .store import ResultStore
 from .tasks import run_task
 
-__all__ = ["run_experiment", "pending"]
+__all__ = ["run_experiment", "pending", "dask_client"]
 
 
 def pending(experiment, store: ResultStore) -> list[RunSpec]:
@@ -37,7 +38,10 @@ def pending(experiment, store: ResultStore) -> list[RunSpec]:
     return todo
 
 
-def _client(workers: int | None, scheduler: str | None, timeout: float):
+def dask_client(workers: int | None, scheduler: str | None, timeout: float):
+    """(client, cluster): a client of the scheduler at `scheduler` (cluster None), or of a new
+    LocalCluster on 127.0.0.1 with `workers` single-threaded worker processes (default: one
+    per core). A scheduler that cannot be reached is a SurereachError."""
     from distributed import Client, LocalCluster
 
     if scheduler:
@@ -61,11 +65,11 @@ def run_experiment(experiment, db, workers: int | None = None, scheduler: str | 
     debugging and for comparison with a distributed run). timeout: seconds to wait for
     the scheduler at `scheduler`.
     """
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise SurereachError(f"workers must be a positive integer, got {workers!r}")
+    if workers is not None:
+        workers = check_int("workers", workers, 1)
     client = cluster = None
     if scheduler and not serial:
-        client, cluster = _client(workers, scheduler, timeout)  # before the store: a bad address writes nothing
+        client, cluster = dask_client(workers, scheduler, timeout)  # before the store: a bad address writes nothing
     try:
         store = ResultStore(db)
     except BaseException:
@@ -95,7 +99,7 @@ def run_experiment(experiment, db, workers: int | None = None, scheduler: str | 
             from distributed import as_completed
 
             if client is None:
-                client, cluster = _client(workers, scheduler, timeout)
+                client, cluster = dask_client(workers, scheduler, timeout)
             try:
                 futures = {client.submit(run_task, spec.to_dict(), key=spec.key, pure=False, retries=3): spec
                            for spec in todo}
