@@ -128,7 +128,7 @@ def test_objective_is_computed_from_real_runs(tmp_path):
     run_calibration(cal, tmp_path / "c.db", serial=True, progress=False)
     rows = _search_rows(tmp_path / "c.db", cal)
     assert sorted(rows) == [0, 1, 2, 3]
-    n, r = 1, rows[1]
+    r = rows[1]
     assert r["params"] == INITIAL[1]
     protocol = cal.protocol()
     seed = protocol["seeds"][0]
@@ -141,7 +141,6 @@ def test_objective_is_computed_from_real_runs(tmp_path):
     assert r["objective"] == objective(r["std"])
     assert r["constraints"] == constraints({0.4: r["nodes"]["0.4"], 0.3: r["nodes"]["0.3"]})
     assert r["tolerance_fraction"] == pytest.approx(0.2 / 1.75)
-    del n
 
 
 def test_an_interrupted_search_resumes_without_repeating_a_setting(tmp_path):

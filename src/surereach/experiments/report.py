@@ -320,7 +320,6 @@ def _report_calibrate(rows, out):
         by_key = defaultdict(list)
         for n, r in sorted(results.items()):
             by_key[r["varied"]].append(r)
-        center = next(iter(results.values()))
         lines += [f"### Sensitivity ({h[:8]}): each unknown over its range, the others at the best setting", "",
                   "| unknown | values | STD reached (min - max) | QoP (min - max) | mean steps (min - max) | "
                   "posture nodes 0.4 (min - max) |", "|---|---|---|---|---|---|"]
@@ -359,7 +358,6 @@ def _report_calibrate(rows, out):
         fig.suptitle("How each unknown moves the STD row (dashed: the paper; grey band: the node-count constraint)")
         files.append(_save(fig, out / "calibration_sensitivity.png"))
         lines.append("")
-        del center
     md = "\n".join(lines) + "\n"
     (out / "calibration.md").write_text(md)
     return md, files + [out / "calibration.md"]
