@@ -22,7 +22,6 @@ import time
 import numpy as np
 
 import surereach as sr
-from surereach.planning import PlanningGraph
 
 READINGS = {
     "defaults (trace cut at 1e-2, weights < 1e-3 dropped, 48 per node)": {},
@@ -39,7 +38,7 @@ of weights per step, hours per run here, so they are left out.)"""
 def goal_set_breadth(model) -> tuple[float, float]:
     """Mean ALLACT goal-set size over hand location nodes (share of posture nodes) and the
     mean distance of its postures' hands from the location node."""
-    cols = PlanningGraph.of(model).cols["hand"]
+    cols = model.planning_graph().cols["hand"]
     indptr, col_p = cols[0], cols[1]
     hands = model.arm.hand(model.posture_net.nodes)
     loc = model.location_net.nodes

@@ -55,10 +55,10 @@ sys.path.insert(0, str(HERE))
 from bench_core import best_of, machine  # noqa: E402
 
 import surereach as sr  # noqa: E402
-from surereach.control import _grid, _setup, plan, run_batch  # noqa: E402
+from surereach.control import prepare, run_batch  # noqa: E402
 from surereach.evaluation import start_goal_set  # noqa: E402
-from surereach.planning import MODE_CODES, PlanningGraph, activate_location, propagate  # noqa: E402
-from surereach.tgng import grid_nearest  # noqa: E402
+from surereach.planning import PlanningGraph, activate_location, plan, propagate  # noqa: E402
+from surereach.tgng import index_nearest  # noqa: E402
 
 THETAS = (0.6, 0.5, 0.4, 0.3, 0.25, 0.2, 0.15)
 LARGE = dict(theta_p=0.2, theta_l=0.05)
@@ -72,12 +72,13 @@ OI = {"orange": "#E69F00", "sky": "#56B4E9", "green": "#009E73", "yellow": "#F0E
 # -- Numba loops over the 702 goals -------------------------------------------------------------
 
 @nb.njit
-def _goal_ext(goals, mode, tau, xi, hn, hch, hnn, hlo, hcell, hshape, hstrides, ci, cp, cw, out):
+def _goal_ext(goals, planner, out):
     """External activity (Eq. 1) of each location goal into out (T, n_posture)."""
+    cols = planner.cols
     for t in range(goals.shape[0]):
-        l, _ = grid_nearest(goals[t], hn, hch, hnn, hlo, hcell, hshape, hstrides, np.inf)
-        a, b = ci[l], ci[l + 1]
-        activate_location(cp[a:b], cw[a:b], mode, tau, xi, out[t])
+        l, _ = index_nearest(goals[t], planner.hand_index)
+        a, b = cols.indptr[l], cols.indptr[l + 1]
+        activate_location(cols.posture[a:b], cols.weight[a:b], planner.activation, planner.tau, planner.xi, out[t])
 
 
 @nb.njit
@@ -90,10 +91,10 @@ def _count_active(act):
 
 
 @nb.njit
-def _plan_loop(goals, mode, tau, xi, gamma, inhibited, hand_grid, cols, grid, graph, act):
+def _plan_loop(goals, planner, act):
     fallbacks = 0
     for t in range(goals.shape[0]):
-        _, fb = plan(goals[t], 0, mode, tau, xi, gamma, inhibited, hand_grid, cols, grid, graph, act)
+        _, fb = plan(goals[t], 0, planner, act)
         fallbacks += fb
     return fallbacks
 
@@ -136,14 +137,13 @@ def planning_parts(model, mode: str, repeats: int) -> dict:
     machine disturbs little; plan() is called through a Numba loop of one goal, the cost of
     calling the loop at all subtracted)."""
     p = sr.ReachParams()
-    g = PlanningGraph.of(model)
+    g = model.planning_graph()
     _, goals = _goals(model)
     goals = np.ascontiguousarray(np.unique(goals, axis=0))
     n = g.n_nodes
     act = np.zeros(n)
-    code = MODE_CODES[mode]
-    su = _setup(model, mode, (), p)  # the arguments plan() takes, as run_batch gathers them
-    rest = (su.code, p.tau, p.xi, p.gamma, su.inhibited, su.hand_grid, su.cols, su.grid, su.graph, act)
+    su = prepare(model, mode, (), p)  # the Planner plan() reads, as run_batch gathers it
+    rest = (su.planner, act)
     _plan_loop(goals, *rest)
     reps = max(repeats, 10)
     # Per goal, less the cost of calling the loop at all (unboxing its arguments).
@@ -151,12 +151,13 @@ def planning_parts(model, mode: str, repeats: int) -> dict:
     t_plan = sum(max(best_of(lambda: _plan_loop(goals[k:k + 1], *rest), reps) - overhead, 0.0)
                  for k in range(goals.shape[0]))
     ext = np.zeros((goals.shape[0], n))
-    _goal_ext(goals, code, p.tau, p.xi, *_grid(model.location_net), *g.cols["hand"], ext)
+    _goal_ext(goals, su.planner, ext)
     inhibited = np.zeros(n, np.bool_)
-    propagate(ext[0], inhibited, g.in_indptr, g.in_src, p.gamma, act)
+    pg = g.arrays
+    propagate(ext[0], inhibited, pg.in_indptr, pg.in_src, p.gamma, act)
     t_prop, active = [], []
     for k in range(goals.shape[0]):
-        t_prop.append(best_of(lambda: propagate(ext[k], inhibited, g.in_indptr, g.in_src, p.gamma, act), reps))
+        t_prop.append(best_of(lambda: propagate(ext[k], inhibited, pg.in_indptr, pg.in_src, p.gamma, act), reps))
         active.append(_count_active(act))
     return {"distinct_goals": int(goals.shape[0]), "plan_s_per_goal": t_plan / goals.shape[0],
             "propagate_s_per_goal": float(np.mean(t_prop)),

@@ -133,7 +133,7 @@ REACH_RANGES = {
 INTEGER_FIELDS = {"max_weights", "extra_transitions", "max_edge_steps", "step_cap", "approach_steps"}
 LEARNING_CHOICES = {"decay_count": ("trace", "updates"), "location_activity": ("winner", "trace")}
 REACH_CHOICES = {"stop_rule": ("global", "local"), "transition": ("distance", "nnem"), "motor": ("code", "node"),
-                 "obstacle_rule": ("points", "segments")}
+                 "obstacle_rule": ("points", "segments"), "controller": ("graph", "approach")}
 WRONG_TYPES = (True, False, "0.1", None, NAN, INF, -INF, [0.1])
 
 
@@ -348,7 +348,7 @@ REACH_CASES = {
     "noise seed text": (lambda m: m.reach(START, TARGET, seed="one"), ("seed", "'one'")),
     # batches
     "batch goal kind XYZ": (lambda m: run_batch(m, np.zeros((2, 3)), np.zeros((2, 2)), "XYZ"),
-                            ("goal_kind must be 'location' or 'posture'", "'XYZ'")),
+                            ("goal_kind must be one of 'location', 'posture'", "'XYZ'")),
     "batch starts of a 2-joint arm": (lambda m: run_batch(m, np.zeros((2, 2)), np.zeros((2, 2)), "location"),
                                       ("3 joint angles", "(2, 2)")),
     "batch one start, not a batch": (lambda m: run_batch(m, np.zeros(3), np.zeros((1, 2)), "location"),

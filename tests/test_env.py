@@ -272,7 +272,7 @@ def test_reset_options_obstacles_hold_for_one_episode():
 
 @pytest.mark.parametrize("options, fragment", [
     ({"target": [3.0, 0.0]}, "outside the workspace"),
-    ({"target": [1.0]}, "two finite numbers"),
+    ({"target": [1.0]}, "two numbers"),
     ({"start": [0.0, 0.0]}, "3 joint angles"),
     ({"start": [4.0, 0.0, 0.0]}, "outside the joint limits"),
     ({"start": [0.0, 0.0, 0.0], "obstacles": [(1.0, -0.1, 1.2, 0.1)]}, "covers the start"),

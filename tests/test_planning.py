@@ -16,6 +16,7 @@ from surereach import planning
 from surereach.arm import arm_hits, obstacles_array
 from surereach.evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
 from surereach.planning import MODE_CODES, PlanningGraph, activate_location, obstacle_inhibition, propagate
+from surereach.validation import check_target
 
 # --------------------------------------------------------------------------------------
 # twins
@@ -199,7 +200,7 @@ def test_propagate_chain_is_geometric_and_respects_direction():
 
 def test_propagate_on_learned_posture_graph():
     model = model_20k()
-    g = PlanningGraph.of(model)
+    g = model.planning_graph()
     edges = model.posture_net.edges.astype(np.int64)
     rng = np.random.default_rng(7)
     n = g.n_nodes
@@ -209,7 +210,7 @@ def test_propagate_on_learned_posture_graph():
         a_ext[src] = 1.0 + 0.3 * rng.random(src.size)
         inhibited = rng.random(n) < (0.0, 0.05, 0.2, 0.5)[trial]
         act = np.zeros(n)
-        propagate(a_ext, inhibited, g.in_indptr, g.in_src, 0.7, act)
+        propagate(a_ext, inhibited, g.arrays.in_indptr, g.arrays.in_src, 0.7, act)
         twin = propagate_twin(a_ext, inhibited, edges, 0.7)
         np.testing.assert_allclose(act, twin, rtol=1e-12, atol=0)
         assert np.all(act[inhibited] == 0)
@@ -266,7 +267,7 @@ def test_std_falls_back_to_strongest_when_no_weight_reaches_tau():
 @pytest.mark.parametrize("mode", ["STD", "1ACT", "ALLACT", "NNEM"])
 def test_activate_location_equals_twin_on_learned_mapping(mode):
     model = model_20k()
-    g = PlanningGraph.of(model)
+    g = model.planning_graph()
     n_l = model.location_net.n_nodes
     W = model.mappings["hand"].dense(n_l)
     indptr, p_idx, w = g.cols["hand"]
@@ -290,7 +291,7 @@ def test_activate_location_equals_twin_on_learned_mapping(mode):
 def test_mode_sizes_are_ordered_on_learned_mapping():
     """1ACT's goal set is one node, inside STD's, inside ALLACT's (for every location node)."""
     model = model_20k()
-    g = PlanningGraph.of(model)
+    g = model.planning_graph()
     indptr, p_idx, w = g.cols["hand"]
     for l in range(model.location_net.n_nodes):
         sl = slice(indptr[l], indptr[l + 1])
@@ -322,26 +323,26 @@ def test_planning_graph_csr_matches_edges(which):
     assert E.shape[0] > n                     # a connected-looking graph, not a trivial one
     index = {(int(u), int(v)): k for k, (u, v) in enumerate(E)}
     assert len(index) == E.shape[0]           # TGNG edges are unique
-    for arr in (g.out_indptr, g.in_indptr):
+    for arr in (g.arrays.out_indptr, g.arrays.in_indptr):
         assert arr[0] == 0 and arr[-1] == E.shape[0] and np.all(np.diff(arr) >= 0)
-    assert g.out_dst.shape == g.in_src.shape == (E.shape[0],)
-    assert g.out_code.shape == codes.shape and g.out_len.shape == (E.shape[0],)
+    assert g.arrays.out_dst.shape == g.arrays.in_src.shape == (E.shape[0],)
+    assert g.arrays.out_code.shape == codes.shape and g.arrays.out_len.shape == (E.shape[0],)
     for v in range(n):
-        sl = slice(g.out_indptr[v], g.out_indptr[v + 1])
-        dst = g.out_dst[sl]
+        sl = slice(g.arrays.out_indptr[v], g.arrays.out_indptr[v + 1])
+        dst = g.arrays.out_dst[sl]
         np.testing.assert_array_equal(dst, np.sort(E[E[:, 0] == v, 1]))
         np.testing.assert_array_equal(dst, net.neighbours(v))
         for k, q in zip(range(sl.start, sl.stop), dst):
             e = index[(v, int(q))]
-            np.testing.assert_array_equal(g.out_code[k], codes[e])
-            np.testing.assert_allclose(g.out_len[k], np.linalg.norm(net.nodes[q] - net.nodes[v]), rtol=1e-12)
-        src = g.in_src[g.in_indptr[v]:g.in_indptr[v + 1]]
+            np.testing.assert_array_equal(g.arrays.out_code[k], codes[e])
+            np.testing.assert_allclose(g.arrays.out_len[k], np.linalg.norm(net.nodes[q] - net.nodes[v]), rtol=1e-12)
+        src = g.arrays.in_src[g.arrays.in_indptr[v]:g.arrays.in_indptr[v + 1]]
         np.testing.assert_array_equal(src, np.sort(E[E[:, 1] == v, 0]))
 
 
 def test_planning_graph_columns_match_dense_mapping():
     model = model_20k()
-    g = PlanningGraph.of(model)
+    g = model.planning_graph()
     assert set(g.cols) == set(model.location_nets)
     for name, net in model.location_nets.items():
         n_l = net.n_nodes
@@ -361,13 +362,13 @@ def test_planning_graph_columns_match_dense_mapping():
 
 def test_planning_graph_cache_follows_learning():
     model = sr.learn(steps=3_000, seed=5, progress=False)
-    g1 = PlanningGraph.of(model)
-    assert PlanningGraph.of(model) is g1
+    g1 = model.planning_graph()
+    assert model.planning_graph() is g1
     model.learn_more(3_000)
-    g2 = PlanningGraph.of(model)
+    g2 = model.planning_graph()
     assert g2 is not g1
     assert g2.n_nodes == model.posture_net.n_nodes
-    assert g2.out_indptr[-1] == model.posture_net.n_edges
+    assert g2.arrays.out_indptr[-1] == model.posture_net.n_edges
 
 
 # --------------------------------------------------------------------------------------
@@ -409,7 +410,7 @@ def predicted_arm_twin(model):
        second=st.booleans(), tau=st.floats(0.01, 0.6), margin=st.floats(0.0, 0.4))
 def test_obstacle_inhibition_equals_twin(cx, cy, wx, wy, second, tau, margin):
     model = model_20k()
-    g = PlanningGraph.of(model)
+    g = model.planning_graph()
     rects = [(cx - wx / 2, cy - wy / 2, cx + wx / 2, cy + wy / 2)]
     if second:
         rects.append((-cy - wy / 2, cx - wx / 2, -cy + wy / 2, cx + wx / 2))
@@ -428,7 +429,7 @@ def test_segment_rule_adds_the_predicted_arms_that_meet_an_obstacle(cx, cy, size
     if not _has_rules():
         pytest.skip("obstacle_inhibition has no rule parameter")
     model = model_20k()
-    g = PlanningGraph.of(model)
+    g = model.planning_graph()
     rect = (cx - size / 2, cy - size / 2, cx + size / 2, cy + size / 2)
     seg = inhibit(model, g, [rect], tau, margin, "segments")
     pts_rule = inhibition_twin(model, [rect], tau, margin)
@@ -440,7 +441,7 @@ def test_segment_rule_adds_the_predicted_arms_that_meet_an_obstacle(cx, cy, size
 
 def test_obstacle_inhibition_fig3_and_edge_cases():
     model = model_20k()
-    g = PlanningGraph.of(model)
+    g = model.planning_graph()
     assert not inhibit(model, g, [], 0.15, 0.1).any()
     inh = inhibit(model, g, FIG3_OBSTACLES, 0.15, 0.1)
     np.testing.assert_array_equal(inh, inhibition_twin(model, FIG3_OBSTACLES, 0.15, 0.1))
@@ -465,8 +466,8 @@ def test_obstacle_inhibition_fig3_and_edge_cases():
 
 def test_check_target():
     arm = sr.PlanarArm()
-    np.testing.assert_array_equal(planning.check_target(arm, [arm.reach, 0.0]), [arm.reach, 0.0])
+    np.testing.assert_array_equal(check_target(arm.reach, [arm.reach, 0.0]), [arm.reach, 0.0])
     for bad, msg in [([arm.reach + 0.1, 0.0], "outside the workspace"), ([np.nan, 0.0], "finite"),
                      ([0.0, np.inf], "finite"), ([1.0, 0.0, 0.0], "two numbers"), ("ab", "two numbers")]:
         with pytest.raises(sr.SurereachError, match=msg):
-            planning.check_target(arm, bad)
+            check_target(arm.reach, bad)

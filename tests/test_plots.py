@@ -12,7 +12,6 @@ import surereach as sr
 from surereach import plots
 from surereach.cli import main
 from surereach.evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
-from surereach.planning import PlanningGraph
 
 TARGET = list(FIG3_TARGET)
 START = list(FIG3_START)
@@ -108,7 +107,7 @@ def test_goal_set_is_what_planning_activates(model):
     allact = plots._goal_activation(model, TARGET, "ALLACT")
     l_star = std["location_node"]
     assert l_star == int(np.argmin(np.linalg.norm(model.location_net.nodes - TARGET, axis=1)))
-    indptr, col_p, col_w = PlanningGraph.of(model).cols["hand"]
+    indptr, col_p, col_w = model.planning_graph().cols["hand"]
     column = dict(zip(col_p[indptr[l_star]:indptr[l_star + 1]], col_w[indptr[l_star]:indptr[l_star + 1]]))
     assert set(allact["nodes"].tolist()) == set(column)
     if not std["fallback"]:

@@ -11,7 +11,8 @@ clear_stale_numba_cache()
 
 from .arm import Obstacle, PlanarArm  # noqa: E402
 from .body import BodyModel, learn  # noqa: E402
-from .control import REASONS, Trajectory  # noqa: E402
+from .control import Trajectory  # noqa: E402
+from .simulator import REASONS  # noqa: E402
 from .evaluation import PAPER_TABLE1, evaluate, evaluate_all, start_goal_set  # noqa: E402
 from .errors import SurereachError  # noqa: E402
 from .params import MODES, LearningParams, ReachParams  # noqa: E402

@@ -1,10 +1,14 @@
 """Guard against stale Numba caches.
 
-Numba keys a cached kernel on its own source file only: a kernel in control.py that
-inlines one from planning.py keeps the old machine code after planning.py changes
-(seen in development). We stamp each cache folder of the package with a hash of all
-its sources and clear the cached kernels there whenever that hash changes. An
+Numba keys a cached kernel on its own source file only: a kernel in simulator.py that
+calls one from planning.py or a controller keeps the old machine code after that file
+changes (seen in development). We stamp each cache folder of the package with a hash of
+all its sources and clear the cached kernels there whenever that hash changes. An
 installed release never changes, so there this costs one small file read.
+
+A controller registered from outside the package (surereach.controllers.register) is
+guarded the same way: its kernels' source files are hashed, and the loops of
+simulator.py, which embed them, are cleared when that hash changes.
 """
 
 from __future__ import annotations
@@ -13,31 +17,56 @@ import hashlib
 import os
 from pathlib import Path
 
+_HERE = Path(__file__).resolve().parent
 
-def _cache_dirs(here: Path) -> list[Path]:
-    dirs = [here / "__pycache__"]
+
+def _package_dirs() -> list[Path]:
+    return [_HERE] + sorted(p for p in _HERE.iterdir() if p.is_dir() and (p / "__init__.py").is_file())
+
+
+def _cache_dirs(pkg_dirs: list[Path]) -> list[Path]:
+    dirs = [d / "__pycache__" for d in pkg_dirs]
     user = os.environ.get("NUMBA_CACHE_DIR")
     if user and Path(user).is_dir():
         # Numba names these "<package dir name>_<hash of its path>".
-        dirs += [d for d in Path(user).glob(f"{here.name}_*") if d.is_dir()]
+        for d in pkg_dirs:
+            dirs += [c for c in Path(user).glob(f"{d.name}_*") if c.is_dir()]
     return dirs
 
 
-def clear_stale_numba_cache() -> None:
-    here = Path(__file__).resolve().parent
+def _digest(files) -> str:
     h = hashlib.sha256()
-    for src in sorted(here.glob("*.py")):
-        h.update(src.name.encode())
-        h.update(src.read_bytes())
-    digest = h.hexdigest()
-    for d in _cache_dirs(here):
-        stamp = d / "surereach-sources.sha256"
+    for src in files:
+        h.update(str(src.name).encode())
+        h.update(Path(src).read_bytes())
+    return h.hexdigest()
+
+
+def _refresh(dirs: list[Path], stamp_name: str, digest: str, pattern: str) -> None:
+    for d in dirs:
+        stamp = d / stamp_name
         try:
             if stamp.is_file() and stamp.read_text() == digest:
                 continue
-            for f in list(d.glob("*.nbi")) + list(d.glob("*.nbc")):
+            for f in list(d.glob(pattern + ".nbi")) + list(d.glob(pattern + ".nbc")):
                 f.unlink(missing_ok=True)
             d.mkdir(parents=True, exist_ok=True)
             stamp.write_text(digest)
         except OSError:
             pass  # a read-only install caches nothing here, so nothing can go stale
+
+
+def clear_stale_numba_cache() -> None:
+    pkg = _package_dirs()
+    digest = _digest(sorted(f for d in pkg for f in d.glob("*.py")))
+    _refresh(_cache_dirs(pkg), "surereach-sources.sha256", digest, "*")
+
+
+def stamp_kernels(name: str, source_files) -> None:
+    """Clear the cached simulator loops when the sources of controller `name` changed."""
+    files = sorted({Path(f).resolve() for f in source_files if f})
+    try:
+        digest = _digest(files)
+    except OSError:
+        return  # kernels without a readable source file (an interactive session) are not cached
+    _refresh(_cache_dirs([_HERE]), f"controller-{name}.sha256", digest, "simulator.*")

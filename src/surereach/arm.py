@@ -17,14 +17,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Iterable, Sequence
+from typing import Iterable, NamedTuple, Sequence
 
 import numba as nb
 import numpy as np
 
 from .errors import SurereachError
 
-__all__ = ["PlanarArm", "Obstacle"]
+__all__ = ["PlanarArm", "Obstacle", "ArmSpec"]
 
 # The calibrated default arm (module docstring). surereach 0.1 had 1.0/0.8/0.6, +-3.0 rad,
 # 0.1 rad and 0.005 rad; its model files carry their arm and still load as they were.
@@ -196,6 +196,21 @@ def _as_float_array(name: str, value, shape: tuple[int, ...] | None = None) -> n
     return a
 
 
+class ArmSpec(NamedTuple):
+    """What the kernels read of an arm (built by :meth:`PlanarArm.spec`)."""
+
+    lengths: np.ndarray
+    """Segment lengths (n_joints,), base to hand."""
+    lo: np.ndarray
+    """Lower joint limits (n_joints,)."""
+    hi: np.ndarray
+    """Upper joint limits (n_joints,)."""
+    max_step: np.ndarray
+    """Largest change of each joint per step (n_joints,)."""
+    noise: float
+    """Standard deviation of the motor noise."""
+
+
 class PlanarArm:
     """A kinematic planar arm with any number of segments.
 
@@ -279,6 +294,12 @@ class PlanarArm:
     def __repr__(self) -> str:
         return (f"PlanarArm(lengths={self.lengths.tolist()}, joint_limits={self.joint_limits.tolist()}, "
                 f"max_step={self.max_step.tolist()}, noise={self.noise})")
+
+    def spec(self) -> ArmSpec:
+        """The arm as the kernels read it."""
+        lim = self.joint_limits
+        return ArmSpec(self.lengths, np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1]),
+                       self.max_step, self.noise)
 
     # -- kinematics --------------------------------------------------------------------
     def check_postures(self, postures, name: str = "posture") -> np.ndarray:

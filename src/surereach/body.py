@@ -77,6 +77,7 @@ class BodyModel:
         self._trace = ActivityTrace(p.lam, p.trace_cutoff, p.trace_length)
         self._location_traces = {name: ActivityTrace(p.lam, p.trace_cutoff, p.trace_length)
                                  for name in self.arm.point_names}
+        self._planning = None
 
     # -- learning ----------------------------------------------------------------------
     @property
@@ -126,7 +127,16 @@ class BodyModel:
                 bar.close()
         return self
 
+    def planning_graph(self):
+        """The posture graph and mappings as planning and the controllers read them
+        (a :class:`surereach.planning.PlanningGraph`), built once per learning state."""
+        if self._planning is None:
+            from .planning import PlanningGraph
+            self._planning = PlanningGraph(self)
+        return self._planning
+
     def _learn_chunk(self, n: int) -> None:
+        self._planning = None
         postures, commands = self._babbler.run(n)
         points = self.arm.forward(postures)
         wp = self.posture_net.partial_fit(postures, commands)
@@ -143,7 +153,7 @@ class BodyModel:
             m.update(trace, loc)
         self.steps += n
 
-    # -- reaching (Sec. 2.2; the machinery lives in control.py) ---------------------------
+    # -- reaching (Sec. 2.2; control.py, simulator.py and controllers/) -------------------
     def reach(self, start_posture, target_xy, mode: str = "STD", obstacles=(), params=None, seed: int = 0):
         """Reach for a hand location target; returns a :class:`surereach.Trajectory`."""
         from .control import reach
@@ -156,8 +166,8 @@ class BodyModel:
         return reach_posture(self, start_posture, goal_posture, mode, obstacles, params, seed)
 
     def policy(self, mode: str = "STD", params=None, obstacles=()):
-        """The learned controller as a callable obs -> action (see :class:`surereach.control.ReachPolicy`)."""
-        from .control import ReachPolicy
+        """The learned controller as a callable obs -> action (see :class:`surereach.policy.ReachPolicy`)."""
+        from .policy import ReachPolicy
         return ReachPolicy(self, mode, params, obstacles)
 
     # -- description -------------------------------------------------------------------
@@ -302,6 +312,7 @@ class BodyModel:
         return model
 
     def _set_arrays(self, arrays: dict[str, np.ndarray]) -> None:
+        self._planning = None
         p, nj = self.params, self.arm.n_joints
         sub = lambda prefix: {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
         self.posture_net = TGNG.from_arrays(sub("posture/"), nj, p.theta_p, p.eps_p, self.arm.joint_limits, nj)

@@ -58,8 +58,10 @@ from gymnasium import spaces
 from gymnasium.core import Env
 from gymnasium.envs.registration import register, registry
 
-from .arm import PlanarArm, arm_hits, arm_step, forward_one, obstacles_array
+from .arm import PlanarArm, arm_hits, forward_one, obstacles_array
 from .errors import SurereachError
+from .simulator import plant_move
+from .validation import Interval, check_int, check_target
 
 __all__ = ["PlanarReachEnv", "ENV_ID", "register_envs"]
 
@@ -96,21 +98,14 @@ class PlanarReachEnv(Env):
             arm = PlanarArm()
         if not isinstance(arm, PlanarArm):
             raise SurereachError(f"arm must be a PlanarArm, got {type(arm).__name__}")
-        if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not (
-                math.isfinite(tolerance) and tolerance > 0):
-            raise SurereachError(f"tolerance must be a positive number, got {tolerance!r}")
-        if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
-            raise SurereachError(f"max_steps must be a positive integer, got {max_steps!r}")
-        if collision_penalty is not None and (
-                isinstance(collision_penalty, bool) or not isinstance(collision_penalty, (int, float))
-                or not math.isfinite(collision_penalty) or collision_penalty < 0):
-            raise SurereachError(f"collision_penalty must be None or a non-negative number, got {collision_penalty!r}")
+        tolerance = Interval(0.0, math.inf, "neither").check("tolerance", tolerance)
+        max_steps = check_int("max_steps", max_steps, 1)
+        if collision_penalty is not None:
+            collision_penalty = Interval(0.0, math.inf, "left").check("collision_penalty", collision_penalty)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise SurereachError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
                                  f"got {render_mode!r}")
-        if isinstance(render_size, bool) or not isinstance(render_size, (int, np.integer)) or not (
-                32 <= render_size <= 4096):
-            raise SurereachError(f"render_size must be an integer from 32 to 4096 (pixels), got {render_size!r}")
+        render_size = Interval(32, 4096, integer=True, hint=" (pixels)").check("render_size", render_size)
         self.arm = arm
         self.tolerance = float(tolerance)
         self.max_steps = int(max_steps)
@@ -120,12 +115,11 @@ class PlanarReachEnv(Env):
         self.default_obstacles = obstacles_array(obstacles)
 
         nj = arm.n_joints
-        self._lo = np.ascontiguousarray(arm.joint_limits[:, 0])
-        self._hi = np.ascontiguousarray(arm.joint_limits[:, 1])
-        self._max_step = np.ascontiguousarray(arm.max_step)
+        self._spec = arm.spec()
+        self._max_step = self._spec.max_step
         r = arm.reach
-        low = np.concatenate([self._lo, [-r, -r, -r, -r]]).astype(np.float32)
-        high = np.concatenate([self._hi, [r, r, r, r]]).astype(np.float32)
+        low = np.concatenate([self._spec.lo, [-r, -r, -r, -r]]).astype(np.float32)
+        high = np.concatenate([self._spec.hi, [r, r, r, r]]).astype(np.float32)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(nj,), dtype=np.float32)
 
@@ -216,15 +210,7 @@ class PlanarReachEnv(Env):
         self._q = np.array(q, dtype=np.float64)
         forward_one(self._q, self.arm.lengths, self._pts)
         if options.get("target") is not None:
-            try:
-                t = np.array(options["target"], dtype=np.float64)
-            except (TypeError, ValueError) as exc:
-                raise SurereachError(f"target must be two numbers (x, y), got {options['target']!r}") from exc
-            if t.shape != (2,) or not np.all(np.isfinite(t)):
-                raise SurereachError(f"target must be two finite numbers (x, y), got {options['target']!r}")
-            if math.hypot(*t) > self.arm.reach + 1e-9:
-                raise SurereachError(f"target {t.tolist()} is outside the workspace: the arm reaches at most "
-                                     f"{self.arm.reach:g} from its base at (0, 0)")
+            t = check_target(self.arm.reach, options["target"])
             self._target = t
         else:
             for _ in range(1000):
@@ -245,16 +231,11 @@ class PlanarReachEnv(Env):
         command = np.clip(a, -1.0, 1.0) * self._max_step
         if self.arm.noise > 0:
             self._noise = self.np_random.standard_normal(self.arm.n_joints) * self.arm.noise
-        self._qp[:] = self._q
-        arm_step(self._q, command, self._noise, self._lo, self._hi, self._max_step)
-        forward_one(self._q, self.arm.lengths, self._pts)
         self._steps += 1
         terminated = False
-        if self._rects.shape[0] and arm_hits(self._pts, self._rects):
-            # The simulator refuses a movement into an obstacle: the arm stays where it
-            # was and the episode ends (as surereach.control's reaching loop does).
-            self._q[:] = self._qp
-            forward_one(self._q, self.arm.lengths, self._pts)
+        # The plant of surereach's own reaching loop: a movement into an obstacle is
+        # refused (the arm stays where it was) and the episode ends.
+        if plant_move(self._q, self._qp, command, self._noise, self._spec, self._rects, self._pts):
             self._collided = True
             terminated = True
         d = self._hand_distance()

@@ -196,6 +196,23 @@ class HebbianMapping:
             self._csc = (indptr, p[order].astype(np.int64), w[order])
         return self._csc
 
+    def strongest(self, n_posture: int) -> tuple[np.ndarray, np.ndarray]:
+        """Each posture node's strongest location node (n_posture,) and whether the node
+        has any weight (where it has none, the location index is 0)."""
+        used = np.arange(self.max_weights)[None, :] < self.n_used[:n_posture, None]
+        k = np.argmax(np.where(used, self.slot_w[:n_posture], -1.0), axis=1)
+        l = self.slot_l[:n_posture][np.arange(n_posture), k]
+        return np.maximum(l, 0), self.n_used[:n_posture] > 0
+
+    def weighted_mean(self, X: np.ndarray, n_posture: int) -> np.ndarray:
+        """For each posture node, the weight-averaged row of X (n_location, k) over the
+        location nodes it keeps a weight for; NaN for a node without weights."""
+        used = np.arange(self.max_weights)[None, :] < self.n_used[:n_posture, None]
+        w = np.where(used, self.slot_w[:n_posture], 0.0)
+        rows = X[np.maximum(self.slot_l[:n_posture], 0)]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return (w[:, :, None] * rows).sum(axis=1) / w.sum(axis=1)[:, None]
+
     def dense(self, n_location: int) -> np.ndarray:
         """The full weight matrix (n_posture, n_location); for small models and tests."""
         W = np.zeros((self.n_posture, n_location))

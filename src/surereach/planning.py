@@ -20,15 +20,94 @@ A posture goal activates the posture node nearest the goal posture (a_ext = 1 + 
 
 from __future__ import annotations
 
+from enum import IntEnum
+from typing import NamedTuple
+
 import numba as nb
 import numpy as np
 
 from .arm import arm_hits, obstacles_array
 from .errors import SurereachError
+from .tgng import GridIndex, index_nearest
 
-__all__ = ["PlanningGraph", "propagate", "activate_location", "obstacle_inhibition"]
+__all__ = ["PlanningGraph", "PostureGraph", "MappingColumns", "Planner", "GoalKind", "Activation", "plan",
+           "propagate", "activate_location", "obstacle_inhibition"]
 
-MODE_CODES = {"STD": 0, "1ACT": 1, "ALLACT": 2, "NNEM": 0}
+
+class GoalKind(IntEnum):
+    """What a reaching goal is: a hand location (x, y) or a posture (joint angles)."""
+
+    LOCATION = 0
+    POSTURE = 1
+
+    @property
+    def label(self) -> str:
+        return self.name.lower()
+
+
+class Activation(IntEnum):
+    """Which posture nodes a location target activates (Eq. 1, Table 1)."""
+
+    THRESHOLD = 0
+    """STD and NNEM: weights >= tau, or the strongest alone (a fallback)."""
+    STRONGEST = 1
+    """1ACT: the strongest weight only."""
+    CONNECTED = 2
+    """ALLACT: every weight kept."""
+
+
+MODE_CODES = {"STD": Activation.THRESHOLD, "1ACT": Activation.STRONGEST, "ALLACT": Activation.CONNECTED,
+              "NNEM": Activation.THRESHOLD}
+"""The goal activation of each Table 1 configuration (NNEM differs in its transitions)."""
+
+
+class PostureGraph(NamedTuple):
+    """The posture graph as kernels read it (CSR in both directions; built by PlanningGraph)."""
+
+    out_indptr: np.ndarray
+    """Edges out of node v are out_indptr[v]:out_indptr[v + 1] (n_nodes + 1,)."""
+    out_dst: np.ndarray
+    """Target of each out-edge, sorted by target within a node."""
+    out_code: np.ndarray
+    """Mean motor command of each out-edge (n_edges, n_joints)."""
+    out_len: np.ndarray
+    """Length d of each out-edge (posture space)."""
+    in_indptr: np.ndarray
+    """Edges into node v are in_indptr[v]:in_indptr[v + 1]."""
+    in_src: np.ndarray
+    """Source of each in-edge, for propagation."""
+    expected_hand: np.ndarray
+    """Where the mapping expects each node's hand (n_nodes, 2); NaN without weights."""
+
+
+class MappingColumns(NamedTuple):
+    """One location space's mapping by location node (CSC), strongest weight first."""
+
+    indptr: np.ndarray
+    """Weights of location node l are indptr[l]:indptr[l + 1]."""
+    posture: np.ndarray
+    """Posture node of each weight."""
+    weight: np.ndarray
+    """The weight w[p, l]."""
+
+
+class Planner(NamedTuple):
+    """What goal activation and propagation read (built once per reaching call)."""
+
+    activation: int
+    """An Activation."""
+    tau: float
+    xi: float
+    gamma: float
+    inhibited: np.ndarray
+    """Posture nodes obstacles inhibit (n_nodes,) bool."""
+    hand_index: GridIndex
+    """The hand location network's nodes and nearest-node grid."""
+    cols: MappingColumns
+    """The hand mapping by location node."""
+    index: GridIndex
+    """The posture network's nodes and nearest-node grid."""
+    graph: PostureGraph
 
 
 @nb.njit(cache=True)
@@ -37,12 +116,12 @@ def activate_location(col_p, col_w, mode, tau, xi, a_ext):
     first) into a_ext (zeros on entry). Returns True when STD fell back to the strongest."""
     if col_p.shape[0] == 0:
         return True
-    if mode == 1:
+    if mode == Activation.STRONGEST:
         a_ext[col_p[0]] = col_w[0] * xi + 1.0
         return False
     fallback = True
     for k in range(col_p.shape[0]):
-        if mode == 2 or col_w[k] >= tau:
+        if mode == Activation.CONNECTED or col_w[k] >= tau:
             a_ext[col_p[k]] = col_w[k] * xi + 1.0
             fallback = False
     if fallback:
@@ -165,13 +244,33 @@ def _propagate_dijkstra(a_ext, inhibited, in_indptr, in_src, gamma, act):
                 size = _heap_push(keys, vals, size, b, p)
 
 
-class PlanningGraph:
-    """The posture graph in the arrays planning and control read (CSR, both directions).
+@nb.njit(cache=True)
+def plan(goal, goal_kind, planner, act):
+    """Goal activation and propagation for one goal into act. Returns (goal_node, fallback):
+    the goal node of a posture goal (-1 for a location goal), and whether STD fell back."""
+    a_ext = np.zeros(act.shape[0])
+    fallback = False
+    goal_node = -1
+    if goal_kind == GoalKind.LOCATION:
+        l, _ = index_nearest(goal, planner.hand_index)
+        cols = planner.cols
+        a, b = cols.indptr[l], cols.indptr[l + 1]
+        fallback = activate_location(cols.posture[a:b], cols.weight[a:b], planner.activation, planner.tau,
+                                     planner.xi, a_ext)
+    else:
+        goal_node, _ = index_nearest(goal, planner.index)
+        a_ext[goal_node] = 1.0 + planner.xi
+    propagate(a_ext, planner.inhibited, planner.graph.in_indptr, planner.graph.in_src, planner.gamma, act)
+    return goal_node, fallback
 
-    out_*: for node v, edges v -> out_dst[out_indptr[v]:out_indptr[v+1]] (sorted by
-    target), with motor codes out_code and lengths out_len. in_*: the sources of the
-    edges into each node, for propagation. cols: each location space's mapping by
-    location node (CSC), strongest weight first.
+
+class PlanningGraph:
+    """The posture graph and the mappings in the arrays planning and control read.
+
+    `arrays` is the PostureGraph (CSR, both directions: out-edges sorted by target, with
+    motor codes and lengths; in-edges for propagation); `cols` each location space's
+    mapping by location node (MappingColumns). Built by :meth:`BodyModel.planning_graph`,
+    which keeps it until the model learns again.
     """
 
     def __init__(self, model) -> None:
@@ -180,26 +279,18 @@ class PlanningGraph:
         e = net.edges.astype(np.int64)
         order = np.lexsort((e[:, 1], e[:, 0]))
         self.n_nodes = n
-        self.out_dst = np.ascontiguousarray(e[order, 1])
-        self.out_code = np.ascontiguousarray(net.motor_codes[order])
-        self.out_len = np.ascontiguousarray(net.edge_lengths[order])
-        self.out_indptr = np.zeros(n + 1, np.int64)
-        np.cumsum(np.bincount(e[:, 0], minlength=n), out=self.out_indptr[1:])
+        out_indptr = np.zeros(n + 1, np.int64)
+        np.cumsum(np.bincount(e[:, 0], minlength=n), out=out_indptr[1:])
         order_in = np.lexsort((e[:, 0], e[:, 1]))
-        self.in_src = np.ascontiguousarray(e[order_in, 0])
-        self.in_indptr = np.zeros(n + 1, np.int64)
-        np.cumsum(np.bincount(e[:, 1], minlength=n), out=self.in_indptr[1:])
-        self.cols = {name: m.by_location(model.location_nets[name].n_nodes) for name, m in model.mappings.items()}
-        self.expected_hand = expected_locations(model, "hand")
-
-    @classmethod
-    def of(cls, model) -> "PlanningGraph":
-        """The model's planning graph, built once per learning state."""
-        cached = getattr(model, "_planning_graph", None)
-        if cached is None or cached[0] != model.steps:
-            cached = (model.steps, cls(model))
-            model._planning_graph = cached
-        return cached[1]
+        in_indptr = np.zeros(n + 1, np.int64)
+        np.cumsum(np.bincount(e[:, 1], minlength=n), out=in_indptr[1:])
+        self.cols = {name: MappingColumns(*m.by_location(model.location_nets[name].n_nodes))
+                     for name, m in model.mappings.items()}
+        self.arrays = PostureGraph(
+            out_indptr=out_indptr, out_dst=np.ascontiguousarray(e[order, 1]),
+            out_code=np.ascontiguousarray(net.motor_codes[order]),
+            out_len=np.ascontiguousarray(net.edge_lengths[order]), in_indptr=in_indptr,
+            in_src=np.ascontiguousarray(e[order_in, 0]), expected_hand=expected_locations(model, "hand"))
 
 
 @nb.njit(cache=True)
@@ -221,13 +312,9 @@ def predicted_points(model) -> tuple[np.ndarray, np.ndarray]:
     points = np.zeros((n, len(names), 2))
     known = np.ones(n, np.bool_)
     for s, name in enumerate(names):
-        m = model.mappings[name]
-        used = np.arange(m.max_weights)[None, :] < m.n_used[:n, None]
-        w = np.where(used, m.slot_w[:n], -1.0)
-        k = np.argmax(w, axis=1)
-        known &= m.n_used[:n] > 0
-        l = m.slot_l[:n][np.arange(n), k]
-        points[:, s] = model.location_nets[name].nodes[np.maximum(l, 0)]
+        l, has = model.mappings[name].strongest(n)
+        known &= has
+        points[:, s] = model.location_nets[name].nodes[l]
     return points, known
 
 
@@ -235,14 +322,7 @@ def expected_locations(model, name: str = "hand") -> np.ndarray:
     """Where each posture node puts a point of the arm, as the mapping knows it: the
     weight-averaged position of the location nodes it maps to (n_posture, 2); NaN for a
     node without weights. Learned data only, used by the approach phase."""
-    m = model.mappings[name]
-    n = model.posture_net.n_nodes
-    used = np.arange(m.max_weights)[None, :] < m.n_used[:n, None]
-    w = np.where(used, m.slot_w[:n], 0.0)
-    X = model.location_nets[name].nodes[np.maximum(m.slot_l[:n], 0)]
-    total = w.sum(axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return (w[:, :, None] * X).sum(axis=1) / total[:, None]
+    return model.mappings[name].weighted_mean(model.location_nets[name].nodes, model.posture_net.n_nodes)
 
 
 def obstacle_inhibition(model, graph: PlanningGraph, obstacles, tau: float, margin: float,
@@ -275,19 +355,3 @@ def obstacle_inhibition(model, graph: PlanningGraph, obstacles, tau: float, marg
         grown = rects + np.array([-margin, -margin, margin, margin])
         inhibited |= _predicted_hits(points, known, grown)
     return inhibited
-
-
-def check_target(arm, target) -> np.ndarray:
-    """A location target as a finite (2,) array inside the arm's reach."""
-    try:
-        x = np.array(target, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise SurereachError(f"target must be two numbers (x, y), got {target!r}") from exc
-    if x.shape != (2,):
-        raise SurereachError(f"target must be two numbers (x, y), got shape {x.shape}")
-    if not np.all(np.isfinite(x)):
-        raise SurereachError(f"target must be finite, got {target!r}")
-    if np.hypot(*x) > arm.reach + 1e-9:
-        raise SurereachError(f"target {x.tolist()} is outside the workspace: the arm reaches at most "
-                             f"{arm.reach:g} from its base at (0, 0)")
-    return x

@@ -214,23 +214,25 @@ def _goal_activation(model, target, mode: str = "STD", params=None, obstacles=()
     (STD found no weight >= tau and fell back to the strongest node), inhibited (posture
     nodes that obstacles inhibit), the PlanningGraph, mode and ReachParams.
     """
-    from .control import _setup
-    from .planning import PlanningGraph, activate_location, check_target
+    from .control import prepare
+    from .planning import activate_location
+    from .validation import check_target
 
-    su = _setup(model, mode, obstacles, params)
-    target = check_target(model.arm, target)
-    graph = PlanningGraph.of(model)
+    su = prepare(model, mode, obstacles, params)
+    target = check_target(model.arm.reach, target)
+    graph = model.planning_graph()
     l_star = int(model.location_net.nearest(target)[0])
     indptr, col_p, col_w = graph.cols["hand"]
     a, b = indptr[l_star], indptr[l_star + 1]
     a_ext = np.zeros(graph.n_nodes)
-    fallback = bool(activate_location(col_p[a:b], col_w[a:b], su.code, su.params.tau, su.params.xi, a_ext))
+    fallback = bool(activate_location(col_p[a:b], col_w[a:b], su.planner.activation, su.params.tau, su.params.xi,
+                                      a_ext))
     weight = dict(zip(col_p[a:b].tolist(), col_w[a:b].tolist()))
     nodes = np.flatnonzero(a_ext > 0)
     w = np.array([weight.get(int(p), 0.0) for p in nodes])
     order = np.argsort(-w, kind="stable")
     return {"target": target, "location_node": l_star, "nodes": nodes[order], "weights": w[order],
-            "a_ext": a_ext, "fallback": fallback, "inhibited": su.inhibited, "obstacles": su.rects,
+            "a_ext": a_ext, "fallback": fallback, "inhibited": su.planner.inhibited, "obstacles": su.rects,
             "graph": graph, "mode": su.mode, "params": su.params}
 
 
@@ -349,7 +351,7 @@ def plot_activity(model, target, out, mode: str = "STD", params=None, obstacles=
     g = _goal_activation(model, target, mode, params, obstacles)
     graph, p = g["graph"], g["params"]
     act = np.zeros(graph.n_nodes)
-    propagate(g["a_ext"], g["inhibited"], graph.in_indptr, graph.in_src, p.gamma, act)
+    propagate(g["a_ext"], g["inhibited"], graph.arrays.in_indptr, graph.arrays.in_src, p.gamma, act)
     arm, pn = model.arm, model.posture_net
     on = act > 0
     goal = g["a_ext"] > 0

@@ -19,13 +19,14 @@ lists per node are singly linked lists through `out_head` / `out_next`.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 
 from .errors import SurereachError
 
-__all__ = ["TGNG"]
+__all__ = ["TGNG", "GridIndex"]
 
 MAX_GRID_CELLS = 1 << 21
 
@@ -288,6 +289,33 @@ def nearest_many(X, nodes, cell_head, node_next, lo, cell, shape, strides):
     return out, d2
 
 
+class GridIndex(NamedTuple):
+    """A network's nodes and the grid that finds the nearest of them, as kernels read
+    them (built by :meth:`TGNG.grid_index`; valid until the network learns again)."""
+
+    nodes: np.ndarray
+    """Node positions (n_nodes, dim), exactly the network's nodes."""
+    cell_head: np.ndarray
+    """First node of each grid cell (-1: none)."""
+    node_next: np.ndarray
+    """Next node in the same cell (-1: none)."""
+    lo: np.ndarray
+    """Lower corner of the grid (dim,)."""
+    cell: float
+    """Edge length of a grid cell."""
+    shape: np.ndarray
+    """Cells per dimension (dim,)."""
+    strides: np.ndarray
+    """Flat-index strides (dim,)."""
+
+
+@nb.njit(cache=True)
+def index_nearest(x, index):
+    """Nearest node of a GridIndex to x: (index, squared distance), exact."""
+    return grid_nearest(x, index.nodes, index.cell_head, index.node_next, index.lo, index.cell, index.shape,
+                        index.strides, np.inf)
+
+
 class TGNG:
     """A Time Growing Neural Gas over a box-bounded space.
 
@@ -397,6 +425,11 @@ class TGNG:
         self._state[PREV] = -1
 
     # -- queries -----------------------------------------------------------------------
+    def grid_index(self) -> GridIndex:
+        """The nodes and the nearest-node grid as kernels read them (views, no copies)."""
+        return GridIndex(self._nodes[: self.n_nodes], self._cell_head, self._node_next, self._lo, self._cell,
+                         self._shape, self._strides)
+
     def nearest(self, X) -> tuple[np.ndarray, np.ndarray]:
         """Nearest node of each query point (..., dim): indices and distances."""
         X = np.asarray(X, dtype=np.float64)

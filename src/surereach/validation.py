@@ -1,16 +1,22 @@
-"""Checks of plain user input that every module shares: counts and seeds, in one wording.
+"""Checks of plain user input that every module shares, in one wording: counts and seeds,
+location targets, and the constraints parameter fields declare (Interval, Options).
 
-Parameter dataclasses validate their own fields (params.py); postures and targets are
-checked against the arm they belong to (arm.py, planning.py).
+Parameter dataclasses declare a constraint beside each field (params.py) and the
+shared base class checks them; the CLI reads the same constraints for its option types
+and choices. Postures are checked against the arm they belong to (PlanarArm.check_postures).
 """
 
 from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
 
 import numpy as np
 
 from .errors import SurereachError
 
-__all__ = ["check_int"]
+__all__ = ["check_int", "check_target", "check_targets", "Interval", "Options"]
 
 
 def check_int(name: str, value, minimum: int = 0, kind: str | None = None) -> int:
@@ -21,3 +27,94 @@ def check_int(name: str, value, minimum: int = 0, kind: str | None = None) -> in
             kind = {0: "a non-negative integer", 1: "a positive integer"}.get(minimum, f"an integer >= {minimum}")
         raise SurereachError(f"{name} must be {kind}, got {value!r}")
     return int(value)
+
+
+def check_targets(reach: float, targets, name: str = "target") -> np.ndarray:
+    """Location targets (x, y) as a finite float array (..., 2), each within `reach` of
+    the arm's base at (0, 0)."""
+    try:
+        x = np.array(targets, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise SurereachError(f"{name} must be two numbers (x, y), got {targets!r}") from exc
+    if x.ndim == 0 or x.shape[-1] != 2:
+        raise SurereachError(f"{name} must be two numbers (x, y), got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise SurereachError(f"{name} must be finite, got {targets!r}")
+    far = np.hypot(x[..., 0], x[..., 1]) > reach + 1e-9
+    if far.any():
+        first = x[far][0].tolist()
+        where = f"the arm reaches at most {reach:g} from its base at (0, 0)"
+        if x.ndim == 1:
+            raise SurereachError(f"{name} {first} is outside the workspace: {where}")
+        raise SurereachError(f"{int(far.sum())} {name}(s) lie outside the workspace ({where}), the first {first}")
+    return x
+
+
+def check_target(reach: float, target, name: str = "target") -> np.ndarray:
+    """One location target as a finite (2,) array within `reach` of the base."""
+    x = check_targets(reach, target, name)
+    if x.shape != (2,):
+        raise SurereachError(f"{name} must be two numbers (x, y), got shape {x.shape}")
+    return x
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A number in [lo, hi] (`closed` says which ends belong to it), optionally an integer."""
+
+    lo: float
+    hi: float
+    closed: str = "both"
+    """"both", "left", "right" or "neither"."""
+    integer: bool = False
+    hint: str = ""
+    """Appended to the error message (why the bound is what it is)."""
+
+    @property
+    def type(self) -> type:
+        return int if self.integer else float
+
+    def describe(self) -> str:
+        left = "[" if self.closed in ("both", "left") else "("
+        right = "]" if self.closed in ("both", "right") else ")"
+        return f"{left}{self.lo:g}, {self.hi:g}{right}"
+
+    def check(self, name: str, value: Any):
+        """`value` (an int for an integer interval), or SurereachError."""
+        kind = "an integer" if self.integer else "a number"
+        if isinstance(value, (np.integer, np.floating)):
+            value = value.item()  # plain Python numbers, so parameters stay JSON data
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or (
+                self.integer and not float(value).is_integer()):
+            raise SurereachError(f"{name} must be {kind}, got {value!r} ({type(value).__name__}){self.hint}")
+        v = float(value)
+        if not math.isfinite(v):
+            raise SurereachError(f"{name} must be finite, got {value!r}{self.hint}")
+        bad_lo = v < self.lo if self.closed in ("both", "left") else v <= self.lo
+        bad_hi = v > self.hi if self.closed in ("both", "right") else v >= self.hi
+        if bad_lo or bad_hi:
+            raise SurereachError(f"{name} must be in {self.describe()}, got {value!r}{self.hint}")
+        return int(value) if self.integer else value
+
+
+@dataclass(frozen=True)
+class Options:
+    """One of a set of strings; `choices` may be a function, for sets that grow at run
+    time (the registered controllers)."""
+
+    choices: tuple[str, ...] | Callable[[], tuple[str, ...]]
+
+    @property
+    def type(self) -> type:
+        return str
+
+    def values(self) -> tuple[str, ...]:
+        return tuple(self.choices() if callable(self.choices) else self.choices)
+
+    def describe(self) -> str:
+        return ", ".join(map(repr, self.values()))
+
+    def check(self, name: str, value: Any):
+        if not isinstance(value, str) or value not in self.values():
+            raise SurereachError(f"{name} must be one of {self.describe()}, got {value!r}")
+        return value

@@ -1,0 +1,85 @@
+"""Reaching controllers, one module each, and the registry that makes them usable.
+
+A controller is a :class:`Controller`: a name (the value of ``ReachParams.controller``),
+the NamedTuple class of its config, a builder that turns (model, params, mode) into
+that config and the controller's initial state, and three Numba kernels with fixed
+signatures, run by the loops of :mod:`surereach.simulator` (the simulator, the batch
+evaluation and the Gymnasium policy alike)::
+
+    start(q, pts, task, body, cfg, state)             # a movement begins at posture q
+    command(q, pts, task, body, cfg, state, cmd) -> int  # cmd <- next command; CONTINUE
+                                                      # or the Reason the movement ends
+    moved(q, qp, pts, task, body, cfg, state)         # the arm moved from qp to q
+
+q is the sensed posture, pts the sensed arm points (hand last), task a simulator.Task
+(goal, plan), body a simulator.Body (posture graph, nearest-node index, arm). The
+state is whatever the builder made (a NamedTuple of arrays); kernels change it in
+place. A new controller is a module here plus one line in REGISTRY below (or a call to
+:func:`register` from outside the package).
+"""
+
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from .. import simulator
+from .._cache import stamp_kernels
+from ..errors import SurereachError
+
+__all__ = ["Controller", "register", "get", "names", "REGISTRY"]
+
+
+@dataclass(frozen=True)
+class Controller:
+    """A reaching controller: see the module docstring for the kernels' signatures."""
+
+    name: str
+    config: type
+    """The NamedTuple class of the config its builder makes (the kernels are chosen by it)."""
+    build: Callable[[Any, Any, str], tuple]
+    """build(model, params, mode) -> (config, state)."""
+    start: Any
+    command: Any
+    moved: Any
+    summary: str = ""
+    """One line for listings (the CLI's --help)."""
+
+
+REGISTRY: dict[str, Controller] = {}
+
+
+def register(controller: Controller) -> Controller:
+    """Make a controller usable as ``ReachParams(controller=name)``."""
+    if not isinstance(controller, Controller):
+        raise SurereachError(f"register takes a Controller, got {type(controller).__name__}")
+    known = simulator.KERNELS.get(controller.config)
+    if known is not None and known != (controller.start, controller.command, controller.moved):
+        raise SurereachError(f"config class {controller.config.__name__} already belongs to another controller")
+    # The loops' cached machine code embeds the kernels: when a kernel's source changed
+    # since it was cached, the loops must be compiled again.
+    stamp_kernels(controller.name, [inspect.getsourcefile(k.py_func) for k in
+                                    (controller.start, controller.command, controller.moved)])
+    simulator.KERNELS[controller.config] = (controller.start, controller.command, controller.moved)
+    REGISTRY[controller.name] = controller
+    return controller
+
+
+def get(name: str) -> Controller:
+    """The registered controller of that name."""
+    try:
+        return REGISTRY[name]
+    except KeyError:
+        raise SurereachError(f"controller must be one of {', '.join(map(repr, names()))}, got {name!r}") from None
+
+
+def names() -> tuple[str, ...]:
+    """Names of the registered controllers."""
+    return tuple(REGISTRY)
+
+
+from . import approach, graph  # noqa: E402
+
+register(graph.CONTROLLER)
+register(approach.CONTROLLER)

@@ -1,0 +1,204 @@
+"""The graph controller with a final approach phase (ours; ReachParams.approach_steps > 0).
+
+The paper's controller brings the arm to the goal manifold; there the hand is often
+still a tolerance or two from the target. When the current node is on the manifold
+(external activity a_ext >= 1 exceeds any propagated activity) the approach takes over:
+damped least-squares steps of the hand toward the target, with a Jacobian fitted to
+learned data only (the current node's graph neighbours, their postures and the hand
+positions the mapping expects for them). When its step budget (for the whole trial) is
+used up, or the learned data do not fit a Jacobian, control returns to the graph
+controller, whose stop rule then decides.
+"""
+
+from __future__ import annotations
+
+import math
+from enum import IntEnum
+from typing import NamedTuple
+
+import numba as nb
+import numpy as np
+
+from ..planning import GoalKind
+from ..simulator import CONTINUE, Reason, at_goal
+from ..tgng import index_nearest
+from . import graph
+from .graph import Slot
+
+__all__ = ["ApproachSlot", "ApproachConfig", "ApproachState", "build", "start", "command", "moved",
+           "approach_command", "CONTROLLER"]
+
+TO_GRAPH = -2
+"""approach_step's answer when control returns to the graph controller."""
+
+
+class ApproachSlot(IntEnum):
+    """The approach phase's integer state (ApproachState.slots)."""
+
+    APPROACHING = 0
+    """1 while the approach is in control."""
+    USED = 1
+    """Approach steps used in this trial."""
+
+
+class ApproachConfig(NamedTuple):
+    graph: graph.GraphConfig
+    steps: int
+    """approach_steps: the approach's step budget per trial."""
+
+
+class ApproachState(NamedTuple):
+    graph: graph.GraphState
+    slots: np.ndarray
+    """int64 (len(ApproachSlot),)."""
+
+
+def build(model, params, mode: str) -> tuple[ApproachConfig, ApproachState]:
+    cfg, st = graph.build(model, params, mode)
+    return ApproachConfig(cfg, params.approach_steps), ApproachState(st, np.zeros(len(ApproachSlot), np.int64))
+
+
+@nb.njit(cache=True)
+def _solve_spd_rows(A, R):
+    """R <- R A^-1 for a small symmetric positive definite A, by Cholesky (no LAPACK, so
+    no SciPy needed by Numba)."""
+    n = A.shape[0]
+    L = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            v = A[i, j]
+            for k in range(j):
+                v -= L[i, k] * L[j, k]
+            L[i, j] = math.sqrt(v) if i == j else v / L[j, j]
+    for r in range(R.shape[0]):
+        # solve A x = R[r] (A symmetric, so x = R[r] A^-1): L y = b, then L^T x = y
+        for i in range(n):
+            v = R[r, i]
+            for k in range(i):
+                v -= L[i, k] * R[r, k]
+            R[r, i] = v / L[i, i]
+        for i in range(n - 1, -1, -1):
+            v = R[r, i]
+            for k in range(i + 1, n):
+                v -= L[k, i] * R[r, k]
+            R[r, i] = v / L[i, i]
+
+
+@nb.njit(cache=True)
+def approach_command(q, hand, goal, c, g, nodes, max_step, cmd):
+    """A damped least-squares step of the hand toward the goal into cmd, with a Jacobian
+    fitted to learned data only: node c's graph neighbours (PostureGraph g), their
+    postures and the hand positions the mapping expects for them. Returns False when
+    there is too little data."""
+    expected = g.expected_hand
+    nj = q.shape[0]
+    if not np.isfinite(expected[c, 0]):
+        return False
+    A = np.eye(nj) * 1e-6
+    B = np.zeros((2, nj))
+    count = 0
+    for side in range(2):
+        lo_k = g.out_indptr[c] if side == 0 else g.in_indptr[c]
+        hi_k = g.out_indptr[c + 1] if side == 0 else g.in_indptr[c + 1]
+        for k in range(lo_k, hi_k):
+            v = g.out_dst[k] if side == 0 else g.in_src[k]
+            if not np.isfinite(expected[v, 0]):
+                continue
+            count += 1
+            for i in range(nj):
+                di = nodes[v, i] - nodes[c, i]
+                for j in range(nj):
+                    A[i, j] += di * (nodes[v, j] - nodes[c, j])
+                for r in range(2):
+                    B[r, i] += (expected[v, r] - expected[c, r]) * di
+    if count < 2:
+        return False
+    J = B.copy()
+    _solve_spd_rows(A, J)                    # J = B A^-1 (A symmetric positive definite)
+    mu2 = 0.01
+    a00 = mu2
+    a01 = 0.0
+    a11 = mu2
+    for j in range(nj):
+        a00 += J[0, j] * J[0, j]
+        a01 += J[0, j] * J[1, j]
+        a11 += J[1, j] * J[1, j]
+    e0 = goal[0] - hand[0]
+    e1 = goal[1] - hand[1]
+    det = a00 * a11 - a01 * a01
+    y = np.empty(2)
+    y[0] = (a11 * e0 - a01 * e1) / det
+    y[1] = (a00 * e1 - a01 * e0) / det
+    s = 0.0
+    for j in range(nj):
+        cmd[j] = J[0, j] * y[0] + J[1, j] * y[1]
+        s = max(s, abs(cmd[j]) / max_step[j])
+    if s > 1.0:
+        for j in range(nj):
+            cmd[j] /= s
+    return True
+
+
+@nb.njit(cache=True)
+def _approach_step(q, pts, task, body, cfg, state, cmd):
+    """One step of the final approach, or TO_GRAPH when control returns to the graph."""
+    gs = state.graph.slots
+    a = state.slots
+    if at_goal(q, pts, task, gs[Slot.CUR]):
+        return Reason.REACHED
+    if a[ApproachSlot.USED] < cfg.steps and approach_command(
+            q, pts[pts.shape[0] - 1], task.goal, gs[Slot.CUR], body.graph, body.index.nodes, body.arm.max_step,
+            cmd):
+        a[ApproachSlot.USED] += 1
+        return CONTINUE
+    a[ApproachSlot.USED] = cfg.steps
+    a[ApproachSlot.APPROACHING] = 0
+    gs[Slot.IN_EDGE] = 0
+    gs[Slot.NEW_NODE] = 1
+    return TO_GRAPH
+
+
+@nb.njit(cache=True)
+def start(q, pts, task, body, cfg, state):
+    graph.start(q, pts, task, body, cfg.graph, state.graph)
+    state.slots[:] = 0
+
+
+@nb.njit(cache=True)
+def command(q, pts, task, body, cfg, state, cmd):
+    """The approach while it is in control; it takes control when the graph controller
+    is about to decide at a new current node on the goal manifold of a location goal."""
+    gs = state.graph.slots
+    a = state.slots
+    if a[ApproachSlot.APPROACHING]:
+        status = _approach_step(q, pts, task, body, cfg, state, cmd)
+        if status != TO_GRAPH:
+            return status
+    elif (gs[Slot.IN_EDGE] == 0 and gs[Slot.NEW_NODE] and task.goal_kind == GoalKind.LOCATION
+          and a[ApproachSlot.USED] < cfg.steps and task.act[gs[Slot.CUR]] >= 1.0):
+        if at_goal(q, pts, task, gs[Slot.CUR]):
+            return Reason.REACHED
+        a[ApproachSlot.APPROACHING] = 1
+        status = _approach_step(q, pts, task, body, cfg, state, cmd)
+        if status != TO_GRAPH:
+            return status
+    return graph.command(q, pts, task, body, cfg.graph, state.graph, cmd)
+
+
+@nb.njit(cache=True)
+def moved(q, qp, pts, task, body, cfg, state):
+    if state.slots[ApproachSlot.APPROACHING]:
+        gs = state.graph.slots
+        gs[Slot.MOVES] += 1
+        gs[Slot.CUR], _ = index_nearest(q, body.index)
+        return
+    graph.moved(q, qp, pts, task, body, cfg.graph, state.graph)
+
+
+def _controller():
+    from . import Controller
+    return Controller("approach", ApproachConfig, build, start, command, moved,
+                      "the graph controller with a final damped least-squares approach (approach_steps)")
+
+
+CONTROLLER = _controller()

@@ -1,0 +1,228 @@
+"""The paper's controller (Sec. 2.2): current node, most active neighbour, motor codes,
+distance-based transitions.
+
+The arm's current node is the posture node nearest its proprioception. It moves
+toward the most active non-inhibited out-neighbour by executing that edge's motor
+code (or, with ReachParams.motor="node", by stepping toward the neighbour's node
+position). With the distance rule the current node is searched again only after the
+arm has moved at least the edge's length d from where it started the edge; with NNEM
+after every movement. A node visited k times counts with activity * inhibition**k when
+the next neighbour is chosen. When the most active node has been reached (the stop
+rule) and the target has not, the trial fails ("stuck").
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+from typing import NamedTuple
+
+import numba as nb
+import numpy as np
+
+from ..simulator import CONTINUE, Reason, at_goal
+from ..tgng import index_nearest
+
+__all__ = ["Slot", "GraphConfig", "GraphState", "build", "start", "command", "moved", "CONTROLLER"]
+
+
+class Slot(IntEnum):
+    """The graph controller's integer state (GraphState.slots), one entry each."""
+
+    CUR = 0
+    """The current node: the posture node nearest the posture when last searched."""
+    BEST = 1
+    """The neighbour being aimed at."""
+    EDGE = 2
+    """The out-edge (index into PostureGraph.out_*) being followed."""
+    EDGE_STEPS = 3
+    """Steps taken along that edge."""
+    FIRED = 4
+    """1 once the stop rule has fired in this trial."""
+    LEFT = 5
+    """Node transitions still allowed after the stop rule fired."""
+    NEW_NODE = 6
+    """1 when the current node changed since the last decision (the stop rule is applied then)."""
+    IN_EDGE = 7
+    """1 while an edge is being followed (no decision is taken)."""
+    MOVES = 8
+    """Movements made in this trial (smoothing starts after the first)."""
+
+
+class GraphConfig(NamedTuple):
+    """The graph controller's parameters, from ReachParams and the mode."""
+
+    stop_local: bool
+    """stop_rule == "local"."""
+    extra: int
+    """extra_transitions."""
+    nnem: bool
+    """Search the current node after every movement (mode NNEM or transition="nnem")."""
+    motor_node: bool
+    """motor == "node": step toward the neighbour's node position instead of the edge's code."""
+    max_edge_steps: int
+    inhibition: float
+    smoothing: float
+
+
+class GraphState(NamedTuple):
+    """The graph controller's state within a trial (reset by start)."""
+
+    slots: np.ndarray
+    """int64 (len(Slot),), indexed by Slot."""
+    visits: np.ndarray
+    """How often each posture node became current (n_nodes,) int64."""
+    edge_start: np.ndarray
+    """The posture where the current edge began (n_joints,)."""
+    last: np.ndarray
+    """The previous command, for smoothing (n_joints,)."""
+    gmax: np.ndarray
+    """(1,) the highest activity in the network, for the global stop rule."""
+
+
+def config(params, mode: str) -> GraphConfig:
+    """The graph controller's config for these ReachParams and mode."""
+    return GraphConfig(params.stop_rule == "local", params.extra_transitions,
+                       mode == "NNEM" or params.transition == "nnem", params.motor == "node",
+                       params.max_edge_steps, params.inhibition, params.smoothing)
+
+
+def state(n_nodes: int, n_joints: int) -> GraphState:
+    """A fresh state for a network of n_nodes and an arm of n_joints."""
+    return GraphState(np.zeros(len(Slot), np.int64), np.zeros(n_nodes, np.int64), np.zeros(n_joints),
+                      np.zeros(n_joints), np.zeros(1))
+
+
+def build(model, params, mode: str) -> tuple[GraphConfig, GraphState]:
+    """Config and initial state for a model, ReachParams and mode."""
+    return config(params, mode), state(model.posture_net.n_nodes, model.arm.n_joints)
+
+
+@nb.njit(cache=True)
+def start(q, pts, task, body, cfg, state):
+    """Begin a movement from posture q: the current node is the one nearest q."""
+    s = state.slots
+    state.visits[:] = 0
+    c, _ = index_nearest(q, body.index)
+    state.visits[c] = 1
+    s[:] = 0
+    s[Slot.CUR] = c
+    s[Slot.BEST] = -1
+    s[Slot.EDGE] = -1
+    s[Slot.LEFT] = cfg.extra
+    s[Slot.NEW_NODE] = 1
+    gmax = 0.0
+    act = task.act
+    for p in range(act.shape[0]):
+        gmax = max(gmax, act[p])
+    state.gmax[0] = gmax
+
+
+@nb.njit(cache=True)
+def command(q, pts, task, body, cfg, state, cmd):
+    """The next motor command into cmd (returns CONTINUE), or the reason the movement ends.
+
+    When no edge is being followed, decide: stop at the goal, apply the stop rule at a
+    new current node, choose the most active available neighbour (a node visited k
+    times counts with activity * inhibition**k).
+    """
+    s = state.slots
+    visits = state.visits
+    act, inhibited = task.act, task.inhibited
+    graph = body.graph
+    nodes = body.index.nodes
+    max_step = body.arm.max_step
+    nj = q.shape[0]
+    if s[Slot.IN_EDGE] == 0:
+        c = s[Slot.CUR]
+        if at_goal(q, pts, task, c):
+            return Reason.REACHED
+        best = -1
+        be = -1
+        ba = 0.0
+        for k in range(graph.out_indptr[c], graph.out_indptr[c + 1]):
+            v = graph.out_dst[k]
+            if inhibited[v]:
+                continue
+            a = act[v] * cfg.inhibition ** visits[v] if visits[v] > 0 else act[v]
+            if a > ba:
+                ba = a
+                best = v
+                be = k
+        if s[Slot.NEW_NODE]:
+            s[Slot.NEW_NODE] = 0
+            if cfg.stop_local:
+                at_max = act[c] > 0.0 and ba <= act[c]
+            else:
+                at_max = act[c] > 0.0 and act[c] >= state.gmax[0]
+            if s[Slot.FIRED] or at_max:
+                s[Slot.FIRED] = 1
+                if s[Slot.LEFT] == 0:
+                    return Reason.STUCK
+                s[Slot.LEFT] -= 1
+        if best < 0:
+            return Reason.DEAD_END
+        for j in range(nj):
+            state.edge_start[j] = q[j]
+        s[Slot.BEST] = best
+        s[Slot.EDGE] = be
+        s[Slot.EDGE_STEPS] = 0
+        s[Slot.IN_EDGE] = 1
+    best = s[Slot.BEST]
+    if cfg.motor_node:
+        r = 0.0
+        for j in range(nj):
+            cmd[j] = nodes[best, j] - q[j]
+            r = max(r, abs(cmd[j]) / max_step[j])
+        if r > 1.0:
+            for j in range(nj):
+                cmd[j] /= r
+    else:
+        for j in range(nj):
+            cmd[j] = graph.out_code[s[Slot.EDGE], j]
+    smooth = cfg.smoothing
+    last = state.last
+    if smooth > 0.0 and s[Slot.MOVES] > 0:
+        for j in range(nj):
+            cmd[j] = smooth * last[j] + (1.0 - smooth) * cmd[j]
+    for j in range(nj):
+        last[j] = cmd[j]
+    return CONTINUE
+
+
+@nb.njit(cache=True)
+def moved(q, qp, pts, task, body, cfg, state):
+    """After the arm moved from qp to q: end the edge (distance rule: moved at least its
+    length d from where it started; NNEM: after every movement; or no progress, or the
+    step guard) and then search the current node again."""
+    s = state.slots
+    nodes = body.index.nodes
+    qs = state.edge_start
+    nj = q.shape[0]
+    s[Slot.MOVES] += 1
+    s[Slot.EDGE_STEPS] += 1
+    d2_edge = body.graph.out_len[s[Slot.EDGE]] ** 2
+    prog2 = 0.0
+    moved2 = 0.0
+    rest2 = 0.0
+    for j in range(nj):
+        prog2 += (q[j] - qp[j]) ** 2
+        moved2 += (q[j] - qs[j]) ** 2
+        rest2 += (nodes[s[Slot.BEST], j] - q[j]) ** 2
+    end = (cfg.nnem or s[Slot.EDGE_STEPS] >= cfg.max_edge_steps or moved2 >= d2_edge
+           or prog2 < 1e-14 or (cfg.motor_node and rest2 <= 0.01 * d2_edge))
+    if end:
+        s[Slot.IN_EDGE] = 0
+        c_new, _ = index_nearest(q, body.index)
+        if c_new != s[Slot.CUR]:
+            s[Slot.CUR] = c_new
+            state.visits[c_new] += 1
+            s[Slot.NEW_NODE] = 1
+
+
+def _controller():
+    from . import Controller
+    return Controller("graph", GraphConfig, build, start, command, moved,
+                      "the paper's controller: most active neighbour over the posture graph (Sec. 2.2)")
+
+
+CONTROLLER = _controller()

@@ -1,0 +1,69 @@
+"""The learned controller as a policy for a Gymnasium loop (surereach/PlanarReach-v0)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .control import prepare
+from .errors import SurereachError
+from .planning import GoalKind, plan
+from .simulator import CONTINUE, REASONS, Task, command_kernel, moved_kernel, start_kernel
+
+__all__ = ["ReachPolicy"]
+
+
+class ReachPolicy:
+    """The learned controller as a policy: a callable obs -> action for a Gymnasium loop.
+
+    The observation is [joint angles (n_joints), hand (x, y), target (x, y)], as in
+    surereach/PlanarReach-v0; the action is the motor command divided by the arm's
+    maximum step (in [-1, 1]). A new target (or :meth:`reset`) plans anew: goal
+    activation, propagation, current node. The same controller kernels run the
+    simulator's trials, so the policy moves exactly as :func:`surereach.control.reach`
+    does. After the movement ends (reached, stuck, dead end) the action is zero;
+    `status` says why.
+    """
+
+    def __init__(self, model, mode: str = "STD", params=None, obstacles=()) -> None:
+        self.model = model
+        self._su = prepare(model, mode, obstacles, params)
+        nj = model.arm.n_joints
+        self._act = np.zeros(self._su.planner.index.nodes.shape[0])
+        self._cmd = np.zeros(nj)
+        self._pts = np.zeros((nj, 2))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the current movement; the next observation plans anew."""
+        self._task = None
+        self._prev_q = None
+        self.status: str | None = None
+
+    def __call__(self, obs) -> np.ndarray:
+        nj = self.model.arm.n_joints
+        obs = np.asarray(obs, dtype=np.float64).ravel()
+        if obs.shape != (nj + 4,) or not np.all(np.isfinite(obs)):
+            raise SurereachError(f"observation must be {nj + 4} finite numbers (joint angles, hand x y, "
+                                 f"target x y), got shape {obs.shape}")
+        q = np.clip(obs[:nj], self.model.arm.joint_limits[:, 0], self.model.arm.joint_limits[:, 1])
+        target = obs[nj + 2:]
+        su = self._su
+        # Only the hand is sensed: the controllers read the last row of the points.
+        self._pts[-1] = obs[nj:nj + 2]
+        if self._task is None or not np.array_equal(target, self._task.goal):
+            self.reset()
+            kind = int(GoalKind.LOCATION)
+            plan(target, kind, su.planner, self._act)
+            self._task = Task(target.copy(), kind, -1, su.params.tolerance, self._act, su.planner.inhibited)
+            start_kernel(q, self._pts, self._task, su.body, su.cfg, su.state)
+        elif self._prev_q is not None:
+            moved_kernel(q, self._prev_q, self._pts, self._task, su.body, su.cfg, su.state)
+        self._prev_q = None
+        if self.status is not None:
+            return np.zeros(nj, np.float32)
+        code = command_kernel(q, self._pts, self._task, su.body, su.cfg, su.state, self._cmd)
+        if code != CONTINUE:
+            self.status = REASONS[code]
+            return np.zeros(nj, np.float32)
+        self._prev_q = q
+        return np.clip(self._cmd / self.model.arm.max_step, -1.0, 1.0).astype(np.float32)

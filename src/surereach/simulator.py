@@ -1,0 +1,287 @@
+"""The simulated plant and the reaching loops every controller runs in.
+
+A reaching trial alternates a controller and the plant. The controller (one module
+under ``surereach/controllers/``) decides the next motor command from the sensed posture
+and hand; the plant adds motor noise, moves the arm within its limits and maximum
+step, computes the arm's points and refuses a movement that would make a segment meet
+an obstacle (so no recorded posture ever touches one). The loop ends the trial when
+the hand is within tolerance of a location target, when the controller says why it
+stops (a :class:`Reason`), or at the step cap.
+
+Controllers plug in at the kernel level: ``controller_start``, ``controller_command``
+and ``controller_moved`` below are resolved at compile time, by the type of the
+controller's config (a ``NamedTuple``), to that controller's kernels, so the loops
+here are written once, compiled once per controller, and cached on disk like every
+other kernel. `surereach.controllers` registers the kernels.
+
+What kernels read travels in NamedTuples built by the classes that own the data:
+:class:`Task` (the goal and its plan), :class:`Body` (posture graph, nearest-node
+index, arm), a controller's config and state.
+"""
+
+from __future__ import annotations
+
+import math
+from enum import IntEnum
+from typing import NamedTuple
+
+import numba as nb
+import numpy as np
+from numba.extending import overload
+
+from .arm import ArmSpec, arm_hits, arm_step, forward_one, standard_normal
+from .planning import GoalKind, Planner, PostureGraph, plan
+from .tgng import GridIndex
+
+__all__ = ["Reason", "REASONS", "CONTINUE", "Task", "Body", "reach_trial", "run_trials", "trajectory_metrics",
+           "plant_move", "start_kernel", "command_kernel", "moved_kernel"]
+
+
+class Reason(IntEnum):
+    """Why a trial ended."""
+
+    REACHED = 0
+    """The hand is within tolerance of the target (posture goals: the controller is at the goal)."""
+    STUCK = 1
+    """The most active node was reached (the stop rule) and no transitions are left."""
+    DEAD_END = 2
+    """Every neighbour of the current node is inhibited or without activity."""
+    COLLISION = 3
+    """The next movement would have made a segment meet an obstacle (the plant refused it)."""
+    STEP_CAP = 4
+    """ReachParams.step_cap steps were taken."""
+
+
+REASONS = tuple(r.name.lower() for r in Reason)
+"""The names of the reasons, in code order: "reached", "stuck", "dead_end", "collision", "step_cap"."""
+CONTINUE = -1
+"""What a controller's command kernel returns while the movement goes on."""
+
+
+class Task(NamedTuple):
+    """One goal and its plan, as the controllers read them."""
+
+    goal: np.ndarray
+    """A hand target (2,) or a goal posture (n_joints,)."""
+    goal_kind: int
+    """A planning.GoalKind."""
+    goal_node: int
+    """The goal posture's nearest posture node; -1 for a location goal."""
+    tol: float
+    """Distance to the goal at which it counts as reached (hand space or joint space)."""
+    act: np.ndarray
+    """The activity propagated over the posture graph for this goal (n_nodes,)."""
+    inhibited: np.ndarray
+    """Posture nodes obstacles inhibit (n_nodes,) bool."""
+
+
+class Body(NamedTuple):
+    """What a controller reads of the learned body model and the arm."""
+
+    graph: PostureGraph
+    index: GridIndex
+    """The posture network's nodes and nearest-node grid."""
+    arm: ArmSpec
+
+
+@nb.njit(cache=True)
+def at_goal(q, pts, task, c):
+    """Whether the goal is reached: the hand (last row of pts) within tolerance of a
+    location target; for a posture goal, current node c is the goal node or the posture
+    is within tolerance of the goal posture."""
+    goal, tol = task.goal, task.tol
+    if task.goal_kind == GoalKind.LOCATION:
+        dx = pts[pts.shape[0] - 1, 0] - goal[0]
+        dy = pts[pts.shape[0] - 1, 1] - goal[1]
+        return dx * dx + dy * dy <= tol * tol
+    if c == task.goal_node:
+        return True
+    d2 = 0.0
+    for j in range(q.shape[0]):
+        d2 += (q[j] - goal[j]) ** 2
+    return d2 <= tol * tol
+
+
+# -- the controller seam -------------------------------------------------------------------
+# Pure-Python stand-ins: Numba replaces each call by the registered kernel of the config's
+# type (see surereach.controllers.register), so a loop compiled for one controller calls
+# that controller's kernels directly.
+
+KERNELS: dict[type, tuple] = {}
+"""Config NamedTuple class -> (start, command, moved) kernels; filled by controllers.register."""
+
+
+def controller_start(q, pts, task, body, cfg, state):
+    """Begin a movement from posture q."""
+    raise NotImplementedError("a controller kernel runs inside compiled code only")
+
+
+def controller_command(q, pts, task, body, cfg, state, cmd):
+    """The next motor command into cmd (returns CONTINUE), or the Reason the movement ends."""
+    raise NotImplementedError("a controller kernel runs inside compiled code only")
+
+
+def controller_moved(q, qp, pts, task, body, cfg, state):
+    """The arm moved from qp to q (pts are q's points)."""
+    raise NotImplementedError("a controller kernel runs inside compiled code only")
+
+
+def _kernel(cfg, which: int):
+    try:
+        return KERNELS[cfg.instance_class][which]
+    except (AttributeError, KeyError):
+        raise TypeError(f"no controller is registered for a config of type {cfg}") from None
+
+
+@overload(controller_start)
+def _start_impl(q, pts, task, body, cfg, state):
+    k = _kernel(cfg, 0)
+    return lambda q, pts, task, body, cfg, state: k(q, pts, task, body, cfg, state)
+
+
+@overload(controller_command)
+def _command_impl(q, pts, task, body, cfg, state, cmd):
+    k = _kernel(cfg, 1)
+    return lambda q, pts, task, body, cfg, state, cmd: k(q, pts, task, body, cfg, state, cmd)
+
+
+@overload(controller_moved)
+def _moved_impl(q, qp, pts, task, body, cfg, state):
+    k = _kernel(cfg, 2)
+    return lambda q, qp, pts, task, body, cfg, state: k(q, qp, pts, task, body, cfg, state)
+
+
+@nb.njit(cache=True)
+def start_kernel(q, pts, task, body, cfg, state):
+    """controller_start, callable from Python (the Gymnasium policy)."""
+    controller_start(q, pts, task, body, cfg, state)
+
+
+@nb.njit(cache=True)
+def command_kernel(q, pts, task, body, cfg, state, cmd):
+    """controller_command, callable from Python."""
+    return controller_command(q, pts, task, body, cfg, state, cmd)
+
+
+@nb.njit(cache=True)
+def moved_kernel(q, qp, pts, task, body, cfg, state):
+    """controller_moved, callable from Python."""
+    controller_moved(q, qp, pts, task, body, cfg, state)
+
+
+# -- the plant -----------------------------------------------------------------------------
+
+@nb.njit(cache=True)
+def plant_move(q, qp, cmd, noise, arm, rects, pts):
+    """Execute cmd (plus noise) from q, in place: q <- the arm's next posture, qp <- the
+    previous one, pts <- q's points. A movement that would make a segment meet an
+    obstacle is refused (q and pts stay as they were); returns whether it was."""
+    for j in range(q.shape[0]):
+        qp[j] = q[j]
+    arm_step(q, cmd, noise, arm.lo, arm.hi, arm.max_step)
+    forward_one(q, arm.lengths, pts)
+    if rects.shape[0] > 0 and arm_hits(pts, rects):
+        for j in range(q.shape[0]):
+            q[j] = qp[j]
+        forward_one(q, arm.lengths, pts)
+        return True
+    return False
+
+
+@nb.njit(cache=True)
+def reach_trial(q0, task, body, cfg, state, rng_state, rects, step_cap, traj):
+    """One reaching trial from posture q0 in the simulator; postures into traj[0..steps].
+    Returns (steps, reason code)."""
+    arm = body.arm
+    nj = q0.shape[0]
+    q = q0.copy()
+    qp = q0.copy()
+    cmd = np.empty(nj)
+    noise = np.zeros(nj)
+    pts = np.empty((nj, 2))
+    forward_one(q, arm.lengths, pts)
+    for j in range(nj):
+        traj[0, j] = q[j]
+    controller_start(q, pts, task, body, cfg, state)
+    steps = 0
+    while True:
+        status = controller_command(q, pts, task, body, cfg, state, cmd)
+        if status != CONTINUE:
+            return steps, status
+        if arm.noise > 0.0:
+            for j in range(nj):
+                noise[j] = arm.noise * standard_normal(rng_state)
+        if plant_move(q, qp, cmd, noise, arm, rects, pts):
+            return steps, Reason.COLLISION
+        steps += 1
+        for j in range(nj):
+            traj[steps, j] = q[j]
+        if task.goal_kind == GoalKind.LOCATION and at_goal(q, pts, task, -1):
+            return steps, Reason.REACHED
+        if steps >= step_cap:
+            return steps, Reason.STEP_CAP
+        controller_moved(q, qp, pts, task, body, cfg, state)
+
+
+@nb.njit(cache=True)
+def trajectory_metrics(traj, steps, goal, goal_kind, lengths):
+    """(path length, straight-line distance from start to goal, final distance to the
+    goal) of traj[0..steps]: in hand space for a location goal, joint space for a
+    posture goal. Quality of path is path / straight."""
+    nj = traj.shape[1]
+    path = 0.0
+    if goal_kind == GoalKind.LOCATION:
+        pts = np.empty((nj, 2))
+        forward_one(traj[0], lengths, pts)
+        px, py = pts[nj - 1, 0], pts[nj - 1, 1]
+        straight = math.hypot(px - goal[0], py - goal[1])
+        for s in range(1, steps + 1):
+            forward_one(traj[s], lengths, pts)
+            path += math.hypot(pts[nj - 1, 0] - px, pts[nj - 1, 1] - py)
+            px, py = pts[nj - 1, 0], pts[nj - 1, 1]
+        return path, straight, math.hypot(px - goal[0], py - goal[1])
+    d2 = 0.0
+    for j in range(nj):
+        d2 += (traj[0, j] - goal[j]) ** 2
+    straight = math.sqrt(d2)
+    for s in range(1, steps + 1):
+        d2 = 0.0
+        for j in range(nj):
+            d2 += (traj[s, j] - traj[s - 1, j]) ** 2
+        path += math.sqrt(d2)
+    d2 = 0.0
+    for j in range(nj):
+        d2 += (traj[steps, j] - goal[j]) ** 2
+    return path, straight, math.sqrt(d2)
+
+
+@nb.njit(cache=True)
+def run_trials(starts, goals, order, goal_kind, planner, tol, body, cfg, state, seeds, rects, step_cap,
+               out_steps, out_reason, out_path, out_straight, out_fallback, out_final):
+    """A batch of trials; per trial: steps, reason, path length, straight-line distance,
+    fallback, and the final distance to the goal (see trajectory_metrics). Trials run in
+    `order`; consecutive trials with the same goal share one plan (the plan depends on
+    the goal alone)."""
+    nj = starts.shape[1]
+    act = np.zeros(planner.index.nodes.shape[0])
+    traj = np.empty((step_cap + 1, nj))
+    rng = np.zeros(1, np.uint64)
+    goal_node, fb = -1, False
+    for k in range(order.shape[0]):
+        t = order[k]
+        same = k > 0
+        if same:
+            for j in range(goals.shape[1]):
+                if goals[t, j] != goals[order[k - 1], j]:
+                    same = False
+                    break
+        if not same:
+            goal_node, fb = plan(goals[t], goal_kind, planner, act)
+        rng[0] = seeds[t]
+        task = Task(goals[t], goal_kind, goal_node, tol, act, planner.inhibited)
+        steps, reason = reach_trial(starts[t], task, body, cfg, state, rng, rects, step_cap, traj)
+        out_path[t], out_straight[t], out_final[t] = trajectory_metrics(traj, steps, goals[t], goal_kind,
+                                                                        body.arm.lengths)
+        out_steps[t] = steps
+        out_reason[t] = reason
+        out_fallback[t] = fb
