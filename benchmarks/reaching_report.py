@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 import surereach as sr
-from surereach.cli import _table
+from surereach.evaluation import markdown_table1
 from surereach.evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
 from surereach.evaluation import summarize_runs
 
@@ -68,7 +68,7 @@ def main() -> None:
         summary.append(f"| {name} | {first['reached']['mean']:.1f} ± {first['reached']['std']:.1f} | "
                        f"{first['qop']['mean']:.2f} ± {first['qop']['std']:.2f} | {first['mean_steps']['mean']:.1f} |")
         lines.append(f"## {name}\n")
-        lines.append(_table(summ, sr.PAPER_TABLE1 if v.get("goal", "location") == "location" else None))
+        lines.append(markdown_table1(summ, sr.PAPER_TABLE1 if v.get("goal", "location") == "location" else None))
         reasons = {m: {k[7:]: round(s["mean"], 1) for k, s in summ[m].items() if k.startswith("reason:")}
                    for m in summ}
         lines.append(f"\nending reasons (mean per 702): {reasons}; fallbacks: "

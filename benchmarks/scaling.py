@@ -58,7 +58,7 @@ import surereach as sr  # noqa: E402
 from surereach.control import prepare, run_batch  # noqa: E402
 from surereach.evaluation import start_goal_set  # noqa: E402
 from surereach.planning import PlanningGraph, activate_location, plan, propagate  # noqa: E402
-from surereach.tgng import index_nearest  # noqa: E402
+from surereach.nearest import index_nearest  # noqa: E402
 
 THETAS = (0.6, 0.5, 0.4, 0.3, 0.25, 0.2, 0.15)
 LARGE = dict(theta_p=0.2, theta_l=0.05)
@@ -91,10 +91,10 @@ def _count_active(act):
 
 
 @nb.njit
-def _plan_loop(goals, planner, act):
+def _plan_loop(goals, planner, graph, index, act):
     fallbacks = 0
     for t in range(goals.shape[0]):
-        _, fb = plan(goals[t], 0, planner, act)
+        _, fb = plan(goals[t], 0, planner, graph, index, act)
         fallbacks += fb
     return fallbacks
 
@@ -143,7 +143,7 @@ def planning_parts(model, mode: str, repeats: int) -> dict:
     n = g.n_nodes
     act = np.zeros(n)
     su = prepare(model, mode, (), p)  # the Planner plan() reads, as run_batch gathers it
-    rest = (su.planner, act)
+    rest = (su.planner, su.body.graph, su.body.index, act)
     _plan_loop(goals, *rest)
     reps = max(repeats, 10)
     # Per goal, less the cost of calling the loop at all (unboxing its arguments).

@@ -441,3 +441,237 @@ def assert_models_equal(a, b) -> None:
         assert A[k].shape == B[k].shape, k
         assert np.array_equal(A[k], B[k]), f"array {k} differs"
     assert a.steps == b.steps
+
+
+# --------------------------------------------------------------------------------------
+# planning.py, controllers/graph.py, controllers/approach.py, simulator.py
+# --------------------------------------------------------------------------------------
+
+
+class SplitMix:
+    """SplitMix64 with Box-Muller normals, in Python integers (arm.standard_normal)."""
+
+    MASK = (1 << 64) - 1
+
+    def __init__(self, seed: int) -> None:
+        self.state = int(seed) & self.MASK
+
+    def next(self) -> int:
+        self.state = (self.state + 0x9E3779B97F4A7C15) & self.MASK
+        z = self.state
+        z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & self.MASK
+        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & self.MASK
+        return z ^ (z >> 31)
+
+    def normal(self) -> float:
+        u1 = ((self.next() >> 11) + 1) * (1.0 / 9007199254740992.0)
+        u2 = (self.next() >> 11) * (1.0 / 9007199254740992.0)
+        return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
+
+class RefBody:
+    """A learned model as plain data: posture nodes, out-edges in a dict {v: {w: (code,
+    length)}}, hand location nodes, the dense hand mapping and the hand position the
+    mapping expects for each posture node."""
+
+    def __init__(self, model) -> None:
+        net = model.posture_net
+        self.nodes = np.array(net.nodes)
+        self.out: dict[int, dict[int, tuple]] = {v: {} for v in range(net.n_nodes)}
+        for (a, b), code, length in zip(net.edges.tolist(), np.asarray(net.motor_codes), net.edge_lengths):
+            self.out[a][b] = (np.array(code), float(length))
+        self.hand_nodes = np.array(model.location_net.nodes)
+        self.W = model.mapping.dense(model.location_net.n_nodes)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            self.expected = (self.W @ self.hand_nodes) / self.W.sum(axis=1)[:, None]
+        arm = model.arm
+        self.lengths, self.lo, self.hi = arm.lengths, arm.joint_limits[:, 0], arm.joint_limits[:, 1]
+        self.max_step, self.noise = arm.max_step, arm.noise
+
+    def neighbours(self, v):
+        """Out-neighbours of v in ascending order (a controller's ties go to the first)."""
+        return sorted(self.out[v])
+
+
+def ref_goal_activation(body, target, mode, tau, xi):
+    """Eq. 1 for a location target: (a_ext, fallback)."""
+    n = body.nodes.shape[0]
+    a_ext = np.zeros(n)
+    l_star, _ = nearest(body.hand_nodes, target)
+    col = body.W[:, l_star]
+    kept = np.flatnonzero(col > 0)
+    if kept.size == 0:
+        return a_ext, True
+    strongest = kept[np.argmax(col[kept])]           # ties: the lowest posture node
+    if mode == "1ACT":
+        chosen, fallback = [strongest], False
+    elif mode == "ALLACT":
+        chosen, fallback = list(kept), False
+    else:
+        chosen = [p for p in kept if col[p] >= tau]
+        fallback = not chosen
+        if fallback:
+            chosen = [strongest]
+    for p in chosen:
+        a_ext[p] = col[p] * xi + 1.0
+    return a_ext, fallback
+
+
+def ref_propagate(body, a_ext, inhibited, gamma):
+    """Eq. 2 iterated to its fixed point, all nodes at once (Jacobi), until nothing changes."""
+    act = np.where(inhibited, 0.0, a_ext)
+    while True:
+        new = act.copy()
+        for p in range(act.shape[0]):
+            if inhibited[p]:
+                continue
+            best = max((act[q] for q in body.out[p]), default=0.0)
+            new[p] = max(a_ext[p], gamma * best)
+        if np.array_equal(new, act):
+            return act
+        act = new
+
+
+def _dls_step(body, q, hand, goal, c):
+    """The approach's command: J fitted by least squares to the neighbours' (posture,
+    expected hand) differences, then a damped least-squares step, scaled to max_step."""
+    if not np.isfinite(body.expected[c, 0]):
+        return None
+    # out-neighbours, then in-neighbours: a node linked both ways counts twice, as in the kernel
+    nb = [v for v in list(body.out[c]) + [u for u in body.out if c in body.out[u]]
+          if np.isfinite(body.expected[v, 0])]
+    if len(nb) < 2:
+        return None
+    dQ = body.nodes[nb] - body.nodes[c]
+    dX = body.expected[nb] - body.expected[c]
+    A = dQ.T @ dQ + np.eye(len(q)) * 1e-6
+    J = np.linalg.solve(A, dQ.T @ dX).T              # J = B A^-1, B = dX^T dQ
+    e = np.asarray(goal) - hand
+    cmd = J.T @ np.linalg.solve(J @ J.T + 0.01 * np.eye(2), e)
+    s = np.max(np.abs(cmd) / body.max_step)
+    return cmd / s if s > 1.0 else cmd
+
+
+def _sq(v) -> float:
+    """Sum of squares, left to right (as the kernels sum them)."""
+    total = 0.0
+    for x in v:
+        total += float(x) * float(x)
+    return total
+
+
+def ref_reach(body, q0, goal, goal_kind, inhibited, params, mode, rects, seed):
+    """One trial of the graph controller (with the approach phase when
+    params.approach_steps > 0) in the plant: (postures, reason). Written from the rules
+    in the controllers' docstrings, one decision at a time."""
+    p = params
+    nnem = mode == "NNEM" or p.transition == "nnem"
+    if goal_kind == "location":
+        a_ext, _ = ref_goal_activation(body, goal, mode, p.tau, p.xi)
+        goal_node, tol = -1, p.tolerance
+    else:
+        goal_node, _ = nearest(body.nodes, goal)
+        a_ext = np.zeros(body.nodes.shape[0])
+        a_ext[goal_node] = 1.0 + p.xi
+        tol = p.posture_tolerance
+    act = ref_propagate(body, a_ext, inhibited, p.gamma)
+    gmax = float(act.max())
+    rng = SplitMix(seed)
+    q = np.array(q0, float)
+    postures = [q.copy()]
+    visits = np.zeros(body.nodes.shape[0], int)
+
+    def hand_of(x):
+        return forward_one(x, body.lengths)[-1]
+
+    def at_goal(x, c):
+        if goal_kind == "location":
+            h = hand_of(x)
+            dx, dy = h[0] - goal[0], h[1] - goal[1]
+            return dx * dx + dy * dy <= tol * tol
+        return c == goal_node or _sq(x - goal) <= tol * tol
+
+    cur, _ = nearest(body.nodes, q)
+    visits[cur] = 1
+    fired, left, new_node, in_edge = False, p.extra_transitions, True, False
+    best = edge_steps = moves = 0
+    edge_start = q.copy()
+    last = np.zeros_like(q)
+    approaching, approach_used = False, 0
+    while True:
+        # -- the controller decides ------------------------------------------------
+        cmd = None
+        if approaching:
+            if at_goal(q, cur):
+                return np.array(postures), "reached"
+            cmd = _dls_step(body, q, hand_of(q), goal, cur) if approach_used < p.approach_steps else None
+            if cmd is None:
+                approach_used, approaching, in_edge, new_node = p.approach_steps, False, False, True
+            else:
+                approach_used += 1
+        elif (not in_edge and new_node and goal_kind == "location" and approach_used < p.approach_steps
+              and act[cur] >= 1.0 and not at_goal(q, cur)):
+            approaching = True
+            cmd = _dls_step(body, q, hand_of(q), goal, cur)
+            if cmd is None:
+                approach_used, approaching, in_edge, new_node = p.approach_steps, False, False, True
+            else:
+                approach_used += 1
+        if cmd is None:
+            if not in_edge:
+                if at_goal(q, cur):
+                    return np.array(postures), "reached"
+                interest = {v: act[v] * p.inhibition ** visits[v] if visits[v] else act[v]
+                            for v in body.neighbours(cur) if not inhibited[v]}
+                chosen = max((v for v in interest if interest[v] > 0), key=lambda v: interest[v], default=-1)
+                if new_node:
+                    new_node = False
+                    if p.stop_rule == "local":
+                        at_max = act[cur] > 0 and max(interest.values(), default=0.0) <= act[cur]
+                    else:
+                        at_max = act[cur] > 0 and act[cur] >= gmax
+                    if fired or at_max:
+                        fired = True
+                        if left == 0:
+                            return np.array(postures), "stuck"
+                        left -= 1
+                if chosen < 0:
+                    return np.array(postures), "dead_end"
+                best, edge_start, edge_steps, in_edge = chosen, q.copy(), 0, True
+            if p.motor == "node":
+                cmd = body.nodes[best] - q
+                s = np.max(np.abs(cmd) / body.max_step)
+                cmd = cmd / s if s > 1.0 else cmd
+            else:
+                cmd = body.out[cur][best][0].copy()
+            if p.smoothing > 0 and moves > 0:
+                cmd = p.smoothing * last + (1.0 - p.smoothing) * cmd
+            last = cmd.copy()
+        # -- the plant ---------------------------------------------------------------
+        noise = np.array([body.noise * rng.normal() for _ in q]) if body.noise > 0 else np.zeros_like(q)
+        new_q = arm_step(q, cmd, noise, body.lo, body.hi, body.max_step)
+        if len(rects) and arm_collides(forward_one(new_q, body.lengths), rects):
+            return np.array(postures), "collision"
+        qp, q = q, new_q
+        postures.append(q.copy())
+        if goal_kind == "location" and at_goal(q, -1):
+            return np.array(postures), "reached"
+        if len(postures) - 1 >= p.step_cap:
+            return np.array(postures), "step_cap"
+        # -- the controller sees the movement ----------------------------------------
+        moves += 1
+        if approaching:
+            cur, _ = nearest(body.nodes, q)
+            continue
+        edge_steps += 1
+        d = body.out[cur][best][1]
+        d2 = d * d
+        end = (nnem or edge_steps >= p.max_edge_steps or _sq(q - edge_start) >= d2 or _sq(q - qp) < 1e-14
+               or (p.motor == "node" and _sq(body.nodes[best] - q) <= 0.01 * d2))
+        if end:
+            in_edge = False
+            c_new, _ = nearest(body.nodes, q)
+            if c_new != cur:
+                cur = c_new
+                visits[cur] += 1
+                new_node = True

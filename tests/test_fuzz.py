@@ -15,7 +15,7 @@ it draws:
 - a saved model loads with the same fingerprint and goes on learning identically.
 
 Restrictions, each for a reason:
-- Nearest-node search (tgng.grid_nearest) is slow far from every learned node when the
+- Nearest-node search (nearest.grid_nearest) is slow far from every learned node when the
   grid is fine for its dimension (7 joints, 659 posture nodes: 40-80 ms per query
   against about 30 us for a brute-force scan, and 702 trials with a step cap of 20 take
   95-110 s; 3 joints at theta_p = 0.05: 35-50 ms per query; 4 joints at theta_p = 0.12

@@ -12,9 +12,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import surereach as sr
-from surereach import planning
 from surereach.arm import arm_hits, obstacles_array
-from surereach.evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
+from surereach.evaluation import FIG3_OBSTACLES
 from surereach.planning import MODE_CODES, PlanningGraph, activate_location, obstacle_inhibition, propagate
 from surereach.validation import check_target
 

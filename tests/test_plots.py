@@ -102,9 +102,9 @@ def test_figure_mistakes_are_one_line_errors(capsys, model_file, argv, fragment)
 
 def test_goal_set_is_what_planning_activates(model):
     params = sr.ReachParams()
-    std = plots._goal_activation(model, TARGET, "STD")
-    one = plots._goal_activation(model, TARGET, "1ACT")
-    allact = plots._goal_activation(model, TARGET, "ALLACT")
+    std = plots.goal_activation(model, TARGET, "STD")
+    one = plots.goal_activation(model, TARGET, "1ACT")
+    allact = plots.goal_activation(model, TARGET, "ALLACT")
     l_star = std["location_node"]
     assert l_star == int(np.argmin(np.linalg.norm(model.location_net.nodes - TARGET, axis=1)))
     indptr, col_p, col_w = model.planning_graph().cols["hand"]
@@ -119,8 +119,8 @@ def test_goal_set_is_what_planning_activates(model):
 
 
 def test_obstacles_inhibit_postures_in_the_activity(model):
-    free = plots._goal_activation(model, TARGET, "STD")
-    blocked = plots._goal_activation(model, TARGET, "STD", obstacles=[FIG3_OBSTACLES[0]])
+    free = plots.goal_activation(model, TARGET, "STD")
+    blocked = plots.goal_activation(model, TARGET, "STD", obstacles=[FIG3_OBSTACLES[0]])
     assert not free["inhibited"].any() and blocked["inhibited"].any()
 
 

@@ -6,9 +6,8 @@ changes (seen in development). We stamp each cache folder of the package with a 
 all its sources and clear the cached kernels there whenever that hash changes. An
 installed release never changes, so there this costs one small file read.
 
-A controller registered from outside the package (surereach.controllers.register) is
-guarded the same way: its kernels' source files are hashed, and the loops of
-simulator.py, which embed them, are cleared when that hash changes.
+A controller registered from outside the package runs in loops that are never cached
+(surereach.simulator.loops), so its kernels cannot go stale inside them.
 """
 
 from __future__ import annotations
@@ -42,13 +41,13 @@ def _digest(files) -> str:
     return h.hexdigest()
 
 
-def _refresh(dirs: list[Path], stamp_name: str, digest: str, pattern: str) -> None:
+def _refresh(dirs: list[Path], digest: str) -> None:
     for d in dirs:
-        stamp = d / stamp_name
+        stamp = d / "surereach-sources.sha256"
         try:
             if stamp.is_file() and stamp.read_text() == digest:
                 continue
-            for f in list(d.glob(pattern + ".nbi")) + list(d.glob(pattern + ".nbc")):
+            for f in list(d.glob("*.nbi")) + list(d.glob("*.nbc")):
                 f.unlink(missing_ok=True)
             d.mkdir(parents=True, exist_ok=True)
             stamp.write_text(digest)
@@ -59,14 +58,5 @@ def _refresh(dirs: list[Path], stamp_name: str, digest: str, pattern: str) -> No
 def clear_stale_numba_cache() -> None:
     pkg = _package_dirs()
     digest = _digest(sorted(f for d in pkg for f in d.glob("*.py")))
-    _refresh(_cache_dirs(pkg), "surereach-sources.sha256", digest, "*")
+    _refresh(_cache_dirs(pkg), digest)
 
-
-def stamp_kernels(name: str, source_files) -> None:
-    """Clear the cached simulator loops when the sources of controller `name` changed."""
-    files = sorted({Path(f).resolve() for f in source_files if f})
-    try:
-        digest = _digest(files)
-    except OSError:
-        return  # kernels without a readable source file (an interactive session) are not cached
-    _refresh(_cache_dirs([_HERE]), f"controller-{name}.sha256", digest, "simulator.*")

@@ -12,14 +12,19 @@ from pathlib import Path
 
 from .errors import SurereachError
 from .params import LearningParams
+from .validation import Options
 
 
 def _add_dataclass_options(p: argparse.ArgumentParser, cls, title: str) -> None:
     g = p.add_argument_group(title)
     for f in dataclasses.fields(cls):
-        typ = {"float": float, "int": int, "str": str}.get(str(f.type), str)
-        g.add_argument("--" + f.name.replace("_", "-"), dest=f"{cls.__name__}.{f.name}", type=typ,
-                       default=None, metavar=f.name.upper(), help=f"default {f.default!r}")
+        # Types and choices come from the field's constraint; the constraint itself checks
+        # the value (argparse's own choices would answer with the whole usage text).
+        c = f.metadata["constraint"]
+        metavar = "{" + ",".join(c.values()) + "}" if isinstance(c, Options) else f.name.upper()
+        g.add_argument("--" + f.name.replace("_", "-"), dest=f"{cls.__name__}.{f.name}", type=c.type,
+                       default=None, metavar=metavar,
+                       help=f"default {f.default!r}" + ("" if isinstance(c, Options) else f", in {c.describe()}"))
 
 
 def _dataclass_from_args(cls, args):
@@ -55,7 +60,7 @@ def _check_out(path: str) -> Path:
 
 
 def cmd_learn(args) -> int:
-    from .body import BodyModel, learn
+    from .body import BodyModel
     out = _check_out(args.out)
     t0 = time.perf_counter()
     if args.resume:
@@ -158,31 +163,6 @@ def cmd_reach(args) -> int:
     return 0 if traj.success or not args.check else 1
 
 
-TABLE_ROWS = (("Successfully reached (of 702)", "reached", "{:.1f}"), ("Quality of path (QoP)", "qop", "{:.2f}"),
-              ("Average #steps needed", "mean_steps", "{:.1f}"), ("Median #steps", "median_steps", "{:.1f}"),
-              ("Standard deviation #steps", "std_steps", "{:.1f}"))
-
-
-def _table(results: dict, paper: dict | None = None) -> str:
-    """A Markdown Table 1: results[mode][metric] is a number or {"mean", "std"}."""
-    def cell(v, fmt):
-        if isinstance(v, dict):
-            return f"{fmt.format(v['mean'])} ± {fmt.format(v['std'])}"
-        return fmt.format(v)
-
-    modes = list(results)
-    head = "| Measurement | " + " | ".join(f"{m} ours" + (f" | {m} paper" if paper else "") for m in modes) + " |"
-    lines = [head, "|---|" + "---|" * (len(modes) * (2 if paper else 1))]
-    for label, key, fmt in TABLE_ROWS:
-        cells = []
-        for m in modes:
-            cells.append(cell(results[m][key], fmt))
-            if paper:
-                cells.append(fmt.format(paper[m][key]) if m in paper else "")
-        lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
-
-
 def cmd_evaluate(args) -> int:
     from .evaluation import PAPER_TABLE1, evaluate
     model = _load(args.model)
@@ -193,7 +173,8 @@ def cmd_evaluate(args) -> int:
     if args.json:
         print(json.dumps(results, indent=2))
         return 0
-    print(_table(results, PAPER_TABLE1 if args.goal == "location" else None))
+    from .evaluation import markdown_table1
+    print(markdown_table1(results, PAPER_TABLE1 if args.goal == "location" else None))
     for m, r in results.items():
         reasons = ", ".join(f"{k} {v:g}" for k, v in r["reasons"].items())
         print(f"{m}: {reasons}; empty goal sets (fallbacks) {r['fallbacks']:g}")
@@ -217,7 +198,8 @@ def cmd_demo(args) -> int:
     res = table1(args.runs, args.steps, args.sets, args.seed, progress=not args.quiet)
     print(f"\nTable 1, location goals, tolerance {ReachParams().tolerance:g} (ours: mean ± sd over {args.runs} "
           f"learning run(s); paper: 100 runs x 20 sets)")
-    print(_table(res["summary"], PAPER_TABLE1))
+    from .evaluation import markdown_table1
+    print(markdown_table1(res["summary"], PAPER_TABLE1))
     model = learn(steps=args.steps, seed=args.seed, progress=False)
     s = model.summary()["networks"]
     print(f"\nmodel of seed {args.seed}: {s['posture']['nodes']} posture nodes, "

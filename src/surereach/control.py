@@ -29,7 +29,7 @@ from .arm import arm_hits, obstacles_array
 from .errors import SurereachError
 from .params import ReachParams, check_mode
 from .planning import MODE_CODES, GoalKind, Planner, obstacle_inhibition, plan
-from .simulator import REASONS, Body, Reason, Task, reach_trial, run_trials, trajectory_metrics
+from .simulator import REASONS, Body, Reason, Task, trajectory_metrics
 from .validation import Options, check_int, check_target, check_targets
 
 __all__ = ["Trajectory", "REASONS", "Setup", "prepare", "reach", "reach_posture", "run_batch", "trial_seeds"]
@@ -113,7 +113,7 @@ def prepare(model, mode: str = "STD", obstacles=(), params: ReachParams | None =
     inhibited = obstacle_inhibition(model, g, rects, params.tau, params.obstacle_margin, params.obstacle_rule)
     index = model.posture_net.grid_index()
     planner = Planner(MODE_CODES[mode], params.tau, params.xi, params.gamma, inhibited,
-                      model.location_net.grid_index(), g.cols["hand"], index, g.arrays)
+                      model.location_net.grid_index(), g.cols["hand"])
     ctrl = controllers.get(controller_name(params))
     cfg, state = ctrl.build(model, params, mode)
     return Setup(mode, params, rects, ctrl, planner, Body(g.arrays, index, model.arm.spec()), cfg, state)
@@ -138,11 +138,12 @@ def _reach(model, start, goal, goal_kind, mode, obstacles, params, seed) -> Traj
     seeds = trial_seeds(seed, 1)
     su = prepare(model, mode, obstacles, params)
     q0 = _check_start(model, start, su.rects)
-    act = np.zeros(su.planner.index.nodes.shape[0])
-    goal_node, fallback = plan(goal, int(goal_kind), su.planner, act)
+    act = np.zeros(su.body.index.nodes.shape[0])
+    goal_node, fallback = plan(goal, int(goal_kind), su.planner, su.body.graph, su.body.index, act)
     traj = np.empty((su.params.step_cap + 1, model.arm.n_joints))
     task = Task(goal, int(goal_kind), goal_node, su.tolerance(goal_kind), act, su.planner.inhibited)
-    steps, reason = reach_trial(q0, task, su.body, su.cfg, su.state, seeds, su.rects, su.params.step_cap, traj)
+    steps, reason = su.controller.loops.reach_trial(q0, task, su.body, su.cfg, su.state, seeds, su.rects,
+                                                    su.params.step_cap, traj)
     postures = traj[: steps + 1].copy()
     path, straight, _ = trajectory_metrics(postures, steps, goal, int(goal_kind), su.body.arm.lengths)
     return Trajectory(postures, model.arm.hand(postures), reason == Reason.REACHED, REASONS[reason], int(steps),
@@ -201,9 +202,9 @@ def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode
            "straight": np.zeros(T), "fallback": np.zeros(T, np.bool_), "final_distance": np.zeros(T)}
     # trials grouped by goal (stable, so the order within a goal is kept): one plan per goal
     order = np.lexsort(goals.T[::-1]).astype(np.int64)
-    run_trials(starts, goals, order, int(kind), su.planner, su.tolerance(kind), su.body, su.cfg, su.state, seeds,
-               rects, su.params.step_cap, out["steps"], out["reason"], out["path"], out["straight"],
-               out["fallback"], out["final_distance"])
+    su.controller.loops.run_trials(starts, goals, order, int(kind), su.planner, su.tolerance(kind), su.body, su.cfg,
+                                   su.state, seeds, rects, su.params.step_cap, out["steps"], out["reason"],
+                                   out["path"], out["straight"], out["fallback"], out["final_distance"])
     with np.errstate(divide="ignore", invalid="ignore"):
         out["qop"] = np.where(out["straight"] > 0, out["path"] / out["straight"], np.nan)
     return out

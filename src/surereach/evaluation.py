@@ -17,8 +17,8 @@ from .errors import SurereachError
 from .params import MODES, ReachParams, check_mode
 from .validation import check_int
 
-__all__ = ["start_goal_set", "evaluate", "evaluate_all", "table1", "summarize_runs", "N_POSTURES",
-           "PAPER_TABLE1", "FIG3_START", "FIG3_TARGET", "FIG3_OBSTACLES"]
+__all__ = ["start_goal_set", "evaluate", "evaluate_all", "table1", "summarize_runs", "markdown_table1",
+           "N_POSTURES", "PAPER_TABLE1", "FIG3_START", "FIG3_TARGET", "FIG3_OBSTACLES"]
 
 N_POSTURES = 27
 
@@ -154,3 +154,29 @@ def table1(runs: int = 10, steps: int = 100_000, sets: int = 1, seed: int = 0, a
         model = learn(arm, steps, learning, seed=seed + k, progress=False)
         per_run.append({m: evaluate(model, m, sets=sets, seed=seed, params=reach) for m in modes})
     return {"runs": per_run, "summary": summarize_runs(per_run)}
+
+
+TABLE_ROWS = (("Successfully reached (of 702)", "reached", "{:.1f}"), ("Quality of path (QoP)", "qop", "{:.2f}"),
+              ("Average #steps needed", "mean_steps", "{:.1f}"), ("Median #steps", "median_steps", "{:.1f}"),
+              ("Standard deviation #steps", "std_steps", "{:.1f}"))
+
+
+def markdown_table1(results: dict, paper: dict | None = None) -> str:
+    """A Markdown Table 1: results[mode][metric] is a number or {"mean", "std"}; with
+    `paper`, each mode's column is followed by the paper's."""
+    def cell(v, fmt):
+        if isinstance(v, dict):
+            return f"{fmt.format(v['mean'])} ± {fmt.format(v['std'])}"
+        return fmt.format(v)
+
+    modes = list(results)
+    head = "| Measurement | " + " | ".join(f"{m} ours" + (f" | {m} paper" if paper else "") for m in modes) + " |"
+    lines = [head, "|---|" + "---|" * (len(modes) * (2 if paper else 1))]
+    for label, key, fmt in TABLE_ROWS:
+        cells = []
+        for m in modes:
+            cells.append(cell(results[m][key], fmt))
+            if paper:
+                cells.append(fmt.format(paper[m][key]) if m in paper else "")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)

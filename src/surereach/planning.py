@@ -27,8 +27,7 @@ import numba as nb
 import numpy as np
 
 from .arm import arm_hits, obstacles_array
-from .errors import SurereachError
-from .tgng import GridIndex, index_nearest
+from .nearest import GridIndex, index_nearest
 
 __all__ = ["PlanningGraph", "PostureGraph", "MappingColumns", "Planner", "GoalKind", "Activation", "plan",
            "propagate", "activate_location", "obstacle_inhibition"]
@@ -92,7 +91,8 @@ class MappingColumns(NamedTuple):
 
 
 class Planner(NamedTuple):
-    """What goal activation and propagation read (built once per reaching call)."""
+    """What goal activation and propagation read besides the posture graph (built once
+    per reaching call)."""
 
     activation: int
     """An Activation."""
@@ -105,9 +105,6 @@ class Planner(NamedTuple):
     """The hand location network's nodes and nearest-node grid."""
     cols: MappingColumns
     """The hand mapping by location node."""
-    index: GridIndex
-    """The posture network's nodes and nearest-node grid."""
-    graph: PostureGraph
 
 
 @nb.njit(cache=True)
@@ -245,9 +242,10 @@ def _propagate_dijkstra(a_ext, inhibited, in_indptr, in_src, gamma, act):
 
 
 @nb.njit(cache=True)
-def plan(goal, goal_kind, planner, act):
-    """Goal activation and propagation for one goal into act. Returns (goal_node, fallback):
-    the goal node of a posture goal (-1 for a location goal), and whether STD fell back."""
+def plan(goal, goal_kind, planner, graph, index, act):
+    """Goal activation and propagation for one goal over the posture graph (a
+    PostureGraph, its nodes' GridIndex) into act. Returns (goal_node, fallback): the goal
+    node of a posture goal (-1 for a location goal), and whether STD fell back."""
     a_ext = np.zeros(act.shape[0])
     fallback = False
     goal_node = -1
@@ -258,9 +256,9 @@ def plan(goal, goal_kind, planner, act):
         fallback = activate_location(cols.posture[a:b], cols.weight[a:b], planner.activation, planner.tau,
                                      planner.xi, a_ext)
     else:
-        goal_node, _ = index_nearest(goal, planner.index)
+        goal_node, _ = index_nearest(goal, index)
         a_ext[goal_node] = 1.0 + planner.xi
-    propagate(a_ext, planner.inhibited, planner.graph.in_indptr, planner.graph.in_src, planner.gamma, act)
+    propagate(a_ext, planner.inhibited, graph.in_indptr, graph.in_src, planner.gamma, act)
     return goal_node, fallback
 
 

@@ -16,7 +16,8 @@ OKABE_ITO = {"black": "#000000", "orange": "#E69F00", "sky": "#56B4E9", "green":
              "grey": "#999999"}
 
 
-def _pyplot():
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (figures are files; no display is needed)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -38,7 +39,8 @@ def output_path(out, default_suffix: str = ".png", allowed=(".png", ".pdf", ".sv
     return out
 
 
-def _save(fig, out) -> Path:
+def save_figure(fig, out) -> Path:
+    """Write a figure to `out` (see output_path), close it and return the path."""
     try:
         out = output_path(out)
         fig.savefig(out, dpi=120, bbox_inches="tight")
@@ -47,7 +49,7 @@ def _save(fig, out) -> Path:
             raise
         raise SurereachError(f"cannot write {out}: {getattr(exc, 'strerror', None) or exc}") from exc
     finally:
-        _pyplot().close(fig)
+        pyplot().close(fig)
     return out
 
 
@@ -67,7 +69,7 @@ def plot_networks(model, out, max_arrows: int = 400, seed: int = 0) -> Path:
     Left: hand location nodes and edges. Right: posture nodes (first three joint angles)
     and edges, with a random sample of edge motor codes drawn as arrows (scaled).
     """
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib.collections import LineCollection
 
     fig = plt.figure(figsize=(13, 6))
@@ -113,7 +115,7 @@ def plot_networks(model, out, max_arrows: int = 400, seed: int = 0) -> Path:
         ax2.autoscale()
     ax2.set_title(f"Posture space: {pn.n_nodes} nodes, {pn.n_edges} edges (theta_P = {model.params.theta_p:g})"
                   f"\nred arrows: edge motor codes (a sample of {min(max_arrows, pn.n_edges)}, scaled)")
-    return _save(fig, out)
+    return save_figure(fig, out)
 
 
 def draw_trajectory(ax, arm, traj, every: int | None = None, title: str | None = None) -> None:
@@ -151,15 +153,15 @@ def draw_trajectory(ax, arm, traj, every: int | None = None, title: str | None =
 
 def plot_trajectory(model, traj, out) -> Path:
     """One reaching movement (see draw_trajectory)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
     draw_trajectory(ax, model.arm, traj)
-    return _save(fig, out)
+    return save_figure(fig, out)
 
 
 def plot_trajectories(model, trajs, titles, out, suptitle: str = "") -> Path:
     """Several reaching movements side by side (the paper's Fig. 3 layout)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(trajs), figsize=(6.5 * len(trajs), 6.5), squeeze=False)
     for ax, traj, title in zip(axes[0], trajs, titles):
         status = "reached" if traj.success else f"failed ({traj.reason})"
@@ -167,12 +169,12 @@ def plot_trajectories(model, trajs, titles, out, suptitle: str = "") -> Path:
                                                      f"QoP {traj.qop:.2f}")
     if suptitle:
         fig.suptitle(suptitle)
-    return _save(fig, out)
+    return save_figure(fig, out)
 
 
 def animate_trajectory(model, traj, out, fps: int = 20) -> Path:
     """A GIF of the movement (Matplotlib's Pillow writer)."""
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     arm = model.arm
@@ -205,7 +207,7 @@ def animate_trajectory(model, traj, out, fps: int = 20) -> Path:
 
 # -- goal manifold, propagated activity, learning curves (issue 6) ---------------------------
 
-def _goal_activation(model, target, mode: str = "STD", params=None, obstacles=()):
+def goal_activation(model, target, mode: str = "STD", params=None, obstacles=()):
     """What planning does for a location target before propagation, as plain data.
 
     Returns a dict: target, location_node (the hand location node l* nearest the target),
@@ -278,11 +280,11 @@ def plot_goal_manifold(model, target, out, mode: str = "STD", params=None, max_g
     posture), darker for a stronger weight (at most `max_ghosts`, the strongest). Right:
     the same goal nodes in posture space among all posture nodes, coloured by weight.
     """
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Circle
 
-    g = _goal_activation(model, target, mode, params)
+    g = goal_activation(model, target, mode, params)
     arm, net, pn = model.arm, model.location_net, model.posture_net
     nodes, w = g["nodes"], g["weights"]
     shown = nodes[:max_ghosts]
@@ -330,7 +332,7 @@ def plot_goal_manifold(model, target, out, mode: str = "STD", params=None, max_g
         fig.colorbar(sc, ax=ax2, shrink=0.6, pad=0.1, label="mapping weight w[p, l*]")
     ax2.legend(loc="upper left", fontsize=7)
     ax2.set_title(f"The same goal nodes in posture space\n({pn.n_nodes} posture nodes, {model.steps:,} learning steps)")
-    return _save(fig, out)
+    return save_figure(fig, out)
 
 
 def plot_activity(model, target, out, mode: str = "STD", params=None, obstacles=(), start=None) -> Path:
@@ -343,12 +345,12 @@ def plot_activity(model, target, out, mode: str = "STD", params=None, obstacles=
     position (arm.forward of its posture) in the workspace, with the target, the obstacles
     and, if `start` is given, the start posture and the node the arm would start from.
     """
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib.colors import LogNorm
     from matplotlib.patches import Circle, Rectangle
     from .planning import propagate
 
-    g = _goal_activation(model, target, mode, params, obstacles)
+    g = goal_activation(model, target, mode, params, obstacles)
     graph, p = g["graph"], g["params"]
     act = np.zeros(graph.n_nodes)
     propagate(g["a_ext"], g["inhibited"], graph.arrays.in_indptr, graph.arrays.in_src, p.gamma, act)
@@ -404,7 +406,7 @@ def plot_activity(model, target, out, mode: str = "STD", params=None, obstacles=
     ax2.set_ylim(-r, r)
     ax2.legend(loc="lower left", fontsize=7)
     ax2.set_title("The same activity at each posture node's hand position\n(brighter: fewer hops to the goal set)")
-    return _save(fig, out)
+    return save_figure(fig, out)
 
 
 def learning_curve(steps: int = 100_000, every: int | None = None, seed: int = 0, arm=None, params=None,
@@ -464,7 +466,7 @@ def learning_curve(steps: int = 100_000, every: int | None = None, seed: int = 0
 def plot_learning_curves(curve: dict, out) -> Path:
     """Network sizes against learning steps (left) and, if the curve was evaluated, the
     702-trial success and QoP against learning steps (right); see `learning_curve`."""
-    plt = _pyplot()
+    plt = pyplot()
     evaluated = len(curve.get("eval_steps", ())) > 0
     fig, axes = plt.subplots(1, 2 if evaluated else 1, figsize=(13 if evaluated else 7, 5), squeeze=False)
     ax = axes[0, 0]
@@ -502,4 +504,4 @@ def plot_learning_curves(curve: dict, out) -> Path:
         lines = ax2.get_lines() + ax3.get_lines()
         ax2.legend(lines, [ln.get_label() for ln in lines], fontsize=8, loc="lower right")
         ax2.set_title(f"{curve.get('mode', 'STD')} reaching on the 702 start-goal trials during learning")
-    return _save(fig, out)
+    return save_figure(fig, out)

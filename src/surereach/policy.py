@@ -7,7 +7,7 @@ import numpy as np
 from .control import prepare
 from .errors import SurereachError
 from .planning import GoalKind, plan
-from .simulator import CONTINUE, REASONS, Task, command_kernel, moved_kernel, start_kernel
+from .simulator import CONTINUE, REASONS, Task
 
 __all__ = ["ReachPolicy"]
 
@@ -28,7 +28,7 @@ class ReachPolicy:
         self.model = model
         self._su = prepare(model, mode, obstacles, params)
         nj = model.arm.n_joints
-        self._act = np.zeros(self._su.planner.index.nodes.shape[0])
+        self._act = np.zeros(self._su.body.index.nodes.shape[0])
         self._cmd = np.zeros(nj)
         self._pts = np.zeros((nj, 2))
         self.reset()
@@ -53,15 +53,15 @@ class ReachPolicy:
         if self._task is None or not np.array_equal(target, self._task.goal):
             self.reset()
             kind = int(GoalKind.LOCATION)
-            plan(target, kind, su.planner, self._act)
+            plan(target, kind, su.planner, su.body.graph, su.body.index, self._act)
             self._task = Task(target.copy(), kind, -1, su.params.tolerance, self._act, su.planner.inhibited)
-            start_kernel(q, self._pts, self._task, su.body, su.cfg, su.state)
+            su.controller.loops.start(q, self._pts, self._task, su.body, su.cfg, su.state)
         elif self._prev_q is not None:
-            moved_kernel(q, self._prev_q, self._pts, self._task, su.body, su.cfg, su.state)
+            su.controller.loops.moved(q, self._prev_q, self._pts, self._task, su.body, su.cfg, su.state)
         self._prev_q = None
         if self.status is not None:
             return np.zeros(nj, np.float32)
-        code = command_kernel(q, self._pts, self._task, su.body, su.cfg, su.state, self._cmd)
+        code = su.controller.loops.command(q, self._pts, self._task, su.body, su.cfg, su.state, self._cmd)
         if code != CONTINUE:
             self.status = REASONS[code]
             return np.zeros(nj, np.float32)

@@ -22,6 +22,7 @@ index, arm), a controller's config and state.
 from __future__ import annotations
 
 import math
+import types
 from enum import IntEnum
 from typing import NamedTuple
 
@@ -30,11 +31,11 @@ import numpy as np
 from numba.extending import overload
 
 from .arm import ArmSpec, arm_hits, arm_step, forward_one, standard_normal
-from .planning import GoalKind, Planner, PostureGraph, plan
-from .tgng import GridIndex
+from .planning import GoalKind, PostureGraph, plan
+from .nearest import GridIndex
 
-__all__ = ["Reason", "REASONS", "CONTINUE", "Task", "Body", "reach_trial", "run_trials", "trajectory_metrics",
-           "plant_move", "start_kernel", "command_kernel", "moved_kernel"]
+__all__ = ["Reason", "REASONS", "CONTINUE", "Task", "Body", "Loops", "loops", "reach_trial", "run_trials",
+           "trajectory_metrics", "plant_move", "start_kernel", "command_kernel", "moved_kernel"]
 
 
 class Reason(IntEnum):
@@ -84,7 +85,7 @@ class Body(NamedTuple):
     arm: ArmSpec
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def at_goal(q, pts, task, c):
     """Whether the goal is reached: the hand (last row of pts) within tolerance of a
     location target; for a posture goal, current node c is the goal node or the posture
@@ -133,19 +134,19 @@ def _kernel(cfg, which: int):
         raise TypeError(f"no controller is registered for a config of type {cfg}") from None
 
 
-@overload(controller_start)
+@overload(controller_start, inline="always")
 def _start_impl(q, pts, task, body, cfg, state):
     k = _kernel(cfg, 0)
     return lambda q, pts, task, body, cfg, state: k(q, pts, task, body, cfg, state)
 
 
-@overload(controller_command)
+@overload(controller_command, inline="always")
 def _command_impl(q, pts, task, body, cfg, state, cmd):
     k = _kernel(cfg, 1)
     return lambda q, pts, task, body, cfg, state, cmd: k(q, pts, task, body, cfg, state, cmd)
 
 
-@overload(controller_moved)
+@overload(controller_moved, inline="always")
 def _moved_impl(q, qp, pts, task, body, cfg, state):
     k = _kernel(cfg, 2)
     return lambda q, qp, pts, task, body, cfg, state: k(q, qp, pts, task, body, cfg, state)
@@ -171,7 +172,7 @@ def moved_kernel(q, qp, pts, task, body, cfg, state):
 
 # -- the plant -----------------------------------------------------------------------------
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def plant_move(q, qp, cmd, noise, arm, rects, pts):
     """Execute cmd (plus noise) from q, in place: q <- the arm's next posture, qp <- the
     previous one, pts <- q's points. A movement that would make a segment meet an
@@ -263,7 +264,7 @@ def run_trials(starts, goals, order, goal_kind, planner, tol, body, cfg, state, 
     `order`; consecutive trials with the same goal share one plan (the plan depends on
     the goal alone)."""
     nj = starts.shape[1]
-    act = np.zeros(planner.index.nodes.shape[0])
+    act = np.zeros(body.index.nodes.shape[0])
     traj = np.empty((step_cap + 1, nj))
     rng = np.zeros(1, np.uint64)
     goal_node, fb = -1, False
@@ -276,7 +277,7 @@ def run_trials(starts, goals, order, goal_kind, planner, tol, body, cfg, state, 
                     same = False
                     break
         if not same:
-            goal_node, fb = plan(goals[t], goal_kind, planner, act)
+            goal_node, fb = plan(goals[t], goal_kind, planner, body.graph, body.index, act)
         rng[0] = seeds[t]
         task = Task(goals[t], goal_kind, goal_node, tol, act, planner.inhibited)
         steps, reason = reach_trial(starts[t], task, body, cfg, state, rng, rects, step_cap, traj)
@@ -285,3 +286,35 @@ def run_trials(starts, goals, order, goal_kind, planner, tol, body, cfg, state, 
         out_steps[t] = steps
         out_reason[t] = reason
         out_fallback[t] = fb
+
+
+class Loops(NamedTuple):
+    """The loops and kernel entry points one controller runs in."""
+
+    reach_trial: object
+    run_trials: object
+    start: object
+    command: object
+    moved: object
+
+
+_LOOP_NAMES = Loops._fields[:2] + ("start_kernel", "command_kernel", "moved_kernel")
+_UNCACHED: list[Loops] = []
+
+
+def loops(cached: bool) -> Loops:
+    """The loops for a controller of the package (`cached`: compiled once, kept in Numba's
+    disk cache) or for one registered from outside it. The latter get copies of the same
+    loops that are never cached: Numba keeps one cache index per function, and an entry
+    naming a config class of a user's module would make that index unreadable in every
+    process that cannot import the module."""
+    if cached:
+        return Loops(*(globals()[name] for name in _LOOP_NAMES))
+    if not _UNCACHED:
+        scope = dict(globals())
+        for name in _LOOP_NAMES:
+            f = globals()[name].py_func
+            # the copies call each other: reach_trial in run_trials is the uncached one
+            scope[name] = nb.njit(types.FunctionType(f.__code__, scope, f.__name__, f.__defaults__, f.__closure__))
+        _UNCACHED.append(Loops(*(scope[name] for name in _LOOP_NAMES)))
+    return _UNCACHED[0]

@@ -6,11 +6,7 @@ the current one (temporal succession); the edge stores the running mean of the m
 command executed when the transition happened and how often it happened. The edge's
 distance is the distance between its two nodes (`edge_lengths`), derived, not stored.
 
-Nearest-node search uses a uniform grid (cell size theta where the grid stays small)
-with linked lists of nodes per cell and exact ring-by-ring search: since nodes are
-inserted at least theta apart, a query looks at a few cells whatever the network
-size. Ties go to the lower node index, as numpy.argmin does, so the result equals a
-brute-force scan bit for bit.
+Nearest-node search is the grid index of nearest.py.
 
 Edges are directed (v -> w means the arm moved from v's region into w's); the edge
 lists per node are singly linked lists through `out_head` / `out_next`.
@@ -19,197 +15,18 @@ lists per node are singly linked lists through `out_head` / `out_next`.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 
 from .errors import SurereachError
+from .nearest import MAX_GRID_CELLS, GridIndex, cell_of, grid_nearest, grid_push, grid_remove, nearest_many
+from .validation import Interval, check_int
 
-__all__ = ["TGNG", "GridIndex"]
-
-MAX_GRID_CELLS = 1 << 21
+__all__ = ["TGNG"]
 
 # Indices into the int64 state vector a network's kernels share.
 N_NODES, N_EDGES, PREV = 0, 1, 2
-
-
-@nb.njit(cache=True)
-def _cell_of(x, lo, cell, shape, strides):
-    flat = 0
-    for i in range(x.shape[0]):
-        c = int(math.floor((x[i] - lo[i]) / cell))
-        if c < 0:
-            c = 0
-        elif c >= shape[i]:
-            c = shape[i] - 1
-        flat += c * strides[i]
-    return flat
-
-
-@nb.njit(cache=True)
-def grid_nearest(x, nodes, cell_head, node_next, lo, cell, shape, strides, radius2):
-    """Nearest node to x: (index, squared distance); (-1, inf) for an empty network.
-
-    `nodes` must hold exactly the network's nodes (rows beyond them are not nodes).
-
-    If no node lies within sqrt(radius2) the search may stop early and return some
-    node farther than that (pass np.inf for an exact nearest neighbour always).
-    """
-    d = x.shape[0]
-    k = np.empty(d, np.int64)
-    for i in range(d):
-        c = int(math.floor((x[i] - lo[i]) / cell))
-        k[i] = min(max(c, 0), shape[i] - 1)
-    best = -1
-    best_d2 = np.inf
-    if d <= 3:
-        # The common case: the 3**d cells around x settle it (explicit loops, no odometer).
-        # The cell scan and the bound below repeat the general loop's on purpose: moved into
-        # helper functions they were not inlined and learning ran 2x slower (measured).
-        lo0 = max(k[0] - 1, 0)
-        hi0 = min(k[0] + 1, shape[0] - 1)
-        lo1 = max(k[1] - 1, 0) if d > 1 else 0
-        hi1 = min(k[1] + 1, shape[1] - 1) if d > 1 else 0
-        lo2 = max(k[2] - 1, 0) if d > 2 else 0
-        hi2 = min(k[2] + 1, shape[2] - 1) if d > 2 else 0
-        for c0 in range(lo0, hi0 + 1):
-            for c1 in range(lo1, hi1 + 1):
-                for c2 in range(lo2, hi2 + 1):
-                    flat = c0 * strides[0]
-                    if d > 1:
-                        flat += c1 * strides[1]
-                    if d > 2:
-                        flat += c2 * strides[2]
-                    j = cell_head[flat]
-                    while j >= 0:
-                        dist2 = 0.0
-                        for i in range(d):
-                            g = nodes[j, i] - x[i]
-                            dist2 += g * g
-                        if dist2 < best_d2 or (dist2 == best_d2 and j < best):
-                            best = j
-                            best_d2 = dist2
-                        j = node_next[j]
-        covered = True
-        bound = np.inf
-        for i in range(d):
-            if k[i] - 1 > 0:
-                covered = False
-                bound = min(bound, x[i] - (lo[i] + (k[i] - 1) * cell))
-            if k[i] + 1 < shape[i] - 1:
-                covered = False
-                bound = min(bound, lo[i] + (k[i] + 2) * cell - x[i])
-        if covered:
-            return best, best_d2
-        if bound > 0.0:
-            b2 = bound * bound * (1.0 - 1e-12)
-            if (best >= 0 and best_d2 < b2) or (b2 > radius2 and best_d2 > radius2):
-                return best, best_d2
-        best = -1
-        best_d2 = np.inf
-    off = np.empty(d, np.int64)
-    n = nodes.shape[0]
-    r = 0
-    while True:
-        # Far from every node (or in many dimensions) the box of cells outgrows the
-        # network: then one scan of all nodes is cheaper, and just as exact.
-        if r > 0 and float(2 * r + 1) ** d >= n:
-            best = -1
-            best_d2 = np.inf
-            for j in range(n):
-                dist2 = 0.0
-                for i in range(d):
-                    g = nodes[j, i] - x[i]
-                    dist2 += g * g
-                if dist2 < best_d2:
-                    best = j
-                    best_d2 = dist2
-            return best, best_d2
-        for i in range(d):
-            off[i] = -r
-        while True:
-            valid = True
-            cheb = 0
-            lb2 = 0.0
-            flat = 0
-            for i in range(d):
-                c = k[i] + off[i]
-                if c < 0 or c >= shape[i]:
-                    valid = False
-                    break
-                a = abs(off[i])
-                if a > cheb:
-                    cheb = a
-                clo = lo[i] + c * cell
-                if x[i] < clo:
-                    g = clo - x[i]
-                    lb2 += g * g
-                elif x[i] > clo + cell:
-                    g = x[i] - clo - cell
-                    lb2 += g * g
-                flat += c * strides[i]
-            if valid and cheb == r and lb2 <= best_d2 * (1.0 + 1e-12):
-                j = cell_head[flat]
-                while j >= 0:
-                    dist2 = 0.0
-                    for i in range(d):
-                        g = nodes[j, i] - x[i]
-                        dist2 += g * g
-                    if dist2 < best_d2 or (dist2 == best_d2 and j < best):
-                        best = j
-                        best_d2 = dist2
-                    j = node_next[j]
-            i = 0
-            while i < d:
-                off[i] += 1
-                if off[i] <= r:
-                    break
-                off[i] = -r
-                i += 1
-            if i == d:
-                break
-        # Every node outside the searched box is at least `bound` away from x.
-        covered = True
-        bound = np.inf
-        for i in range(d):
-            if k[i] - r > 0:
-                covered = False
-                bound = min(bound, x[i] - (lo[i] + (k[i] - r) * cell))
-            if k[i] + r < shape[i] - 1:
-                covered = False
-                bound = min(bound, lo[i] + (k[i] + r + 1) * cell - x[i])
-        if covered:
-            break
-        if bound > 0.0:
-            b2 = bound * bound * (1.0 - 1e-12)
-            if best >= 0 and best_d2 < b2:
-                break
-            if b2 > radius2 and best_d2 > radius2:
-                break
-        r += 1
-    return best, best_d2
-
-
-@nb.njit(cache=True)
-def _grid_push(j, flat, cell_head, node_next, node_cell):
-    node_next[j] = cell_head[flat]
-    cell_head[flat] = j
-    node_cell[j] = flat
-
-
-@nb.njit(cache=True)
-def _grid_remove(j, cell_head, node_next, node_cell):
-    flat = node_cell[j]
-    i = cell_head[flat]
-    if i == j:
-        cell_head[flat] = node_next[j]
-        return
-    while i >= 0:
-        if node_next[i] == j:
-            node_next[i] = node_next[j]
-            return
-        i = node_next[i]
 
 
 @nb.njit(cache=True)
@@ -249,15 +66,15 @@ def tgng_fit(X, M, nodes, src, dst, code, count, out_head, out_next,
             for i in range(dim):
                 nodes[w, i] = x[i]
             out_head[w] = -1
-            _grid_push(w, _cell_of(x, lo, cell, shape, strides), cell_head, node_next, node_cell)
+            grid_push(w, cell_of(x, lo, cell, shape, strides), cell_head, node_next, node_cell)
             state[N_NODES] = n + 1
         else:
             for i in range(dim):
                 nodes[w, i] += eps * (x[i] - nodes[w, i])
-            flat = _cell_of(nodes[w], lo, cell, shape, strides)
+            flat = cell_of(nodes[w], lo, cell, shape, strides)
             if flat != node_cell[w]:
-                _grid_remove(w, cell_head, node_next, node_cell)
-                _grid_push(w, flat, cell_head, node_next, node_cell)
+                grid_remove(w, cell_head, node_next, node_cell)
+                grid_push(w, flat, cell_head, node_next, node_cell)
         v = state[PREV]
         if v >= 0 and v != w:
             e = find_edge(v, w, dst, out_head, out_next)
@@ -280,42 +97,6 @@ def tgng_fit(X, M, nodes, src, dst, code, count, out_head, out_next,
     return X.shape[0]
 
 
-@nb.njit(cache=True)
-def nearest_many(X, nodes, cell_head, node_next, lo, cell, shape, strides):
-    out = np.empty(X.shape[0], np.int64)
-    d2 = np.empty(X.shape[0])
-    for t in range(X.shape[0]):
-        out[t], d2[t] = grid_nearest(X[t], nodes, cell_head, node_next, lo, cell, shape, strides, np.inf)
-    return out, d2
-
-
-class GridIndex(NamedTuple):
-    """A network's nodes and the grid that finds the nearest of them, as kernels read
-    them (built by :meth:`TGNG.grid_index`; valid until the network learns again)."""
-
-    nodes: np.ndarray
-    """Node positions (n_nodes, dim), exactly the network's nodes."""
-    cell_head: np.ndarray
-    """First node of each grid cell (-1: none)."""
-    node_next: np.ndarray
-    """Next node in the same cell (-1: none)."""
-    lo: np.ndarray
-    """Lower corner of the grid (dim,)."""
-    cell: float
-    """Edge length of a grid cell."""
-    shape: np.ndarray
-    """Cells per dimension (dim,)."""
-    strides: np.ndarray
-    """Flat-index strides (dim,)."""
-
-
-@nb.njit(cache=True)
-def index_nearest(x, index):
-    """Nearest node of a GridIndex to x: (index, squared distance), exact."""
-    return grid_nearest(x, index.nodes, index.cell_head, index.node_next, index.lo, index.cell, index.shape,
-                        index.strides, np.inf)
-
-
 class TGNG:
     """A Time Growing Neural Gas over a box-bounded space.
 
@@ -335,12 +116,9 @@ class TGNG:
 
     def __init__(self, dim: int, theta: float, eps: float, bounds, motor_dim: int,
                  capacity: int = 1024) -> None:
-        if not (isinstance(dim, (int, np.integer)) and dim >= 1):
-            raise SurereachError(f"dim must be a positive integer, got {dim!r}")
-        if not (isinstance(theta, (int, float)) and math.isfinite(theta) and theta > 0):
-            raise SurereachError(f"theta must be a positive number, got {theta!r}")
-        if not (isinstance(eps, (int, float)) and 0.0 <= eps <= 1.0):
-            raise SurereachError(f"eps must be in [0, 1], got {eps!r}")
+        dim = check_int("dim", dim, 1)
+        theta = Interval(0.0, math.inf, "neither").check("theta", theta)
+        eps = Interval(0.0, 1.0).check("eps", eps)
         b = np.array(bounds, dtype=np.float64).reshape(dim, 2)
         if not np.all(np.isfinite(b)) or np.any(b[:, 0] >= b[:, 1]):
             raise SurereachError(f"bounds must be finite (low, high) pairs with low < high, got {b.tolist()}")
@@ -534,7 +312,7 @@ class TGNG:
 def _rebuild(nodes, n, src, e, out_head, out_next, cell_head, node_next, node_cell, lo, cell, shape, strides):
     for j in range(n):
         out_head[j] = -1
-        _grid_push(j, _cell_of(nodes[j], lo, cell, shape, strides), cell_head, node_next, node_cell)
+        grid_push(j, cell_of(nodes[j], lo, cell, shape, strides), cell_head, node_next, node_cell)
     for k in range(e):
         out_next[k] = out_head[src[k]]
         out_head[src[k]] = k

@@ -77,7 +77,8 @@ class Interval:
     def describe(self) -> str:
         left = "[" if self.closed in ("both", "left") else "("
         right = "]" if self.closed in ("both", "right") else ")"
-        return f"{left}{self.lo:g}, {self.hi:g}{right}"
+        show = (lambda v: f"{int(v):,}") if self.integer else (lambda v: f"{v:g}")
+        return f"{left}{show(self.lo)}, {show(self.hi)}{right}"
 
     def check(self, name: str, value: Any):
         """`value` (an int for an integer interval), or SurereachError."""

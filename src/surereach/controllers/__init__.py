@@ -14,18 +14,16 @@ evaluation and the Gymnasium policy alike)::
 q is the sensed posture, pts the sensed arm points (hand last), task a simulator.Task
 (goal, plan), body a simulator.Body (posture graph, nearest-node index, arm). The
 state is whatever the builder made (a NamedTuple of arrays); kernels change it in
-place. A new controller is a module here plus one line in REGISTRY below (or a call to
+place. A new controller is a module here plus one `register` line at the end (or a call to
 :func:`register` from outside the package).
 """
 
 from __future__ import annotations
 
-import inspect
 from dataclasses import dataclass
 from typing import Any, Callable
 
 from .. import simulator
-from .._cache import stamp_kernels
 from ..errors import SurereachError
 
 __all__ = ["Controller", "register", "get", "names", "REGISTRY"]
@@ -46,6 +44,12 @@ class Controller:
     summary: str = ""
     """One line for listings (the CLI's --help)."""
 
+    @property
+    def loops(self) -> simulator.Loops:
+        """The simulator's loops for this controller: disk-cached for the package's own
+        controllers, compiled in each process for one registered from outside."""
+        return simulator.loops(self.start.py_func.__module__.startswith(__name__ + "."))
+
 
 REGISTRY: dict[str, Controller] = {}
 
@@ -57,10 +61,6 @@ def register(controller: Controller) -> Controller:
     known = simulator.KERNELS.get(controller.config)
     if known is not None and known != (controller.start, controller.command, controller.moved):
         raise SurereachError(f"config class {controller.config.__name__} already belongs to another controller")
-    # The loops' cached machine code embeds the kernels: when a kernel's source changed
-    # since it was cached, the loops must be compiled again.
-    stamp_kernels(controller.name, [inspect.getsourcefile(k.py_func) for k in
-                                    (controller.start, controller.command, controller.moved)])
     simulator.KERNELS[controller.config] = (controller.start, controller.command, controller.moved)
     REGISTRY[controller.name] = controller
     return controller

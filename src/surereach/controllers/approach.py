@@ -21,7 +21,7 @@ import numpy as np
 
 from ..planning import GoalKind
 from ..simulator import CONTINUE, Reason, at_goal
-from ..tgng import index_nearest
+from ..nearest import index_nearest
 from . import graph
 from .graph import Slot
 
@@ -91,6 +91,7 @@ def approach_command(q, hand, goal, c, g, nodes, max_step, cmd):
     postures and the hand positions the mapping expects for them. Returns False when
     there is too little data."""
     expected = g.expected_hand
+    out_indptr, out_dst, in_indptr, in_src = g.out_indptr, g.out_dst, g.in_indptr, g.in_src
     nj = q.shape[0]
     if not np.isfinite(expected[c, 0]):
         return False
@@ -98,10 +99,10 @@ def approach_command(q, hand, goal, c, g, nodes, max_step, cmd):
     B = np.zeros((2, nj))
     count = 0
     for side in range(2):
-        lo_k = g.out_indptr[c] if side == 0 else g.in_indptr[c]
-        hi_k = g.out_indptr[c + 1] if side == 0 else g.in_indptr[c + 1]
+        lo_k = out_indptr[c] if side == 0 else in_indptr[c]
+        hi_k = out_indptr[c + 1] if side == 0 else in_indptr[c + 1]
         for k in range(lo_k, hi_k):
-            v = g.out_dst[k] if side == 0 else g.in_src[k]
+            v = out_dst[k] if side == 0 else in_src[k]
             if not np.isfinite(expected[v, 0]):
                 continue
             count += 1
@@ -158,13 +159,13 @@ def _approach_step(q, pts, task, body, cfg, state, cmd):
     return TO_GRAPH
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def start(q, pts, task, body, cfg, state):
     graph.start(q, pts, task, body, cfg.graph, state.graph)
     state.slots[:] = 0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def command(q, pts, task, body, cfg, state, cmd):
     """The approach while it is in control; it takes control when the graph controller
     is about to decide at a new current node on the goal manifold of a location goal."""
@@ -185,7 +186,7 @@ def command(q, pts, task, body, cfg, state, cmd):
     return graph.command(q, pts, task, body, cfg.graph, state.graph, cmd)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def moved(q, qp, pts, task, body, cfg, state):
     if state.slots[ApproachSlot.APPROACHING]:
         gs = state.graph.slots

@@ -20,7 +20,7 @@ import numba as nb
 import numpy as np
 
 from ..simulator import CONTINUE, Reason, at_goal
-from ..tgng import index_nearest
+from ..nearest import index_nearest
 
 __all__ = ["Slot", "GraphConfig", "GraphState", "build", "start", "command", "moved", "CONTROLLER"]
 
@@ -97,7 +97,7 @@ def build(model, params, mode: str) -> tuple[GraphConfig, GraphState]:
     return config(params, mode), state(model.posture_net.n_nodes, model.arm.n_joints)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def start(q, pts, task, body, cfg, state):
     """Begin a movement from posture q: the current node is the one nearest q."""
     s = state.slots
@@ -117,7 +117,7 @@ def start(q, pts, task, body, cfg, state):
     state.gmax[0] = gmax
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def command(q, pts, task, body, cfg, state, cmd):
     """The next motor command into cmd (returns CONTINUE), or the reason the movement ends.
 
@@ -125,10 +125,11 @@ def command(q, pts, task, body, cfg, state, cmd):
     new current node, choose the most active available neighbour (a node visited k
     times counts with activity * inhibition**k).
     """
+    # arrays taken out of their tuples once (an attribute read in a loop costs a reference count)
     s = state.slots
     visits = state.visits
     act, inhibited = task.act, task.inhibited
-    graph = body.graph
+    out_indptr, out_dst, out_code = body.graph.out_indptr, body.graph.out_dst, body.graph.out_code
     nodes = body.index.nodes
     max_step = body.arm.max_step
     nj = q.shape[0]
@@ -139,8 +140,8 @@ def command(q, pts, task, body, cfg, state, cmd):
         best = -1
         be = -1
         ba = 0.0
-        for k in range(graph.out_indptr[c], graph.out_indptr[c + 1]):
-            v = graph.out_dst[k]
+        for k in range(out_indptr[c], out_indptr[c + 1]):
+            v = out_dst[k]
             if inhibited[v]:
                 continue
             a = act[v] * cfg.inhibition ** visits[v] if visits[v] > 0 else act[v]
@@ -161,8 +162,9 @@ def command(q, pts, task, body, cfg, state, cmd):
                 s[Slot.LEFT] -= 1
         if best < 0:
             return Reason.DEAD_END
+        edge_start = state.edge_start
         for j in range(nj):
-            state.edge_start[j] = q[j]
+            edge_start[j] = q[j]
         s[Slot.BEST] = best
         s[Slot.EDGE] = be
         s[Slot.EDGE_STEPS] = 0
@@ -178,7 +180,7 @@ def command(q, pts, task, body, cfg, state, cmd):
                 cmd[j] /= r
     else:
         for j in range(nj):
-            cmd[j] = graph.out_code[s[Slot.EDGE], j]
+            cmd[j] = out_code[s[Slot.EDGE], j]
     smooth = cfg.smoothing
     last = state.last
     if smooth > 0.0 and s[Slot.MOVES] > 0:
@@ -189,7 +191,7 @@ def command(q, pts, task, body, cfg, state, cmd):
     return CONTINUE
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def moved(q, qp, pts, task, body, cfg, state):
     """After the arm moved from qp to q: end the edge (distance rule: moved at least its
     length d from where it started; NNEM: after every movement; or no progress, or the

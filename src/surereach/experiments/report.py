@@ -75,7 +75,7 @@ def _report_table1(rows, out):
 
 
 def _report_sweep(rows, out):
-    from ..plots import OKABE_ITO, _pyplot, _save
+    from ..plots import OKABE_ITO, pyplot, save_figure
     by_param = defaultdict(lambda: defaultdict(list))
     for r in rows:
         by_param[r["config"]["param"]][r["config"]["value"]].append(r["result"]["modes"]["STD"])
@@ -89,7 +89,7 @@ def _report_sweep(rows, out):
             (rm, rs), (qm, qs) = stats["reached"][i], stats["qop"][i]
             lines.append(f"| {v:g} | {len(by_value[v])} | {rm:.1f} ± {rs:.1f} | {qm:.2f} ± {qs:.2f} |")
             csv_rows.append([param, v, len(by_value[v]), rm, rs, qm, qs])
-        plt = _pyplot()
+        plt = pyplot()
         fig, axes = plt.subplots(1, 2, figsize=(11, 4))
         for ax, key, colour, label in ((axes[0], "reached", OKABE_ITO["blue"], "goals reached (of 702)"),
                                        (axes[1], "qop", OKABE_ITO["vermillion"], "quality of path (QoP)")):
@@ -100,7 +100,7 @@ def _report_sweep(rows, out):
             ax.set_ylabel(label)
             ax.grid(alpha=0.3)
         fig.suptitle(f"Influence of {param} (STD, location goals; mean ± sd over runs)")
-        files.append(_save(fig, out / f"fig2_{param}.png"))
+        files.append(save_figure(fig, out / f"fig2_{param}.png"))
         files.append(_write_csv(out / f"fig2_{param}.csv",
                                 ["param", "value", "runs", "reached_mean", "reached_std", "qop_mean", "qop_std"],
                                 csv_rows))
@@ -138,7 +138,7 @@ def _report_obstacles(rows, out):
 
 
 def _report_large(rows, out):
-    from ..plots import OKABE_ITO, _pyplot, _save
+    from ..plots import OKABE_ITO, pyplot, save_figure
     steps = [c["steps"] for c in rows[0]["result"]["checkpoints"]]
     series = defaultdict(list)
     for k in range(len(steps)):
@@ -149,7 +149,7 @@ def _report_large(rows, out):
             series[key].append(_stats([c[path[0]][path[1]] for c in cps]))
         for key in ("posture_nodes", "hand_nodes"):
             series[key].append(_stats([c[key] for c in cps]))
-    plt = _pyplot()
+    plt = pyplot()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.5))
     for key, colour, label in (("location", OKABE_ITO["blue"], "location goals, tolerance 0.2"),
                                ("location_0.1", OKABE_ITO["sky"], "location goals, tolerance 0.1"),
@@ -169,7 +169,7 @@ def _report_large(rows, out):
     a2.legend()
     a2.grid(alpha=0.3)
     fig.suptitle(f"Fig. 4: theta_P 0.2, theta_L 0.05 ({len(rows)} run(s), mean ± sd)")
-    files = [_save(fig, out / "fig4_large.png")]
+    files = [save_figure(fig, out / "fig4_large.png")]
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     for key, colour, label in (("qop_location", OKABE_ITO["blue"], "location goals (hand space)"),
                                ("qop_posture", OKABE_ITO["vermillion"], "posture goals (joint space)")):
@@ -180,7 +180,7 @@ def _report_large(rows, out):
     ax.legend()
     ax.grid(alpha=0.3)
     ax.set_title("Fig. 5: path quality during learning (STD)")
-    files.append(_save(fig, out / "fig5_large.png"))
+    files.append(save_figure(fig, out / "fig5_large.png"))
     lines = ["### Figs. 4-5: the large run", "",
              "| steps | posture nodes | hand nodes | location reached (0.2) | location reached (0.1) | "
              "posture reached | QoP location | QoP posture |", "|---|---|---|---|---|---|---|---|"]
@@ -220,7 +220,7 @@ def _std_cells(per_run: list[dict]) -> list[str]:
 
 
 def _report_calibrate(rows, out):
-    from ..plots import OKABE_ITO, _pyplot, _save
+    from ..plots import OKABE_ITO, pyplot, save_figure
     from .calibrate import PAPER_NODES, SPACE, best_trials, feasible, objective
     search = defaultdict(dict)
     sensitivity = defaultdict(dict)
@@ -257,7 +257,7 @@ def _report_calibrate(rows, out):
         files.append(_write_csv(out / "calibration.csv", ["trial", "setting", "posture_nodes_0.4",
                                                           "posture_nodes_0.3"] + list(TABLE1_METRICS)
                                 + ["objective", "feasible"], csv_rows))
-        plt = _pyplot()
+        plt = pyplot()
         fig, ax = plt.subplots(figsize=(7, 4))
         ns = sorted(history)
         ok = [feasible(history[n]) for n in ns]
@@ -277,7 +277,7 @@ def _report_calibrate(rows, out):
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
         ax.set_title("Calibration search (TPE)")
-        files.append(_save(fig, out / "calibration_search.png"))
+        files.append(save_figure(fig, out / "calibration_search.png"))
 
         if validation:
             lines += ["#### Fit and validation side by side", "",
@@ -323,7 +323,7 @@ def _report_calibrate(rows, out):
         lines += [f"### Sensitivity ({h[:8]}): each unknown over its range, the others at the best setting", "",
                   "| unknown | values | STD reached (min - max) | QoP (min - max) | mean steps (min - max) | "
                   "posture nodes 0.4 (min - max) |", "|---|---|---|---|---|---|"]
-        plt = _pyplot()
+        plt = pyplot()
         keys = [k for k in SPACE if k in by_key]
         fig, axes = plt.subplots(4, len(keys), figsize=(2.3 * len(keys), 9), squeeze=False)
         for j, key in enumerate(keys):
@@ -356,7 +356,7 @@ def _report_calibrate(rows, out):
                          f"{rng_['qop'][0]:.2f} - {rng_['qop'][1]:.2f} | {rng_['mean_steps'][0]:.1f} - "
                          f"{rng_['mean_steps'][1]:.1f} | {nodes[0]:.0f} - {nodes[1]:.0f} |")
         fig.suptitle("How each unknown moves the STD row (dashed: the paper; grey band: the node-count constraint)")
-        files.append(_save(fig, out / "calibration_sensitivity.png"))
+        files.append(save_figure(fig, out / "calibration_sensitivity.png"))
         lines.append("")
     md = "\n".join(lines) + "\n"
     (out / "calibration.md").write_text(md)

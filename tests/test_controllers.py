@@ -1,0 +1,221 @@
+"""controllers/: the graph controller and its approach phase step for step as their
+NumPy twins (tests/reference.py) decide, in every configuration the parameters allow;
+and the controller seam takes a new controller with one registry line."""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import numba as nb
+import numpy as np
+import pytest
+
+import surereach as sr
+import reference as ref
+from surereach.controllers import Controller, register
+from surereach.simulator import CONTINUE, Reason, at_goal
+from surereach.control import trial_seeds
+from surereach.evaluation import FIG3_OBSTACLES
+from surereach.planning import obstacle_inhibition
+
+
+@functools.lru_cache(maxsize=None)
+def model():
+    return sr.learn(steps=15_000, seed=4, progress=False)
+
+
+@functools.lru_cache(maxsize=None)
+def twin_body():
+    return ref.RefBody(model())
+
+
+def trials(n: int, seed: int = 0, obstacles=()):
+    """n start postures and goals from the 702-trial set (starts clear of the obstacles)."""
+    m = model()
+    starts, goal_postures = sr.start_goal_set(m.arm, seed)
+    rects = np.asarray(obstacles, float).reshape(-1, 4)
+    keep = [i for i in range(len(starts)) if not (len(rects) and m.arm.collides(starts[i], rects))]
+    pick = np.random.default_rng(seed).choice(keep, size=n, replace=False)
+    return starts[pick], goal_postures[pick]
+
+
+# mode, ReachParams, an outcome that must occur among the trials (so the setting is exercised)
+SETTINGS = {
+    "STD": ("STD", {}, "stuck"),
+    "1ACT": ("1ACT", {}, "stuck"),
+    "ALLACT": ("ALLACT", {}, "stuck"),
+    "NNEM": ("NNEM", {}, "step_cap"),
+    "local stop rule": ("STD", {"stop_rule": "local"}, "stuck"),
+    "extra transitions": ("STD", {"extra_transitions": 3}, "reached"),
+    "no revisits": ("STD", {"inhibition": 0.0}, "dead_end"),
+    "node motor": ("STD", {"motor": "node"}, "stuck"),
+    "smoothing": ("STD", {"smoothing": 0.5}, "stuck"),
+    "short edges": ("STD", {"max_edge_steps": 2}, "stuck"),
+    "tight cap": ("STD", {"step_cap": 15}, "step_cap"),
+}
+
+
+def compare(mode, params, goal_kind, starts, goals, obstacles=(), exact=True):
+    m, body = model(), twin_body()
+    rects = np.asarray(obstacles, float).reshape(-1, 4)
+    inhibited = obstacle_inhibition(m, m.planning_graph(), rects, params.tau, params.obstacle_margin,
+                                    params.obstacle_rule)
+    outcomes = []
+    for k, (q0, goal) in enumerate(zip(starts, goals)):
+        if goal_kind == "location":
+            tr = m.reach(q0, goal, mode, obstacles, params, seed=k)
+        else:
+            tr = m.reach_posture(q0, goal, mode, obstacles, params, seed=k)
+        seed = int(trial_seeds(k, 1)[0])
+        postures, reason = ref.ref_reach(body, q0, goal, goal_kind, inhibited, params, mode, rects, seed)
+        assert tr.reason == reason, (k, tr.reason, reason)
+        assert tr.postures.shape == postures.shape, (k, tr.postures.shape, postures.shape)
+        if exact:
+            assert np.array_equal(tr.postures, postures), k
+        else:
+            np.testing.assert_allclose(tr.postures, postures, rtol=0, atol=1e-9)
+        outcomes.append(reason)
+    return outcomes
+
+
+@pytest.mark.parametrize("name", list(SETTINGS))
+def test_graph_controller_moves_as_its_twin(name):
+    mode, kw, expected = SETTINGS[name]
+    starts, goal_postures = trials(30)
+    goals = model().arm.hand(goal_postures)
+    outcomes = compare(mode, sr.ReachParams(**kw), "location", starts, goals)
+    assert expected in outcomes, outcomes
+
+
+def test_graph_controller_reaches_postures_as_its_twin():
+    starts, goal_postures = trials(10, seed=1)
+    outcomes = compare("STD", sr.ReachParams(), "posture", starts, goal_postures)
+    assert outcomes.count("reached") >= 5
+
+
+def test_graph_controller_avoids_obstacles_as_its_twin():
+    starts, goal_postures = trials(12, seed=2, obstacles=FIG3_OBSTACLES)
+    goals = model().arm.hand(goal_postures)
+    outcomes = compare("STD", sr.ReachParams(), "location", starts, goals, FIG3_OBSTACLES)
+    assert set(outcomes) - {"reached"}  # the obstacles stop some trials
+
+
+@pytest.mark.parametrize("kw", [{"approach_steps": 60}, {"approach_steps": 3, "motor": "node"}])
+def test_approach_phase_moves_as_its_twin(kw):
+    """The approach's Jacobian is solved differently in the twin (LAPACK, not Cholesky by
+    hand), so postures agree to 1e-9 rather than bit for bit; every decision must agree."""
+    starts, goal_postures = trials(12, seed=3)
+    goals = model().arm.hand(goal_postures)
+    outcomes = compare("STD", sr.ReachParams(**kw), "location", starts, goals, exact=False)
+    assert "reached" in outcomes
+
+
+# -- a third controller, plugged in from outside the package -----------------------------
+
+class ToyConfig(NamedTuple):
+    gain: float
+
+
+class ToyState(NamedTuple):
+    aim: np.ndarray
+    """The posture the toy steps toward: the node with the highest activity."""
+
+
+def toy_build(model, params, mode):
+    return ToyConfig(0.5), ToyState(np.zeros(model.arm.n_joints))
+
+
+@nb.njit(cache=True)
+def toy_start(q, pts, task, body, cfg, state):
+    best = 0
+    for p in range(task.act.shape[0]):
+        if task.act[p] > task.act[best]:
+            best = p
+    state.aim[:] = body.index.nodes[best]
+
+
+@nb.njit(cache=True)
+def toy_command(q, pts, task, body, cfg, state, cmd):
+    """gain * (aim - q), scaled into the maximum step; stuck once the aim is reached."""
+    if at_goal(q, pts, task, -1):
+        return Reason.REACHED
+    r = 0.0
+    for j in range(q.shape[0]):
+        cmd[j] = cfg.gain * (state.aim[j] - q[j])
+        r = max(r, abs(cmd[j]) / body.arm.max_step[j])
+    if r < 1e-3:
+        return Reason.STUCK
+    if r > 1.0:
+        for j in range(q.shape[0]):
+            cmd[j] /= r
+    return CONTINUE
+
+
+@nb.njit(cache=True)
+def toy_moved(q, qp, pts, task, body, cfg, state):
+    pass
+
+
+register(Controller("toy", ToyConfig, toy_build, toy_start, toy_command, toy_moved))
+
+
+def toy_twin(m, q0, goal, seed):
+    """The toy in plain NumPy in the reference plant: (postures, reason)."""
+    body = twin_body()
+    a_ext, _ = ref.ref_goal_activation(body, goal, "STD", 0.15, 0.3)
+    act = ref.ref_propagate(body, a_ext, np.zeros(len(a_ext), bool), 0.7)
+    aim = body.nodes[int(np.argmax(act))]
+    rng, q, out = ref.SplitMix(seed), np.array(q0, float), [np.array(q0, float)]
+    while True:
+        h = ref.forward_one(q, body.lengths)[-1]
+        if (h[0] - goal[0]) * (h[0] - goal[0]) + (h[1] - goal[1]) * (h[1] - goal[1]) <= 0.2 * 0.2:
+            return np.array(out), "reached"
+        cmd = 0.5 * (aim - q)
+        r = np.max(np.abs(cmd) / body.max_step)
+        if r < 1e-3:
+            return np.array(out), "stuck"
+        cmd = cmd / r if r > 1.0 else cmd
+        noise = np.array([body.noise * rng.normal() for _ in q])
+        q = ref.arm_step(q, cmd, noise, body.lo, body.hi, body.max_step)
+        out.append(q.copy())
+        if len(out) > 2000:
+            return np.array(out), "step_cap"
+
+
+def test_a_registered_controller_runs_through_reach_evaluate_and_the_policy():
+    m = model()
+    toy = sr.ReachParams(controller="toy")
+    starts, goal_postures = trials(8, seed=5)
+    goals = m.arm.hand(goal_postures)
+    # reach: the toy's kernels in the simulator's plant, step for step as its twin
+    for k in range(len(starts)):
+        tr = m.reach(starts[k], goals[k], params=toy, seed=k)
+        postures, reason = toy_twin(m, starts[k], goals[k], int(trial_seeds(k, 1)[0]))
+        assert (tr.reason, tr.postures.shape) == (reason, postures.shape)
+        np.testing.assert_array_equal(tr.postures, postures)
+    # the batch loop runs the toy too: the same trials, the same ends
+    batch = sr.control.run_batch(m, starts, goals, "location", params=toy, seed=3)
+    seeds = trial_seeds(3, len(starts))
+    for k in range(len(starts)):
+        postures, reason = toy_twin(m, starts[k], goals[k], int(seeds[k]))
+        assert (sr.REASONS[batch["reason"][k]], batch["steps"][k]) == (reason, len(postures) - 1)
+    # evaluate: a different controller, different numbers than the graph controller's
+    r_toy, r_graph = sr.evaluate(m, params=toy), sr.evaluate(m)
+    assert 0 < r_toy["reached"] < 702 and r_toy["reached"] != r_graph["reached"]
+    # the policy: its first action is the toy's first command
+    pol = m.policy(params=toy)
+    obs = np.concatenate([starts[0], m.arm.hand(starts[0]), goals[0]])
+    a = pol(obs)
+    body = twin_body()
+    act = ref.ref_propagate(body, ref.ref_goal_activation(body, goals[0], "STD", 0.15, 0.3)[0],
+                            np.zeros(body.nodes.shape[0], bool), 0.7)
+    cmd = 0.5 * (body.nodes[int(np.argmax(act))] - starts[0])
+    r = np.max(np.abs(cmd) / body.max_step)
+    expected = cmd / max(r, 1.0) / m.arm.max_step
+    np.testing.assert_allclose(a, np.clip(expected, -1, 1).astype(np.float32), rtol=1e-6)
+
+
+def test_an_unknown_controller_is_refused_with_the_known_ones():
+    with pytest.raises(sr.SurereachError, match="controller must be one of 'graph', 'approach'"):
+        sr.ReachParams(controller="straight")
