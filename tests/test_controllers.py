@@ -219,3 +219,21 @@ def test_a_registered_controller_runs_through_reach_evaluate_and_the_policy():
 def test_an_unknown_controller_is_refused_with_the_known_ones():
     with pytest.raises(sr.SurereachError, match="controller must be one of 'graph', 'approach'"):
         sr.ReachParams(controller="straight")
+
+
+def test_a_controller_from_outside_leaves_the_package_cache_alone():
+    """Loops compiled for a user's controller are not written to the package's Numba cache:
+    an index entry naming a class of the user's module would make the index unreadable in
+    every process that cannot import that module (every other user of the installation)."""
+    import os
+    from pathlib import Path
+
+    m = model()
+    m.reach(trials(1, seed=6)[0][0], m.arm.hand(trials(1, seed=6)[1][0]), params=sr.ReachParams(controller="toy"))
+    pkg = Path(sr.__file__).parent
+    dirs = [pkg / "__pycache__"]
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        dirs += list(Path(os.environ["NUMBA_CACHE_DIR"]).glob("surereach_*"))
+    indexes = [f for d in dirs for f in d.glob("simulator.*.nbi")]
+    assert not any(b"ToyConfig" in f.read_bytes() for f in indexes)
+    assert sr.controllers.get("toy").loops is not sr.controllers.get("graph").loops

@@ -411,10 +411,12 @@ def test_evaluate(data, arm, lparams, steps, seed):
     try:
         r = sr.evaluate(model, mode, sets=1, seed=seed % 1000, goal=goal, obstacles=obs, params=params)
     except sr.SurereachError as exc:
-        # refused: a degenerate obstacle, or no room for 27 postures with hands 0.4 apart
+        # refused: a degenerate obstacle, or no room for the start-goal set: nothing else
         msg = str(exc)
-        event("refused: " + ("degenerate obstacle" if "degenerate" in msg else "no room for 27 postures"))
-        assert degenerate(obs) or "postures" in msg, msg
+        no_room = (msg.startswith(f"could not draw {sr.evaluation.N_POSTURES} postures with hands")
+                   or (bool(obs) and "there is no room for start and goal postures" in msg))
+        event("refused: " + ("degenerate obstacle" if degenerate(obs) else "no room for 27 postures"))
+        assert (degenerate(obs) and "degenerate" in msg) or (not degenerate(obs) and no_room), msg
         return
     assert not degenerate(obs)
     event(f"evaluated {r['mode']}")

@@ -1,4 +1,9 @@
-"""The `surereach` command. Each subcommand is a few lines over the Python API."""
+"""The `surereach` command. Each subcommand is a few lines over the Python API.
+
+One module for the whole command (about 500 lines): each subcommand is a small `cmd_*`
+function and its parser, and they share the option groups built from the parameter
+classes; split apart they would import each other back.
+"""
 
 from __future__ import annotations
 

@@ -36,6 +36,22 @@ def cell_of(x, lo, cell, shape, strides):
     return flat
 
 
+@nb.njit(cache=True, inline="always")
+def _scan_cell(j, nodes, node_next, x, best, best_d2):
+    """The nearest so far (best, best_d2) after the nodes of one cell's list, from node j."""
+    d = x.shape[0]
+    while j >= 0:
+        dist2 = 0.0
+        for i in range(d):
+            g = nodes[j, i] - x[i]
+            dist2 += g * g
+        if dist2 < best_d2 or (dist2 == best_d2 and j < best):
+            best = j
+            best_d2 = dist2
+        j = node_next[j]
+    return best, best_d2
+
+
 @nb.njit(cache=True)
 def grid_nearest(x, nodes, cell_head, node_next, lo, cell, shape, strides, radius2):
     """Nearest node to x: (index, squared distance); (-1, inf) for an empty network.
@@ -70,16 +86,7 @@ def grid_nearest(x, nodes, cell_head, node_next, lo, cell, shape, strides, radiu
                         flat += c1 * strides[1]
                     if d > 2:
                         flat += c2 * strides[2]
-                    j = cell_head[flat]
-                    while j >= 0:
-                        dist2 = 0.0
-                        for i in range(d):
-                            g = nodes[j, i] - x[i]
-                            dist2 += g * g
-                        if dist2 < best_d2 or (dist2 == best_d2 and j < best):
-                            best = j
-                            best_d2 = dist2
-                        j = node_next[j]
+                    best, best_d2 = _scan_cell(cell_head[flat], nodes, node_next, x, best, best_d2)
         covered = True
         bound = np.inf
         for i in range(d):
@@ -139,16 +146,7 @@ def grid_nearest(x, nodes, cell_head, node_next, lo, cell, shape, strides, radiu
                     lb2 += g * g
                 flat += c * strides[i]
             if valid and cheb == r and lb2 <= best_d2 * (1.0 + 1e-12):
-                j = cell_head[flat]
-                while j >= 0:
-                    dist2 = 0.0
-                    for i in range(d):
-                        g = nodes[j, i] - x[i]
-                        dist2 += g * g
-                    if dist2 < best_d2 or (dist2 == best_d2 and j < best):
-                        best = j
-                        best_d2 = dist2
-                    j = node_next[j]
+                best, best_d2 = _scan_cell(cell_head[flat], nodes, node_next, x, best, best_d2)
             i = 0
             while i < d:
                 off[i] += 1

@@ -1,6 +1,8 @@
 """Figures: the learned networks, reaching trajectories. Matplotlib with the Agg backend.
 
 Colours come from the Okabe-Ito palette, which stays distinct for colour-blind readers.
+One function per figure, sharing the drawing helpers at the top (about 500 lines: a figure
+module split by figure would only import those helpers back).
 """
 
 from __future__ import annotations

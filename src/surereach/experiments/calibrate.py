@@ -19,6 +19,9 @@ ones the Table 1 protocol uses (0-99, sets 0-19), and validation (`validate_seed
 defaults; every reported setting says what the tolerance and theta_L are as fractions of
 its arm's reach, because a shorter arm with the same tolerance makes goals easier.
 
+The search space, objective, search, validation and sensitivity study stay in one module
+(about 470 lines) because each step reads the one before from the same store rows.
+
 Search: Optuna's TPE sampler (a well-kept library; a grid over nine unknowns would need
 thousands of settings for the resolution TPE reaches in a few hundred). Optuna only
 proposes settings; every evaluated setting is a row of the results store (experiment

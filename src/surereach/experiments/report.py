@@ -1,4 +1,9 @@
-"""Tables and figures of every experiment in a results database, from the database alone."""
+"""Tables and figures of every experiment in a results database, from the database alone.
+
+One reporter per experiment kind (Table 1, sweeps, obstacles, the large run, calibration),
+sharing the statistics and table helpers at the top; at about 450 lines they stay together
+so that a report reads the same for every experiment.
+"""
 
 from __future__ import annotations
 
