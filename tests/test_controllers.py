@@ -101,7 +101,8 @@ def test_graph_controller_avoids_obstacles_as_its_twin():
     assert set(outcomes) - {"reached"}  # the obstacles stop some trials
 
 
-@pytest.mark.parametrize("kw", [{"approach_steps": 60}, {"approach_steps": 3, "motor": "node"}])
+@pytest.mark.parametrize("kw", [{"approach_steps": 60}, {"approach_steps": 3, "motor": "node"},
+                                {"approach_steps": 5, "smoothing": 0.5}])
 def test_approach_phase_moves_as_its_twin(kw):
     """The approach's Jacobian is solved differently in the twin (LAPACK, not Cholesky by
     hand), so postures agree to 1e-9 rather than bit for bit; every decision must agree."""

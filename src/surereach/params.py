@@ -28,11 +28,6 @@ def param(default, constraint: Interval | Options):
     return field(default=default, metadata={"constraint": constraint})
 
 
-def constraint(cls, name: str) -> Interval | Options:
-    """The constraint declared for field `name` of a parameter class."""
-    return {f.name: f.metadata["constraint"] for f in fields(cls)}[name]
-
-
 _DISTANCE = Interval(0.0, math.inf, "neither", hint=" (a threshold is a distance, so it must be positive)")
 _POSITIVE = Interval(0.0, math.inf, "neither")
 _NON_NEGATIVE = Interval(0.0, math.inf, "left")

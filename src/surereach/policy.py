@@ -21,14 +21,15 @@ class ReachPolicy:
     activation, propagation, current node. The same controller kernels run the
     simulator's trials, so the policy moves exactly as :func:`surereach.control.reach`
     does. After the movement ends (reached, stuck, dead end) the action is zero;
-    `status` says why.
+    `status` says why. `setup` is what the controller reads (a surereach.control.Setup:
+    the plan's inputs, the controller's config and its state).
     """
 
     def __init__(self, model, mode: str = "STD", params=None, obstacles=()) -> None:
         self.model = model
-        self._su = prepare(model, mode, obstacles, params)
+        self.setup = prepare(model, mode, obstacles, params)
         nj = model.arm.n_joints
-        self._act = np.zeros(self._su.body.index.nodes.shape[0])
+        self._act = np.zeros(self.setup.body.index.nodes.shape[0])
         self._cmd = np.zeros(nj)
         self._pts = np.zeros((nj, 2))
         self.reset()
@@ -47,7 +48,7 @@ class ReachPolicy:
                                  f"target x y), got shape {obs.shape}")
         q = np.clip(obs[:nj], self.model.arm.joint_limits[:, 0], self.model.arm.joint_limits[:, 1])
         target = obs[nj + 2:]
-        su = self._su
+        su = self.setup
         # Only the hand is sensed: the controllers read the last row of the points.
         self._pts[-1] = obs[nj:nj + 2]
         if self._task is None or not np.array_equal(target, self._task.goal):
