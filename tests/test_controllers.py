@@ -48,9 +48,10 @@ SETTINGS = {
     "NNEM": ("NNEM", {}, "step_cap"),
     "local stop rule": ("STD", {"stop_rule": "local"}, "stuck"),
     "extra transitions": ("STD", {"extra_transitions": 3}, "reached"),
+    "local rule, one extra transition": ("STD", {"stop_rule": "local", "extra_transitions": 1}, "stuck"),
     "no revisits": ("STD", {"inhibition": 0.0}, "dead_end"),
     "node motor": ("STD", {"motor": "node"}, "stuck"),
-    "smoothing": ("STD", {"smoothing": 0.5}, "stuck"),
+    "smoothing": ("STD", {"smoothing": 0.3}, "stuck"),
     "short edges": ("STD", {"max_edge_steps": 2}, "stuck"),
     "tight cap": ("STD", {"step_cap": 15}, "step_cap"),
 }
