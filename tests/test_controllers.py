@@ -239,3 +239,13 @@ def test_a_controller_from_outside_leaves_the_package_cache_alone():
     indexes = [f for d in dirs for f in d.glob("simulator.*.nbi")]
     assert not any(b"ToyConfig" in f.read_bytes() for f in indexes)
     assert sr.controllers.get("toy").loops is not sr.controllers.get("graph").loops
+
+
+def test_register_refuses_what_is_not_a_controller():
+    with pytest.raises(sr.SurereachError, match="takes a Controller"):
+        register("toy")
+    with pytest.raises(sr.SurereachError, match="start must be a Numba kernel"):
+        register(Controller("plain", ToyConfig, toy_build, toy_start.py_func, toy_command, toy_moved))
+    with pytest.raises(sr.SurereachError, match="already belongs to another controller"):
+        register(Controller("toy2", ToyConfig, toy_build, toy_moved, toy_command, toy_moved))
+    assert "plain" not in sr.controllers.names() and "toy2" not in sr.controllers.names()

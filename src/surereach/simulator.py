@@ -12,7 +12,8 @@ Controllers plug in at the kernel level: ``controller_start``, ``controller_comm
 and ``controller_moved`` below are resolved at compile time, by the type of the
 controller's config (a ``NamedTuple``), to that controller's kernels, so the loops
 here are written once, compiled once per controller, and cached on disk like every
-other kernel. `surereach.controllers` registers the kernels.
+other kernel (controllers registered from outside the package run in uncached copies,
+see `loops`). `surereach.controllers` registers the kernels.
 
 What kernels read travels in NamedTuples built by the classes that own the data:
 :class:`Task` (the goal and its plan), :class:`Body` (posture graph, nearest-node

@@ -42,7 +42,7 @@ class Controller:
     command: Any
     moved: Any
     summary: str = ""
-    """One line for listings (the CLI's --help)."""
+    """One line saying what it does."""
 
     @property
     def loops(self) -> simulator.Loops:
@@ -58,6 +58,9 @@ def register(controller: Controller) -> Controller:
     """Make a controller usable as ``ReachParams(controller=name)``."""
     if not isinstance(controller, Controller):
         raise SurereachError(f"register takes a Controller, got {type(controller).__name__}")
+    for which in ("start", "command", "moved"):
+        if not hasattr(getattr(controller, which), "py_func"):
+            raise SurereachError(f"controller {controller.name!r}: {which} must be a Numba kernel (@numba.njit)")
     known = simulator.KERNELS.get(controller.config)
     if known is not None and known != (controller.start, controller.command, controller.moved):
         raise SurereachError(f"config class {controller.config.__name__} already belongs to another controller")
