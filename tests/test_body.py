@@ -361,9 +361,10 @@ def test_a_model_file_of_the_old_defaults_gives_its_old_numbers():
     from pathlib import Path
     from surereach.evaluation import evaluate
     m = BodyModel.load(Path(__file__).parent / "data" / "model-0.1-defaults.npz")
-    assert m.fingerprint() == "86e969cff04e4d8c7a9cd3d59c0eb56e763f41e0e1d9d0c72d9d861825f22a74"
+    # the fingerprint covers the (empty) forward model a format-1 file loads with
+    assert m.fingerprint() == "165dc9f703ee00e24573744becdc63d08c3ac90776e621347a2d66393ddbd0ba"
     r = evaluate(m, "STD", seed=3)
     assert (r["reached"], r["median_steps"]) == (529.0, 174.0)
     assert r["qop"] == pytest.approx(14.710979409431902, rel=1e-12)
     assert r["mean_steps"] == pytest.approx(258.14555765595463, rel=1e-12)
-    assert m.learn_more(1000).fingerprint() == "1020eb554213f2247364c0e8a901932fbbd39a9dce620d9161a1bed2707d1f49"
+    assert m.learn_more(1000).fingerprint() == "75d9801612d2b01b81d73bc6583e68dfa6c3b7e75d7fb0b5da1b1b3523338a87"

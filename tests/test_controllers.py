@@ -124,7 +124,7 @@ class ToyState(NamedTuple):
     """The posture the toy steps toward: the node with the highest activity."""
 
 
-def toy_build(model, params, mode):
+def toy_build(model, params, mode, rects):
     return ToyConfig(0.5), ToyState(np.zeros(model.arm.n_joints))
 
 
@@ -219,8 +219,8 @@ def test_a_registered_controller_runs_through_reach_evaluate_and_the_policy():
 
 
 def test_an_unknown_controller_is_refused_with_the_known_ones():
-    with pytest.raises(sr.SurereachError, match="controller must be one of 'graph', 'approach'"):
-        sr.ReachParams(controller="straight")
+    with pytest.raises(sr.SurereachError, match="controller must be one of 'graph', 'approach', 'straight'"):
+        sr.ReachParams(controller="curved")
 
 
 def test_a_controller_from_outside_leaves_the_package_cache_alone():

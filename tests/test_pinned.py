@@ -12,8 +12,9 @@ import surereach as sr
 
 pytestmark = pinned
 
-# seed 0, 100,000 steps, defaults: the README's node counts and the model's fingerprint
-FINGERPRINT = "b98ed4b17a07c915a39451c5affa8c91a1514b546ed59913c84b1e38429bf326"
+# seed 0, 100,000 steps, defaults: the README's node counts and the model's fingerprint (format 2:
+# the learned forward model joined the model's state; every network, mapping and metric below kept)
+FINGERPRINT = "862a42a663a35304b3a7cee176149e3889fe0be9009fc627b301f5d0ed1cc662"
 
 # evaluate(model, mode, seed=0): reached, QoP, mean, median and sd of steps
 METRICS = {

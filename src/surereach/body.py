@@ -24,6 +24,7 @@ import numpy as np
 from .arm import PlanarArm
 from .babbling import Babbler
 from .errors import SurereachError
+from .forward import ForwardModel
 from .mapping import ActivityTrace, HebbianMapping
 from .params import LearningParams
 from .tgng import TGNG
@@ -32,7 +33,10 @@ from .validation import check_int
 __all__ = ["BodyModel", "learn", "FORMAT_VERSION"]
 
 FORMAT_NAME = "surereach-body-model"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+READS_VERSIONS = (1, 2)
+"""Format versions load reads: version 1 files (surereach 0.2) have no forward model; they
+load with an empty one, which further learning fills."""
 CHUNK = 20_000
 
 
@@ -52,6 +56,8 @@ class BodyModel:
         One location space per segment end point, base to hand ("elbow", "wrist", "hand").
     mappings : dict[str, HebbianMapping]
         Inverse kinematic mapping from each location space to posture space.
+    forward : ForwardModel
+        The learned forward model: per posture node, a local linear model of the arm's points.
     steps : int
         Learning steps done so far.
     """
@@ -73,11 +79,13 @@ class BodyModel:
         self.location_nets = {name: TGNG(2, p.theta_l, p.eps_l, box, nj) for name in self.arm.point_names}
         self.mappings = {name: HebbianMapping(p.alpha, p.alpha_decay, p.decay_count, p.weight_floor,
                                               p.max_weights) for name in self.arm.point_names}
+        self.forward = ForwardModel(nj, nj)
         self._babbler = Babbler(self.arm, p.babble_amplitude, p.babble_redraw, self.seed)
         self._trace = ActivityTrace(p.lam, p.trace_cutoff, p.trace_length)
         self._location_traces = {name: ActivityTrace(p.lam, p.trace_cutoff, p.trace_length)
                                  for name in self.arm.point_names}
         self._planning = None
+        self._local = None
 
     # -- learning ----------------------------------------------------------------------
     @property
@@ -135,13 +143,36 @@ class BodyModel:
             self._planning = PlanningGraph(self)
         return self._planning
 
+    def local_models(self):
+        """The forward model as kernels read it (a :class:`surereach.forward.LocalModels`),
+        solved once per learning state."""
+        if self._local is None:
+            self._local = self.forward.local_models()
+        return self._local
+
+    def predict(self, postures) -> np.ndarray:
+        """The arm's points (..., n_joints, 2), base to hand, as the learned forward model
+        predicts them for postures (..., n_joints): by the local model of each posture's
+        nearest posture node. Learned data only; NaN where that node has no samples."""
+        q = self.arm.check_postures(postures, "postures")
+        if self.posture_net.n_nodes == 0 or self.forward.empty:
+            raise SurereachError("the model has no forward model yet: call learn_more(steps) first")
+        c, _ = self.posture_net.nearest(q)
+        lm = self.local_models()
+        x = lm.mean_x[c] + np.einsum("...rj,...j->...r", lm.jac[c], q - lm.mean_q[c])
+        x[~lm.known[c]] = np.nan
+        return x.reshape(q.shape[:-1] + (self.arm.n_joints, 2))
+
     def _learn_chunk(self, n: int) -> None:
         self._planning = None
+        self._local = None
         postures, commands = self._babbler.run(n)
         points = self.arm.forward(postures)
         wp = self.posture_net.partial_fit(postures, commands)
         trace = self._trace.run(wp)
         n_p = self.posture_net.n_nodes
+        self.forward.ensure_rows(n_p)
+        self.forward.update(wp, postures, points, commands)
         for s, name in enumerate(self.arm.point_names):
             wl = self.location_nets[name].partial_fit(points[:, s], commands)
             if self.params.location_activity == "winner":
@@ -165,9 +196,13 @@ class BodyModel:
         from .control import reach_posture
         return reach_posture(self, start_posture, goal_posture, mode, obstacles, params, seed)
 
-    def policy(self, mode: str = "STD", params=None, obstacles=()):
-        """The learned controller as a callable obs -> action (see :class:`surereach.policy.ReachPolicy`)."""
+    def policy(self, mode: str = "STD", params=None, obstacles=(), controller: str | None = None):
+        """The learned controller as a callable obs -> action (see :class:`surereach.policy.ReachPolicy`);
+        `controller` (for example "straight") overrides params.controller."""
+        from .params import ReachParams
         from .policy import ReachPolicy
+        if controller is not None:
+            params = (params if params is not None else ReachParams()).replace(controller=controller)
         return ReachPolicy(self, mode, params, obstacles)
 
     # -- description -------------------------------------------------------------------
@@ -181,6 +216,8 @@ class BodyModel:
                              "mean_out_degree": round(v.n_edges / max(v.n_nodes, 1), 3)}
                          for k, v in nets.items()},
             "mappings": {},
+            "forward_model": {"nodes_with_samples": int(np.sum(self.forward.count[: self.forward.n_nodes] > 0)),
+                              "samples": int(self.forward.count[: self.forward.n_nodes].sum())},
         }
         n_p = self.posture_net.n_nodes
         for name, m in self.mappings.items():
@@ -208,6 +245,8 @@ class BodyModel:
                 arrays[f"mapping/{name}/{k}"] = v
             for k, v in self._location_traces[name].state().items():
                 arrays[f"location_trace/{name}/{k}"] = v
+        for k, v in self.forward.to_arrays().items():
+            arrays[f"forward/{k}"] = v
         for k, v in self._trace.state().items():
             arrays[f"trace/{k}"] = v
         for k, v in self._babbler.state().items():
@@ -293,15 +332,15 @@ class BodyModel:
             meta = None
         if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
             raise SurereachError(f"{path} is not a surereach model file (no model metadata)")
-        if meta.get("version") != FORMAT_VERSION:
+        if meta.get("version") not in READS_VERSIONS:
             raise SurereachError(f"{path} has model format version {meta.get('version')!r}; this surereach "
-                                 f"reads version {FORMAT_VERSION}: relearn the model with this version")
+                                 f"reads version {FORMAT_VERSION} (and 1): relearn the model with this version")
         if cls._checksum(arrays, meta) != meta.get("checksum"):
             raise SurereachError(f"{path} is corrupted: its checksum does not match its contents")
         try:
             model = cls(PlanarArm.from_dict(meta["arm"]), LearningParams.from_dict(meta["params"]),
                         seed=meta["seed"])
-            model._set_arrays(arrays)
+            model._set_arrays(arrays, meta["version"])
             model.steps = check_int("steps", meta["steps"])
         except SurereachError as exc:
             raise SurereachError(f"{path} is inconsistent: {exc}") from exc
@@ -311,8 +350,9 @@ class BodyModel:
             raise SurereachError(f"{path} is inconsistent: {exc}") from exc
         return model
 
-    def _set_arrays(self, arrays: dict[str, np.ndarray]) -> None:
+    def _set_arrays(self, arrays: dict[str, np.ndarray], version: int = FORMAT_VERSION) -> None:
         self._planning = None
+        self._local = None
         p, nj = self.params, self.arm.n_joints
         sub = lambda prefix: {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
         self.posture_net = TGNG.from_arrays(sub("posture/"), nj, p.theta_p, p.eps_p, self.arm.joint_limits, nj)
@@ -325,6 +365,11 @@ class BodyModel:
             if m.n_posture != self.posture_net.n_nodes:
                 raise SurereachError("the mapping and the posture network disagree in size")
             self._location_traces[name].set_state(sub(f"location_trace/{name}/"))
+        n_p = self.posture_net.n_nodes
+        if version >= 2:
+            self.forward.set_arrays(sub("forward/"), n_p)
+        else:
+            self.forward.ensure_rows(n_p)
         self._trace.set_state(sub("trace/"))
         self._babbler.set_state(sub("babbler/"))
 

@@ -214,7 +214,12 @@ def cmd_demo(args) -> int:
              "location goals, tolerance 0.1, STD": evaluate(model, "STD", sets=args.sets, seed=args.seed,
                                                             params=ReachParams(tolerance=0.1)),
              "location goals, motor='node', extra_transitions=10": evaluate(
-                 model, "STD", sets=args.sets, seed=args.seed, params=ReachParams(motor="node", extra_transitions=10))}
+                 model, "STD", sets=args.sets, seed=args.seed, params=ReachParams(motor="node", extra_transitions=10)),
+             "location goals, controller='straight' (learned forward model)": evaluate(
+                 model, "STD", sets=args.sets, seed=args.seed, params=ReachParams(controller="straight")),
+             "location goals, tolerance 0.05, controller='straight'": evaluate(
+                 model, "STD", sets=args.sets, seed=args.seed, params=ReachParams(controller="straight",
+                                                                                  tolerance=0.05))}
     for name, r in extra.items():
         print(f"  {name}: {r['reached']:.1f} of 702 reached, QoP {r['qop']:.2f}, mean steps {r['mean_steps']:.1f}")
     start, target, obstacles = FIG3_START, FIG3_TARGET, FIG3_OBSTACLES

@@ -115,7 +115,7 @@ def prepare(model, mode: str = "STD", obstacles=(), params: ReachParams | None =
     planner = Planner(MODE_CODES[mode], params.tau, params.xi, params.gamma, inhibited,
                       model.location_net.grid_index(), g.cols["hand"])
     ctrl = controllers.get(controller_name(params))
-    cfg, state = ctrl.build(model, params, mode)
+    cfg, state = ctrl.build(model, params, mode, rects)
     return Setup(mode, params, rects, ctrl, planner, Body(g.arrays, index, model.arm.spec()), cfg, state)
 
 

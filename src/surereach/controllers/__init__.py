@@ -1,8 +1,8 @@
 """Reaching controllers, one module each, and the registry that makes them usable.
 
 A controller is a :class:`Controller`: a name (the value of ``ReachParams.controller``),
-the NamedTuple class of its config, a builder that turns (model, params, mode) into
-that config and the controller's initial state, and three Numba kernels with fixed
+the NamedTuple class of its config, a builder that turns (model, params, mode,
+obstacles as an (n, 4) array of rectangles) into that config and the controller's initial state, and three Numba kernels with fixed
 signatures, run by the loops of :mod:`surereach.simulator` (the simulator, the batch
 evaluation and the Gymnasium policy alike)::
 
@@ -36,8 +36,8 @@ class Controller:
     name: str
     config: type
     """The NamedTuple class of the config its builder makes (the kernels are chosen by it)."""
-    build: Callable[[Any, Any, str], tuple]
-    """build(model, params, mode) -> (config, state)."""
+    build: Callable[[Any, Any, str, Any], tuple]
+    """build(model, params, mode, rects) -> (config, state)."""
     start: Any
     command: Any
     moved: Any
@@ -82,7 +82,8 @@ def names() -> tuple[str, ...]:
     return tuple(REGISTRY)
 
 
-from . import approach, graph  # noqa: E402
+from . import approach, graph, straight  # noqa: E402
 
 register(graph.CONTROLLER)
 register(approach.CONTROLLER)
+register(straight.CONTROLLER)

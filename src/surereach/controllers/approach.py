@@ -53,8 +53,8 @@ class ApproachState(NamedTuple):
     """int64 (len(ApproachSlot),)."""
 
 
-def build(model, params, mode: str) -> tuple[ApproachConfig, ApproachState]:
-    cfg, st = graph.build(model, params, mode)
+def build(model, params, mode: str, rects=None) -> tuple[ApproachConfig, ApproachState]:
+    cfg, st = graph.build(model, params, mode, rects)
     return ApproachConfig(cfg, params.approach_steps), ApproachState(st, np.zeros(len(ApproachSlot), np.int64))
 
 

@@ -92,8 +92,9 @@ def state(n_nodes: int, n_joints: int) -> GraphState:
                       np.zeros(n_joints), np.zeros(1))
 
 
-def build(model, params, mode: str) -> tuple[GraphConfig, GraphState]:
-    """Config and initial state for a model, ReachParams and mode."""
+def build(model, params, mode: str, rects=None) -> tuple[GraphConfig, GraphState]:
+    """Config and initial state for a model, ReachParams and mode (obstacles act through
+    the inhibited nodes of the task)."""
     return config(params, mode), state(model.posture_net.n_nodes, model.arm.n_joints)
 
 

@@ -1,0 +1,427 @@
+"""The straight controller (ours): the hand on a straight line to the target, the posture
+graph for what a straight line cannot do.
+
+Learned data only. The kernels read the sensed joint angles and the sensed hand (the
+last arm point; no other point) and, of the body model, the posture graph, the
+mapping, and the learned forward model (`surereach.forward`: per posture node a local
+linear model of the arm's points, the joint ranges and the largest step babbling
+showed). They never read the arm's segment lengths, its analytic kinematics or
+Jacobian, its limits or its step size: the simulator's plant alone does.
+
+Plan (once per goal): the goal manifold is activated as the paper's mode says (Eq. 1,
+Table 1: STD/NNEM above tau, 1ACT the strongest, ALLACT all connected; a posture goal
+its nearest node); from it a Dijkstra search backwards over the posture graph gives
+every non-inhibited node its distance-to-goal: the shortest hand path the learned
+graph offers (edge cost: the distance between the hands the forward model predicts
+for the edge's nodes; plus the last node's hand to the target). It plays the part of
+the paper's propagated activity (Eq. 2 with an edge discount exp(-cost) is the same
+search), in hand-path length instead of hops. A posture goal uses distances in
+posture space.
+
+Control, every step, at the current node c (nearest the sensed posture):
+
+- *line*: a resolved-rate step of at most `HAND_STEP` of the hand straight toward the
+  target: damped least squares with c's learned Jacobian; a joint that would leave its
+  learned range is frozen and the step solved again without it (the hand then slides
+  along the limit); the arm's redundancy goes to the plan: in the null space of the hand
+  task the posture is pulled toward the route node `LOOKAHEAD` hops down the
+  distance field from c. A posture goal moves straight in joint space.
+- *route*: when the line stalls (the target not `STALL_PROGRESS` nearer in
+  `STALL_WINDOW` steps: a joint limit, the unreachable ring around the base, a target
+  behind the arm) or when the next posture's predicted arm would meet an obstacle or
+  its node is inhibited, the arm follows the route itself (steps in posture space toward
+  the route node), for at least `ROUTE_STEPS` steps and until the route left is at most
+  `RESUME_RATIO` times the straight distance to the goal; then the line takes over.
+
+Ends: "reached"; "dead_end" when the route is needed and neither the current node nor
+any neighbour has one to the goal manifold; "stuck" after `MAX_STALLS` stalls; "collision" and "step_cap" from the
+plant.
+"""
+
+from __future__ import annotations
+
+import math
+from enum import IntEnum
+from typing import NamedTuple
+
+import numba as nb
+import numpy as np
+
+from ..arm import arm_hits
+from ..forward import LocalModels, local_predict
+from ..nearest import GridIndex, index_nearest
+from ..planning import MODE_CODES, GoalKind, MappingColumns, activate_location, _heap_pop, _heap_push
+from ..simulator import CONTINUE, Reason, at_goal
+
+__all__ = ["StraightSlot", "StraightConfig", "StraightState", "build", "start", "command", "moved", "CONTROLLER",
+           "HAND_STEP", "NULL_GAIN", "LOOKAHEAD", "STALL_WINDOW", "STALL_PROGRESS", "ROUTE_STEPS", "MAX_STALLS",
+           "DAMPING", "CLEARANCE", "RESUME_RATIO"]
+
+HAND_STEP = 0.05
+"""Longest hand movement per step on the line (workspace units)."""
+NULL_GAIN = 0.3
+"""Share of the way to the route node the null-space pull asks for per step."""
+LOOKAHEAD = 2
+"""Hops down the distance field from the current node to the route node."""
+STALL_WINDOW = 10
+"""Steps over which the line's progress is judged."""
+STALL_PROGRESS = 0.02
+"""Least approach to the goal in STALL_WINDOW steps (hand space; posture goals: rad)."""
+ROUTE_STEPS = 15
+"""Least number of steps the route is followed after a stall."""
+RESUME_RATIO = 1.3
+"""The line resumes when the route's remaining length is at most this times the
+straight distance to the goal (routes over the graph's nodes run about 1.2 times a
+straight line where one is free)."""
+MAX_STALLS = 40
+"""Stalls in a trial after which it ends as "stuck"."""
+DAMPING = 0.01
+"""Damping mu^2 of the least-squares step."""
+CLEARANCE = 0.05
+"""Obstacles grow by this much when the next posture's predicted arm is checked."""
+
+
+class StraightSlot(IntEnum):
+    """The straight controller's integer state (StraightState.slots)."""
+
+    CUR = 0
+    """The current node."""
+    ROUTE = 1
+    """Steps still to follow the route (0: on the line)."""
+    STALLS = 2
+    """Stalls in this trial."""
+    SEEN = 3
+    """Distances recorded in the progress window (up to STALL_WINDOW)."""
+    PLANNED = 4
+    """1 when `dist` holds the distance field of the goal in `goal`."""
+
+
+class StraightConfig(NamedTuple):
+    models: LocalModels
+    node_hand: np.ndarray
+    """(n_nodes, 2) the hand the forward model predicts at each node's posture."""
+    activation: int
+    tau: float
+    xi: float
+    hand_index: GridIndex
+    cols: MappingColumns
+    rects: np.ndarray
+    """Obstacles (n, 4), grown by CLEARANCE."""
+
+
+class StraightState(NamedTuple):
+    slots: np.ndarray
+    """int64 (len(StraightSlot),)."""
+    dist: np.ndarray
+    """(n_nodes,) the distance field of the planned goal (inf: no route)."""
+    goal: np.ndarray
+    """The goal `dist` was planned for."""
+    goal_kind: np.ndarray
+    """(1,) its kind."""
+    window: np.ndarray
+    """(STALL_WINDOW,) the latest distances to the goal, a ring."""
+    jac: np.ndarray
+    """(2, n_joints) scratch: the free joints' hand Jacobian."""
+    free: np.ndarray
+    """(n_joints,) scratch: the joints not frozen at their range."""
+    pts: np.ndarray
+    """(n_joints, 2) scratch: predicted arm points."""
+    nxt: np.ndarray
+    """(n_joints,) scratch: the next posture."""
+
+
+def build(model, params, mode: str, rects=None):
+    """Config and state from the learned model only (the arm is not read but for its
+    number of joints)."""
+    from ..errors import SurereachError
+    if model.forward.empty:
+        raise SurereachError("the straight controller needs the learned forward model, and this model has none "
+                             "(a model file of format 1): learn_more(steps) fills it in")
+    lm = model.local_models()
+    nodes = model.posture_net.nodes
+    n, nj = nodes.shape
+    hand = 2 * (model.forward.n_points - 1)
+    node_hand = lm.mean_x[:, hand:hand + 2] + np.einsum("nrj,nj->nr", lm.jac[:, hand:hand + 2],
+                                                        nodes - lm.mean_q)
+    rects = np.zeros((0, 4)) if rects is None else np.asarray(rects, np.float64).reshape(-1, 4)
+    grown = np.ascontiguousarray(rects + np.array([-CLEARANCE, -CLEARANCE, CLEARANCE, CLEARANCE]))
+    g = model.planning_graph()
+    cfg = StraightConfig(lm, np.ascontiguousarray(node_hand), int(MODE_CODES[mode]), params.tau, params.xi,
+                         model.location_net.grid_index(), g.cols["hand"], grown)
+    state = StraightState(np.zeros(len(StraightSlot), np.int64), np.full(n, np.inf), np.zeros(max(nj, 2)),
+                          np.full(1, -1, np.int64), np.zeros(STALL_WINDOW), np.zeros((2, nj)), np.ones(nj, np.bool_),
+                          np.zeros((nj, 2)), np.zeros(nj))
+    return cfg, state
+
+
+# -- planning: the distance field ----------------------------------------------------------
+
+@nb.njit(cache=True, inline="always")
+def _edge_cost(u, v, kind, node_hand, nodes):
+    d2 = 0.0
+    if kind == GoalKind.LOCATION:
+        for i in range(2):
+            d2 += (node_hand[u, i] - node_hand[v, i]) ** 2
+    else:
+        for i in range(nodes.shape[1]):
+            d2 += (nodes[u, i] - nodes[v, i]) ** 2
+    return math.sqrt(d2)
+
+
+@nb.njit(cache=True)
+def distance_field(task, cfg, nodes, in_indptr, in_src, dist):
+    """dist <- for every node, the cost of the cheapest path over the posture graph to the
+    goal manifold (inf: none); inhibited nodes take no part."""
+    n = nodes.shape[0]
+    inhibited = task.inhibited
+    goal = task.goal
+    kind = task.goal_kind
+    dist[:] = np.inf
+    keys = np.empty(n + in_src.shape[0] + 1)
+    vals = np.empty(n + in_src.shape[0] + 1, np.int64)
+    size = 0
+    if kind == GoalKind.LOCATION:
+        a_ext = np.zeros(n)
+        l, _ = index_nearest(goal, cfg.hand_index)
+        a, b = cfg.cols.indptr[l], cfg.cols.indptr[l + 1]
+        activate_location(cfg.cols.posture[a:b], cfg.cols.weight[a:b], cfg.activation, cfg.tau, cfg.xi, a_ext)
+        for p in range(n):
+            if a_ext[p] > 0.0 and not inhibited[p]:
+                dist[p] = math.hypot(cfg.node_hand[p, 0] - goal[0], cfg.node_hand[p, 1] - goal[1])
+                size = _heap_push(keys, vals, size, -dist[p], p)
+    elif not inhibited[task.goal_node]:
+        g = task.goal_node
+        d2 = 0.0
+        for i in range(nodes.shape[1]):
+            d2 += (nodes[g, i] - goal[i]) ** 2
+        dist[g] = math.sqrt(d2)
+        size = _heap_push(keys, vals, size, -dist[g], g)
+    # a min-heap by negated keys on planning's max-heap
+    while size > 0:
+        key, s, size = _heap_pop(keys, vals, size)
+        d = -key
+        if d > dist[s]:
+            continue
+        for k in range(in_indptr[s], in_indptr[s + 1]):
+            p = in_src[k]
+            if inhibited[p]:
+                continue
+            nd = d + _edge_cost(p, s, kind, cfg.node_hand, nodes)
+            if nd < dist[p]:
+                dist[p] = nd
+                size = _heap_push(keys, vals, size, -nd, p)
+
+
+@nb.njit(cache=True, inline="always")
+def route_node(c, hops, kind, dist, cfg, body):
+    """The node `hops` steps down the distance field from c: each step to the out-neighbour
+    nearer the goal with the least edge cost + distance (the optimal successor)."""
+    g = body.graph
+    nodes = body.index.nodes
+    for _ in range(hops):
+        best = -1
+        bd = np.inf
+        for k in range(g.out_indptr[c], g.out_indptr[c + 1]):
+            v = g.out_dst[k]
+            if dist[v] < dist[c]:
+                d = dist[v] + _edge_cost(c, v, kind, cfg.node_hand, nodes)
+                if d < bd:
+                    bd = d
+                    best = v
+        if best < 0:
+            break
+        c = best
+    return c
+
+
+@nb.njit(cache=True, inline="always")
+def _goal_distance(q, pts, task):
+    goal = task.goal
+    if task.goal_kind == GoalKind.LOCATION:
+        h = pts.shape[0] - 1
+        return math.hypot(pts[h, 0] - goal[0], pts[h, 1] - goal[1])
+    d2 = 0.0
+    for j in range(q.shape[0]):
+        d2 += (q[j] - goal[j]) ** 2
+    return math.sqrt(d2)
+
+
+@nb.njit(cache=True, inline="always")
+def start(q, pts, task, body, cfg, state):
+    """Plan the distance field for the goal (unless it is the one planned last), find the
+    current node, clear the progress window."""
+    s = state.slots
+    same = s[StraightSlot.PLANNED] == 1 and state.goal_kind[0] == task.goal_kind
+    if same:
+        for i in range(task.goal.shape[0]):
+            if state.goal[i] != task.goal[i]:
+                same = False
+                break
+    if not same:
+        distance_field(task, cfg, body.index.nodes, body.graph.in_indptr, body.graph.in_src, state.dist)
+        for i in range(task.goal.shape[0]):
+            state.goal[i] = task.goal[i]
+        state.goal_kind[0] = task.goal_kind
+        s[StraightSlot.PLANNED] = 1
+    c, _ = index_nearest(q, body.index)
+    s[StraightSlot.CUR] = c
+    s[StraightSlot.ROUTE] = 0
+    s[StraightSlot.STALLS] = 0
+    s[StraightSlot.SEEN] = 0
+
+
+@nb.njit(cache=True, inline="always")
+def _line_location(q, hand, goal, c, r, cfg, state, nodes, cmd):
+    """The resolved-rate hand step toward goal into cmd, joints frozen at their learned
+    range, the null space pulling toward route node r."""
+    models = cfg.models
+    lo, hi = models.q_lo, models.q_hi
+    nj = q.shape[0]
+    hr = models.mean_x.shape[1] - 2
+    e0 = goal[0] - hand[0]
+    e1 = goal[1] - hand[1]
+    d = math.hypot(e0, e1)
+    if d > HAND_STEP:
+        e0 *= HAND_STEP / d
+        e1 *= HAND_STEP / d
+    J = state.jac
+    free = state.free
+    free[:] = True
+    for _ in range(nj):
+        for j in range(nj):
+            J[0, j] = models.jac[c, hr, j] if free[j] else 0.0
+            J[1, j] = models.jac[c, hr + 1, j] if free[j] else 0.0
+        a00 = DAMPING
+        a01 = 0.0
+        a11 = DAMPING
+        for j in range(nj):
+            a00 += J[0, j] * J[0, j]
+            a01 += J[0, j] * J[1, j]
+            a11 += J[1, j] * J[1, j]
+        det = a00 * a11 - a01 * a01
+        # the null-space pull z, minus its part the hand task sees: z - J^T A^-1 J z
+        jz0 = 0.0
+        jz1 = 0.0
+        for j in range(nj):
+            z = NULL_GAIN * (nodes[r, j] - q[j]) if free[j] else 0.0
+            cmd[j] = z
+            jz0 += J[0, j] * z
+            jz1 += J[1, j] * z
+        y0 = (a11 * (e0 - jz0) - a01 * (e1 - jz1)) / det
+        y1 = (a00 * (e1 - jz1) - a01 * (e0 - jz0)) / det
+        frozen = False
+        for j in range(nj):
+            cmd[j] += J[0, j] * y0 + J[1, j] * y1
+            if free[j] and (q[j] + cmd[j] > hi[j] or q[j] + cmd[j] < lo[j]):
+                free[j] = False
+                frozen = True
+        if not frozen:
+            break
+    for j in range(nj):
+        if not free[j]:
+            cmd[j] = 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def _toward(q, target, cmd):
+    for j in range(q.shape[0]):
+        cmd[j] = target[j] - q[j]
+
+
+@nb.njit(cache=True, inline="always")
+def _blocked(q, cmd, c, cfg, state, inhibited, index):
+    """Whether the posture q + cmd is forbidden: its nearest node is inhibited (while the
+    current node c is not: leaving an inhibited region is allowed), or the arm the forward
+    model predicts there meets an obstacle."""
+    nxt = state.nxt
+    for j in range(q.shape[0]):
+        nxt[j] = q[j] + cmd[j]
+    n, _ = index_nearest(nxt, index)
+    if inhibited[n] and not inhibited[c]:
+        return True
+    if cfg.rects.shape[0] == 0:
+        return False
+    pts = state.pts
+    for p in range(pts.shape[0]):
+        pts[p, 0] = local_predict(cfg.models, c, nxt, 2 * p)
+        pts[p, 1] = local_predict(cfg.models, c, nxt, 2 * p + 1)
+    return arm_hits(pts, cfg.rects)
+
+
+@nb.njit(cache=True, inline="always")
+def command(q, pts, task, body, cfg, state, cmd):
+    """The next command into cmd: on the line, or along the route (see the module docstring)."""
+    s = state.slots
+    dist = state.dist
+    nodes = body.index.nodes
+    c = s[StraightSlot.CUR]
+    if at_goal(q, pts, task, c):
+        return Reason.REACHED
+    if s[StraightSlot.STALLS] > MAX_STALLS:
+        return Reason.STUCK
+    kind = task.goal_kind
+    r = route_node(c, LOOKAHEAD, kind, dist, cfg, body)
+    if s[StraightSlot.ROUTE] == 0:
+        if kind == GoalKind.LOCATION:
+            _line_location(q, pts[pts.shape[0] - 1], task.goal, c, r, cfg, state, nodes, cmd)
+        else:
+            _toward(q, task.goal, cmd)
+        if _blocked(q, cmd, c, cfg, state, task.inhibited, body.index):
+            s[StraightSlot.ROUTE] = ROUTE_STEPS
+    if s[StraightSlot.ROUTE] > 0:
+        if r == c and not np.isfinite(dist[c]):
+            return Reason.DEAD_END
+        if r == c:
+            s[StraightSlot.ROUTE] = 0
+            if kind == GoalKind.LOCATION:
+                _line_location(q, pts[pts.shape[0] - 1], task.goal, c, r, cfg, state, nodes, cmd)
+            else:
+                _toward(q, task.goal, cmd)
+        else:
+            _toward(q, nodes[r], cmd)
+            if s[StraightSlot.ROUTE] > 1 or dist[c] > RESUME_RATIO * _goal_distance(q, pts, task):
+                s[StraightSlot.ROUTE] = max(s[StraightSlot.ROUTE] - 1, 1)
+            else:
+                s[StraightSlot.ROUTE] = 0
+                s[StraightSlot.SEEN] = 0      # the line's progress is judged afresh
+    # within the learned step and range
+    step, lo, hi = cfg.models.step, cfg.models.q_lo, cfg.models.q_hi
+    m = 0.0
+    for j in range(q.shape[0]):
+        m = max(m, abs(cmd[j]) / step[j])
+    if m > 1.0:
+        for j in range(q.shape[0]):
+            cmd[j] /= m
+    for j in range(q.shape[0]):
+        cmd[j] = min(max(q[j] + cmd[j], lo[j]), hi[j]) - q[j]
+    return CONTINUE
+
+
+@nb.njit(cache=True, inline="always")
+def moved(q, qp, pts, task, body, cfg, state):
+    """The new current node; a stall (too little progress over the window) hands the
+    movement to the route."""
+    s = state.slots
+    s[StraightSlot.CUR], _ = index_nearest(q, body.index)
+    w = state.window
+    k = s[StraightSlot.SEEN]
+    d = _goal_distance(q, pts, task)
+    if k >= STALL_WINDOW:
+        before = w[k % STALL_WINDOW]
+        if s[StraightSlot.ROUTE] == 0 and before - d < STALL_PROGRESS:
+            s[StraightSlot.ROUTE] = ROUTE_STEPS
+            s[StraightSlot.STALLS] += 1
+            s[StraightSlot.SEEN] = 0
+            return
+    w[k % STALL_WINDOW] = d
+    s[StraightSlot.SEEN] = k + 1
+
+
+def _controller():
+    from . import Controller
+    return Controller("straight", StraightConfig, build, start, command, moved,
+                      "the hand straight to the target from the learned forward model; the graph's route "
+                      "where the line stalls or meets an obstacle")
+
+
+CONTROLLER = _controller()

@@ -1,0 +1,168 @@
+"""The learned forward model: posture -> elbow, wrist and hand locations, and its derivative.
+
+The paper closes with "forward kinematic mappings can also be learned along similar
+lines, allowing the anticipation of action consequences". Ours is learned from the same
+babbling experience as the rest of the body model: every posture node keeps a local
+linear model of the arm's points, fitted to the samples the node won,
+
+    x(q) = mean_x + J (q - mean_q),   J = C_xq (C_qq + ridge)^-1,
+
+from running sufficient statistics (count, means, co-moments, Welford-style, so the
+fit equals a batch least-squares fit of the node's samples and chunking changes
+nothing). It also keeps what the babbling showed of the motor system: the range each
+joint was seen in and the largest command each joint executed, so a controller that
+reads only learned data can respect joint limits and step sizes without being told
+them. Predictions for a posture use its nearest posture node's model.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numba as nb
+import numpy as np
+
+from .errors import SurereachError
+
+__all__ = ["ForwardModel", "LocalModels", "forward_update", "local_predict", "RIDGE"]
+
+RIDGE = 1e-4
+"""Ridge per sample on C_qq (rad^2): directions a node's samples barely span get a
+Jacobian shrunk toward zero instead of a noisy one."""
+
+
+@nb.njit(cache=True)
+def forward_update(winners, postures, points, commands, count, mean_q, c_qq, mean_x, c_xq, q_lo, q_hi, step):
+    """Add each step's (posture, points) to its winner's statistics, in place.
+
+    winners (T,), postures (T, nj), points (T, P * 2) flattened x, y per point,
+    commands (T, nj): the executed commands (for the largest step per joint).
+    """
+    nj = postures.shape[1]
+    m = points.shape[1]
+    dq = np.empty(nj)
+    for t in range(winners.shape[0]):
+        w = winners[t]
+        count[w] += 1.0
+        inv = 1.0 / count[w]
+        for i in range(nj):
+            q = postures[t, i]
+            dq[i] = q - mean_q[w, i]
+            mean_q[w, i] += dq[i] * inv
+            q_lo[i] = min(q_lo[i], q)
+            q_hi[i] = max(q_hi[i], q)
+            step[i] = max(step[i], abs(commands[t, i]))
+        # co-moments: old deviation of q times new deviation (Welford's update)
+        for i in range(nj):
+            ri = postures[t, i] - mean_q[w, i]
+            for j in range(nj):
+                c_qq[w, i, j] += dq[j] * ri
+        for r in range(m):
+            dx = points[t, r] - mean_x[w, r]
+            mean_x[w, r] += dx * inv
+            for j in range(nj):
+                c_xq[w, r, j] += dq[j] * (points[t, r] - mean_x[w, r])
+
+
+class LocalModels(NamedTuple):
+    """The forward model as kernels read it: one affine model per posture node."""
+
+    mean_q: np.ndarray
+    """(n_nodes, nj) the mean posture of each node's samples."""
+    mean_x: np.ndarray
+    """(n_nodes, P * 2) the mean arm points, x, y per point, base to hand."""
+    jac: np.ndarray
+    """(n_nodes, P * 2, nj) d points / d posture."""
+    known: np.ndarray
+    """(n_nodes,) bool: the node has samples."""
+    q_lo: np.ndarray
+    """(nj,) the lowest angle each joint was seen at."""
+    q_hi: np.ndarray
+    """(nj,) the highest angle each joint was seen at."""
+    step: np.ndarray
+    """(nj,) the largest command each joint executed (the learned step limit)."""
+
+
+@nb.njit(cache=True, inline="always")
+def local_predict(models, c, q, r):
+    """Predicted coordinate r (x, y per point, hand last) of posture q by node c's model."""
+    v = models.mean_x[c, r]
+    for j in range(q.shape[0]):
+        v += models.jac[c, r, j] * (q[j] - models.mean_q[c, j])
+    return v
+
+
+class ForwardModel:
+    """Per posture node, the running statistics of its samples' postures and arm points."""
+
+    def __init__(self, n_joints: int, n_points: int, capacity: int = 1024) -> None:
+        self.n_joints, self.n_points = int(n_joints), int(n_points)
+        m = 2 * self.n_points
+        self.count = np.zeros(capacity)
+        self.mean_q = np.zeros((capacity, n_joints))
+        self.c_qq = np.zeros((capacity, n_joints, n_joints))
+        self.mean_x = np.zeros((capacity, m))
+        self.c_xq = np.zeros((capacity, m, n_joints))
+        self.q_lo = np.full(n_joints, np.inf)
+        self.q_hi = np.full(n_joints, -np.inf)
+        self.step = np.zeros(n_joints)
+        self.n_nodes = 0
+
+    def ensure_rows(self, n_nodes: int) -> None:
+        """Make room for n_nodes posture nodes."""
+        cap = self.count.shape[0]
+        if n_nodes > cap:
+            new = max(n_nodes, 2 * cap)
+            grow = lambda a: np.concatenate([a, np.zeros((new - cap,) + a.shape[1:])])
+            self.count, self.mean_q, self.c_qq = grow(self.count), grow(self.mean_q), grow(self.c_qq)
+            self.mean_x, self.c_xq = grow(self.mean_x), grow(self.c_xq)
+        self.n_nodes = max(self.n_nodes, n_nodes)
+
+    def update(self, winners: np.ndarray, postures: np.ndarray, points: np.ndarray, commands: np.ndarray) -> None:
+        """Learn from babbling steps: posture winners (T,), postures (T, nj), the arm's
+        points (T, P, 2), the executed commands (T, nj)."""
+        self.ensure_rows(int(winners.max()) + 1 if winners.size else 0)
+        flat = np.ascontiguousarray(points.reshape(points.shape[0], -1))
+        forward_update(winners, postures, flat, commands, self.count, self.mean_q, self.c_qq, self.mean_x,
+                       self.c_xq, self.q_lo, self.q_hi, self.step)
+
+    @property
+    def empty(self) -> bool:
+        """No sample learned yet (for example a model saved before forward models existed)."""
+        return not np.any(self.count[: self.n_nodes] > 0)
+
+    def local_models(self) -> LocalModels:
+        """Each node's affine model, solved from its statistics (ridge RIDGE per sample)."""
+        n, nj = self.n_nodes, self.n_joints
+        count = self.count[:n]
+        A = self.c_qq[:n] + (RIDGE * count + 1e-12)[:, None, None] * np.eye(nj)
+        # J = C_xq A^-1, i.e. A^T J^T = C_xq^T with A symmetric
+        jac = np.linalg.solve(A, np.swapaxes(self.c_xq[:n], 1, 2)).swapaxes(1, 2) if n else self.c_xq[:0]
+        return LocalModels(self.mean_q[:n].copy(), self.mean_x[:n].copy(), np.ascontiguousarray(jac), count > 0,
+                           self.q_lo.copy(), self.q_hi.copy(), self.step.copy())
+
+    # -- persistence -------------------------------------------------------------------
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        n = self.n_nodes
+        return {"count": self.count[:n].copy(), "mean_q": self.mean_q[:n].copy(), "c_qq": self.c_qq[:n].copy(),
+                "mean_x": self.mean_x[:n].copy(), "c_xq": self.c_xq[:n].copy(), "q_lo": self.q_lo.copy(),
+                "q_hi": self.q_hi.copy(), "step": self.step.copy()}
+
+    def set_arrays(self, arrays: dict[str, np.ndarray], n_nodes: int) -> None:
+        """Restore saved statistics for n_nodes posture nodes (checked)."""
+        nj, m = self.n_joints, 2 * self.n_points
+        a = {k: np.asarray(arrays[k], np.float64) for k in ("count", "mean_q", "c_qq", "mean_x", "c_xq", "q_lo",
+                                                            "q_hi", "step")}
+        shapes = {"count": (n_nodes,), "mean_q": (n_nodes, nj), "c_qq": (n_nodes, nj, nj), "mean_x": (n_nodes, m),
+                  "c_xq": (n_nodes, m, nj), "q_lo": (nj,), "q_hi": (nj,), "step": (nj,)}
+        for k, shape in shapes.items():
+            if a[k].shape != shape:
+                raise SurereachError(f"forward model array {k} has shape {a[k].shape}, expected {shape}")
+        if np.any(a["count"] < 0) or not all(np.all(np.isfinite(a[k])) for k in ("count", "mean_q", "c_qq",
+                                                                                 "mean_x", "c_xq", "step")):
+            raise SurereachError("forward model statistics must be finite with non-negative counts")
+        self.n_nodes = 0
+        self.ensure_rows(n_nodes)
+        self.count[:n_nodes], self.mean_q[:n_nodes], self.c_qq[:n_nodes] = a["count"], a["mean_q"], a["c_qq"]
+        self.mean_x[:n_nodes], self.c_xq[:n_nodes] = a["mean_x"], a["c_xq"]
+        self.q_lo, self.q_hi, self.step = a["q_lo"], a["q_hi"], a["step"]

@@ -1,0 +1,191 @@
+"""controllers/straight.py: straight hand paths from the learned model alone, the graph's
+route where the line stalls, its distance field against a NumPy Dijkstra, and no arm
+geometry read by its kernels."""
+
+from __future__ import annotations
+
+import functools
+import heapq
+
+import numpy as np
+import pytest
+
+import surereach as sr
+from surereach.arm import ArmSpec
+from surereach.control import prepare
+from surereach.evaluation import FIG3_OBSTACLES
+from surereach.planning import GoalKind, plan
+from surereach.simulator import CONTINUE, REASONS, Body, Task
+
+STRAIGHT = sr.ReachParams(controller="straight")
+
+
+@functools.lru_cache(maxsize=None)
+def model():
+    return sr.learn(steps=20_000, seed=1, progress=False)
+
+
+@functools.lru_cache(maxsize=None)
+def evaluated(controller: str, mode: str = "STD", goal: str = "location", obstacles=()):
+    return sr.evaluate(model(), mode, goal=goal, obstacles=obstacles, params=sr.ReachParams(controller=controller))
+
+
+def test_straight_reaches_more_than_the_graph_with_far_straighter_paths():
+    s, g = evaluated("straight"), evaluated("graph")
+    assert s["reached"] >= max(g["reached"], 680)
+    assert s["qop"] < 1.7 < g["qop"]
+
+
+@pytest.mark.parametrize("mode", ["1ACT", "ALLACT", "NNEM"])
+def test_every_goal_activation_mode_reaches(mode):
+    s = evaluated("straight", mode)
+    assert s["reached"] >= 670 and s["qop"] < 2.2
+
+
+def test_posture_goals_are_reached_straight_in_joint_space():
+    s = evaluated("straight", goal="posture")
+    assert s["reached"] == 702 and s["qop"] < 1.0
+
+
+def test_around_obstacles_it_reaches_more_than_the_graph_and_never_touches_them():
+    obstacles = tuple(map(tuple, FIG3_OBSTACLES))
+    s, g = evaluated("straight", obstacles=obstacles), evaluated("graph", obstacles=obstacles)
+    assert s["reached"] > g["reached"]
+    assert s["reasons"]["collision"] <= 2
+    m = model()
+    starts, goal_postures = sr.start_goal_set(m.arm, 0, obstacles=obstacles)
+    for i in range(0, 702, 35):
+        t = m.reach(starts[i], m.arm.hand(goal_postures[i]), obstacles=obstacles, params=STRAIGHT)
+        assert not any(m.arm.collides(q, obstacles) for q in t.postures)
+
+
+def ref_distance_field(m, goal, kind, inhibited, cfg):
+    """Dijkstra by heapq over the posture graph's reversed edges."""
+    nodes = m.posture_net.nodes
+    hand = cfg.node_hand
+    n = len(nodes)
+    dist = np.full(n, np.inf)
+    heap = []
+    if kind == GoalKind.LOCATION:
+        su = prepare(m, "STD", (), STRAIGHT)
+        l, _ = m.location_net.nearest(np.asarray(goal)[None])
+        cols = cfg.cols
+        a, b = cols.indptr[l[0]], cols.indptr[l[0] + 1]
+        keep = cols.weight[a:b] >= su.params.tau
+        sources = cols.posture[a:b][keep] if keep.any() else cols.posture[a:a + 1]
+        for p in sources:
+            if not inhibited[p]:
+                dist[p] = np.hypot(*(hand[p] - goal))
+                heap.append((dist[p], p))
+    else:
+        g, _ = m.posture_net.nearest(np.asarray(goal)[None])
+        dist[g[0]] = np.linalg.norm(nodes[g[0]] - goal)
+        heap.append((dist[g[0]], g[0]))
+    heapq.heapify(heap)
+    edges = m.posture_net.edges
+    into = {}
+    for u, v in edges:
+        into.setdefault(int(v), []).append(int(u))
+    while heap:
+        d, s = heapq.heappop(heap)
+        if d > dist[s]:
+            continue
+        for p in into.get(int(s), []):
+            if inhibited[p]:
+                continue
+            cost = np.hypot(*(hand[p] - hand[s])) if kind == GoalKind.LOCATION else np.linalg.norm(nodes[p] - nodes[s])
+            if d + cost < dist[p]:
+                dist[p] = d + cost
+                heapq.heappush(heap, (dist[p], p))
+    return dist
+
+
+@pytest.mark.parametrize("kind,obstacles", [(GoalKind.LOCATION, ()), (GoalKind.LOCATION, FIG3_OBSTACLES),
+                                            (GoalKind.POSTURE, ())])
+def test_the_distance_field_is_dijkstras(kind, obstacles):
+    m = model()
+    su = prepare(m, "STD", obstacles, STRAIGHT)
+    starts, goal_postures = sr.start_goal_set(m.arm, 2)
+    goal = m.arm.hand(goal_postures[5]) if kind == GoalKind.LOCATION else goal_postures[5]
+    act = np.zeros(m.posture_net.n_nodes)
+    goal_node, _ = plan(goal, int(kind), su.planner, su.body.graph, su.body.index, act)
+    task = Task(goal, int(kind), goal_node, 0.2, act, su.planner.inhibited)
+    q = starts[5].copy()
+    su.controller.loops.start(q, m.arm.forward(q), task, su.body, su.cfg, su.state)
+    want = ref_distance_field(m, goal, kind, su.planner.inhibited, su.cfg)
+    np.testing.assert_allclose(su.state.dist, want, rtol=1e-12)
+    assert np.isfinite(want).mean() > 0.5
+
+
+def drive(m, su, body, q0, goal, seed=0, cap=400):
+    """The plant in Python (the true arm) around the controller's kernels (given `body`)."""
+    act = np.zeros(m.posture_net.n_nodes)
+    goal_node, _ = plan(goal, 0, su.planner, su.body.graph, su.body.index, act)
+    task = Task(goal, 0, goal_node, 0.1, act, su.planner.inhibited)
+    rng = np.random.default_rng(seed)
+    q = q0.copy()
+    pts = np.zeros((m.arm.n_joints, 2))
+    pts[-1] = m.arm.hand(q)       # the sensed hand; no other point is sensed
+    cmd = np.zeros(m.arm.n_joints)
+    loops = su.controller.loops
+    loops.start(q, pts, task, body, su.cfg, su.state)
+    commands = []
+    for _ in range(cap):
+        code = loops.command(q, pts, task, body, su.cfg, su.state, cmd)
+        if code != CONTINUE:
+            return REASONS[code], np.array(commands)
+        commands.append(cmd.copy())
+        qp = q.copy()
+        q = m.arm.step(q, cmd, rng)
+        pts[-1] = m.arm.hand(q)
+        if np.hypot(*(pts[-1] - goal)) <= 0.1:
+            return "reached", np.array(commands)
+        loops.moved(q, qp, pts, task, body, su.cfg, su.state)
+    return "step_cap", np.array(commands)
+
+
+def test_its_kernels_read_no_arm_geometry():
+    """A Body whose arm is all NaN (lengths, limits, step, noise) gives the same commands
+    bit for bit: the kernels read the learned model and the sensed hand only."""
+    m = model()
+    su = prepare(m, "STD", (), STRAIGHT)
+    nan = np.full(m.arm.n_joints, np.nan)
+    blind = Body(su.body.graph, su.body.index, ArmSpec(nan, nan.copy(), nan.copy(), nan.copy(), float("nan")))
+    starts, goal_postures = sr.start_goal_set(m.arm, 1)
+    reached = 0
+    for i in range(0, 702, 70):
+        goal = m.arm.hand(goal_postures[i])
+        r1, c1 = drive(m, su, su.body, starts[i], goal, seed=i)
+        r2, c2 = drive(m, su, blind, starts[i], goal, seed=i)
+        assert r1 == r2
+        np.testing.assert_array_equal(c1, c2)
+        reached += r1 == "reached"
+    assert reached >= 9
+
+
+def test_the_builder_reads_the_arm_for_its_number_of_joints_only():
+    m = model()
+
+    class Joints:
+        n_joints = m.arm.n_joints
+
+        def __getattr__(self, name):
+            raise AssertionError(f"the straight controller's builder read arm.{name}")
+
+    arm, m.arm = m.arm, Joints()
+    try:
+        cfg, state = sr.controllers.get("straight").build(m, STRAIGHT, "STD", np.zeros((0, 4)))
+    finally:
+        m.arm = arm
+    assert state.dist.shape == (m.posture_net.n_nodes,)
+
+
+def test_the_policy_runs_the_straight_controller():
+    m = model()
+    pol = m.policy(controller="straight")
+    assert pol.setup.controller.name == "straight"
+    env_like_q = np.array([0.5, -1.0, 0.8])
+    target = np.array([0.6, 0.9])
+    obs = np.concatenate([env_like_q, m.arm.hand(env_like_q), target])
+    a = pol(obs)
+    assert a.shape == (3,) and np.all(np.abs(a) <= 1.0) and np.any(a != 0)
