@@ -86,9 +86,10 @@ class LocalModels(NamedTuple):
 @nb.njit(cache=True, inline="always")
 def local_predict(models, c, q, r):
     """Predicted coordinate r (x, y per point, hand last) of posture q by node c's model."""
+    jac, mean_q = models.jac, models.mean_q
     v = models.mean_x[c, r]
     for j in range(q.shape[0]):
-        v += models.jac[c, r, j] * (q[j] - models.mean_q[c, j])
+        v += jac[c, r, j] * (q[j] - mean_q[c, j])
     return v
 
 

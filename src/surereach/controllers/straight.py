@@ -26,12 +26,16 @@ Control, every step, at the current node c (nearest the sensed posture):
   along the limit); the arm's redundancy goes to the plan: in the null space of the hand
   task the posture is pulled toward the route node `LOOKAHEAD` hops down the
   distance field from c. A posture goal moves straight in joint space.
-- *route*: when the line stalls (the target not `STALL_PROGRESS` nearer in
-  `STALL_WINDOW` steps: a joint limit, the unreachable ring around the base, a target
-  behind the arm) or when the next posture's predicted arm would meet an obstacle or
-  its node is inhibited, the arm follows the route itself (steps in posture space toward
-  the route node), for at least `ROUTE_STEPS` steps and until the route left is at most
-  `RESUME_RATIO` times the straight distance to the goal; then the line takes over.
+- *route*: the arm follows the graph's route itself (steps in posture space toward the
+  route node) where the line would fail: when the line stalls (the goal not
+  `STALL_PROGRESS` nearer in `STALL_WINDOW` steps: a joint limit, the unreachable ring
+  around the base, a target behind the arm), when the next posture's predicted arm
+  would meet an obstacle or its node is inhibited, or when anticipation says so.
+- *anticipation* (the paper's "anticipation of action consequences ... for forward
+  planning"): the line is first run on the learned forward model instead of the arm
+  (`line_is_free`); the movement starts on the line only if that rollout reaches the
+  goal, else on the route, and on the route the rollout is tried again each time the
+  route left has shortened by `RECHECK`, so the line resumes as soon as it is free.
 
 Ends: "reached"; "dead_end" when the route is needed and neither the current node nor
 any neighbour has one to the goal manifold; "stuck" after `MAX_STALLS` stalls; "collision" and "step_cap" from the
@@ -54,8 +58,8 @@ from ..planning import MODE_CODES, GoalKind, MappingColumns, activate_location, 
 from ..simulator import CONTINUE, Reason, at_goal
 
 __all__ = ["StraightSlot", "StraightConfig", "StraightState", "build", "start", "command", "moved", "CONTROLLER",
-           "HAND_STEP", "NULL_GAIN", "LOOKAHEAD", "STALL_WINDOW", "STALL_PROGRESS", "ROUTE_STEPS", "MAX_STALLS",
-           "DAMPING", "CLEARANCE", "RESUME_RATIO"]
+           "HAND_STEP", "NULL_GAIN", "LOOKAHEAD", "STALL_WINDOW", "STALL_PROGRESS", "ROLLOUT_STEPS", "MAX_STALLS",
+           "DAMPING", "CLEARANCE", "ROLLOUT_SLACK", "ROLLOUT_HAND_STEP", "RECHECK", "line_is_free"]
 
 HAND_STEP = 0.05
 """Longest hand movement per step on the line (workspace units)."""
@@ -67,12 +71,16 @@ STALL_WINDOW = 10
 """Steps over which the line's progress is judged."""
 STALL_PROGRESS = 0.02
 """Least approach to the goal in STALL_WINDOW steps (hand space; posture goals: rad)."""
-ROUTE_STEPS = 15
-"""Least number of steps the route is followed after a stall."""
-RESUME_RATIO = 1.3
-"""The line resumes when the route's remaining length is at most this times the
-straight distance to the goal (routes over the graph's nodes run about 1.2 times a
-straight line where one is free)."""
+ROLLOUT_HAND_STEP = 0.05
+"""Longest hand movement per step of the anticipated line (coarser than the arm's own)."""
+ROLLOUT_STEPS = 120
+"""Longest anticipated line (steps of the forward model)."""
+RECHECK = 0.3
+"""On the route, the line is anticipated again once the route left is this much shorter
+than where it was last anticipated (and the current node has changed)."""
+ROLLOUT_SLACK = 0.05
+"""The anticipated line is free when it ends this much beyond the tolerance of the goal
+(the forward model's own error)."""
 MAX_STALLS = 40
 """Stalls in a trial after which it ends as "stuck"."""
 DAMPING = 0.01
@@ -87,13 +95,15 @@ class StraightSlot(IntEnum):
     CUR = 0
     """The current node."""
     ROUTE = 1
-    """Steps still to follow the route (0: on the line)."""
+    """1 while the route is followed, 0 on the line."""
     STALLS = 2
     """Stalls in this trial."""
     SEEN = 3
     """Distances recorded in the progress window (up to STALL_WINDOW)."""
     PLANNED = 4
     """1 when `dist` holds the distance field of the goal in `goal`."""
+    CHECKED = 5
+    """The node at which the line was last anticipated."""
 
 
 class StraightConfig(NamedTuple):
@@ -128,6 +138,14 @@ class StraightState(NamedTuple):
     """(n_joints, 2) scratch: predicted arm points."""
     nxt: np.ndarray
     """(n_joints,) scratch: the next posture."""
+    hand: np.ndarray
+    """(2,) scratch: the hand the line starts from."""
+    sim_q: np.ndarray
+    """(n_joints,) scratch: the anticipated posture."""
+    sim_cmd: np.ndarray
+    """(n_joints,) scratch: the anticipated command."""
+    checked: np.ndarray
+    """(1,) the distance field's value where the line was last anticipated."""
 
 
 def build(model, params, mode: str, rects=None):
@@ -150,7 +168,7 @@ def build(model, params, mode: str, rects=None):
                          model.location_net.grid_index(), g.cols["hand"], grown)
     state = StraightState(np.zeros(len(StraightSlot), np.int64), np.full(n, np.inf), np.zeros(max(nj, 2)),
                           np.full(1, -1, np.int64), np.zeros(STALL_WINDOW), np.zeros((2, nj)), np.ones(nj, np.bool_),
-                          np.zeros((nj, 2)), np.zeros(nj))
+                          np.zeros((nj, 2)), np.zeros(nj), np.zeros(2), np.zeros(nj), np.zeros(nj), np.zeros(1))
     return cfg, state
 
 
@@ -212,19 +230,17 @@ def distance_field(task, cfg, nodes, in_indptr, in_src, dist):
                 size = _heap_push(keys, vals, size, -nd, p)
 
 
-@nb.njit(cache=True, inline="always")
-def route_node(c, hops, kind, dist, cfg, body):
+@nb.njit(cache=True)
+def route_node(c, hops, kind, dist, node_hand, nodes, out_indptr, out_dst):
     """The node `hops` steps down the distance field from c: each step to the out-neighbour
     nearer the goal with the least edge cost + distance (the optimal successor)."""
-    g = body.graph
-    nodes = body.index.nodes
     for _ in range(hops):
         best = -1
         bd = np.inf
-        for k in range(g.out_indptr[c], g.out_indptr[c + 1]):
-            v = g.out_dst[k]
+        for k in range(out_indptr[c], out_indptr[c + 1]):
+            v = out_dst[k]
             if dist[v] < dist[c]:
-                d = dist[v] + _edge_cost(c, v, kind, cfg.node_hand, nodes)
+                d = dist[v] + _edge_cost(c, v, kind, node_hand, nodes)
                 if d < bd:
                     bd = d
                     best = v
@@ -265,32 +281,30 @@ def start(q, pts, task, body, cfg, state):
         s[StraightSlot.PLANNED] = 1
     c, _ = index_nearest(q, body.index)
     s[StraightSlot.CUR] = c
-    s[StraightSlot.ROUTE] = 0
     s[StraightSlot.STALLS] = 0
     s[StraightSlot.SEEN] = 0
+    s[StraightSlot.CHECKED] = c
+    state.checked[0] = state.dist[c]
+    s[StraightSlot.ROUTE] = 0 if line_is_free(q, task, cfg, state, body) else 1
 
 
-@nb.njit(cache=True, inline="always")
-def _line_location(q, hand, goal, c, r, cfg, state, nodes, cmd):
+@nb.njit(cache=True)
+def _line_location(q, hand, goal, c, r, mjac, lo, hi, J, free, nodes, hand_step, cmd):
     """The resolved-rate hand step toward goal into cmd, joints frozen at their learned
     range, the null space pulling toward route node r."""
-    models = cfg.models
-    lo, hi = models.q_lo, models.q_hi
     nj = q.shape[0]
-    hr = models.mean_x.shape[1] - 2
+    hr = mjac.shape[1] - 2
     e0 = goal[0] - hand[0]
     e1 = goal[1] - hand[1]
     d = math.hypot(e0, e1)
-    if d > HAND_STEP:
-        e0 *= HAND_STEP / d
-        e1 *= HAND_STEP / d
-    J = state.jac
-    free = state.free
+    if d > hand_step:
+        e0 *= hand_step / d
+        e1 *= hand_step / d
     free[:] = True
     for _ in range(nj):
         for j in range(nj):
-            J[0, j] = models.jac[c, hr, j] if free[j] else 0.0
-            J[1, j] = models.jac[c, hr + 1, j] if free[j] else 0.0
+            J[0, j] = mjac[c, hr, j] if free[j] else 0.0
+            J[1, j] = mjac[c, hr + 1, j] if free[j] else 0.0
         a00 = DAMPING
         a01 = 0.0
         a11 = DAMPING
@@ -328,24 +342,125 @@ def _toward(q, target, cmd):
         cmd[j] = target[j] - q[j]
 
 
-@nb.njit(cache=True, inline="always")
-def _blocked(q, cmd, c, cfg, state, inhibited, index):
+@nb.njit(cache=True)
+def _blocked(q, cmd, c, rects, models, nxt, pts, inhibited, index):
     """Whether the posture q + cmd is forbidden: its nearest node is inhibited (while the
     current node c is not: leaving an inhibited region is allowed), or the arm the forward
     model predicts there meets an obstacle."""
-    nxt = state.nxt
+    if rects.shape[0] == 0:
+        return False          # without obstacles no node is inhibited
     for j in range(q.shape[0]):
         nxt[j] = q[j] + cmd[j]
     n, _ = index_nearest(nxt, index)
     if inhibited[n] and not inhibited[c]:
         return True
-    if cfg.rects.shape[0] == 0:
-        return False
-    pts = state.pts
     for p in range(pts.shape[0]):
-        pts[p, 0] = local_predict(cfg.models, c, nxt, 2 * p)
-        pts[p, 1] = local_predict(cfg.models, c, nxt, 2 * p + 1)
-    return arm_hits(pts, cfg.rects)
+        pts[p, 0] = local_predict(models, c, nxt, 2 * p)
+        pts[p, 1] = local_predict(models, c, nxt, 2 * p + 1)
+    return arm_hits(pts, rects)
+
+
+@nb.njit(cache=True, inline="always")
+def _limit(q, cmd, models):
+    """cmd within the learned largest step (scaled as a whole) and the learned range."""
+    step, lo, hi = models.step, models.q_lo, models.q_hi
+    m = 0.0
+    for j in range(q.shape[0]):
+        m = max(m, abs(cmd[j]) / step[j])
+    if m > 1.0:
+        for j in range(q.shape[0]):
+            cmd[j] /= m
+    for j in range(q.shape[0]):
+        cmd[j] = min(max(q[j] + cmd[j], lo[j]), hi[j]) - q[j]
+
+
+@nb.njit(cache=True, inline="always")
+def _line(q, hx, hy, task, c, r, cfg, state, nodes, hand_step, cmd):
+    """The line's command from posture q with the hand at (hx, hy)."""
+    if task.goal_kind == GoalKind.LOCATION:
+        hand = state.hand
+        hand[0] = hx
+        hand[1] = hy
+        m = cfg.models
+        _line_location(q, hand, task.goal, c, r, m.jac, m.q_lo, m.q_hi, state.jac, state.free, nodes, hand_step, cmd)
+    else:
+        _toward(q, task.goal, cmd)
+
+
+@nb.njit(cache=True, inline="always")
+def _walk_nearest(x, c, body):
+    """A node near x found by walking the posture graph from c to ever nearer neighbours
+    (in and out): the anticipated line moves a little per step, so this is almost always
+    the nearest node, at the cost of a few distances instead of a grid search."""
+    g = body.graph
+    nodes = body.index.nodes
+    bd = 0.0
+    for i in range(x.shape[0]):
+        bd += (nodes[c, i] - x[i]) ** 2
+    moved = True
+    while moved:
+        moved = False
+        for side in range(2):
+            lo_k = g.out_indptr[c] if side == 0 else g.in_indptr[c]
+            hi_k = g.out_indptr[c + 1] if side == 0 else g.in_indptr[c + 1]
+            for k in range(lo_k, hi_k):
+                v = g.out_dst[k] if side == 0 else g.in_src[k]
+                d2 = 0.0
+                for i in range(x.shape[0]):
+                    d2 += (nodes[v, i] - x[i]) ** 2
+                if d2 < bd:
+                    bd = d2
+                    c = v
+                    moved = True
+    return c
+
+
+@nb.njit(cache=True)
+def line_is_free(q, task, cfg, state, body):
+    """Anticipation (forward planning): whether the line, run from q on the learned forward
+    model instead of the arm (no noise), brings the predicted hand (or posture) within
+    task.tol + ROLLOUT_SLACK of the goal without a stall and without a forbidden posture."""
+    nodes = body.index.nodes
+    models = cfg.models
+    qs = state.sim_q
+    cmd = state.sim_cmd
+    nj = q.shape[0]
+    for j in range(nj):
+        qs[j] = q[j]
+    hr = models.mean_x.shape[1] - 2
+    location = task.goal_kind == GoalKind.LOCATION
+    mark = np.inf
+    c, _ = index_nearest(qs, body.index)
+    last_c = -1
+    r = -1
+    for t in range(ROLLOUT_STEPS):
+        c = _walk_nearest(qs, c, body)
+        if c != last_c:
+            r = route_node(c, LOOKAHEAD, task.goal_kind, state.dist, cfg.node_hand, nodes, body.graph.out_indptr,
+                           body.graph.out_dst)
+            last_c = c
+        hx = local_predict(models, c, qs, hr)
+        hy = local_predict(models, c, qs, hr + 1)
+        if location:
+            d = math.hypot(hx - task.goal[0], hy - task.goal[1])
+        else:
+            d2 = 0.0
+            for j in range(nj):
+                d2 += (qs[j] - task.goal[j]) ** 2
+            d = math.sqrt(d2)
+        if d <= task.tol + ROLLOUT_SLACK:
+            return True
+        if t % STALL_WINDOW == 0:
+            if mark - d < STALL_PROGRESS:
+                return False
+            mark = d
+        _line(qs, hx, hy, task, c, r, cfg, state, nodes, ROLLOUT_HAND_STEP, cmd)
+        if _blocked(qs, cmd, c, cfg.rects, models, state.nxt, state.pts, task.inhibited, body.index):
+            return False
+        _limit(qs, cmd, models)
+        for j in range(nj):
+            qs[j] += cmd[j]
+    return False
 
 
 @nb.njit(cache=True, inline="always")
@@ -359,57 +474,52 @@ def command(q, pts, task, body, cfg, state, cmd):
         return Reason.REACHED
     if s[StraightSlot.STALLS] > MAX_STALLS:
         return Reason.STUCK
-    kind = task.goal_kind
-    r = route_node(c, LOOKAHEAD, kind, dist, cfg, body)
-    if s[StraightSlot.ROUTE] == 0:
-        if kind == GoalKind.LOCATION:
-            _line_location(q, pts[pts.shape[0] - 1], task.goal, c, r, cfg, state, nodes, cmd)
-        else:
-            _toward(q, task.goal, cmd)
-        if _blocked(q, cmd, c, cfg, state, task.inhibited, body.index):
-            s[StraightSlot.ROUTE] = ROUTE_STEPS
-    if s[StraightSlot.ROUTE] > 0:
-        if r == c and not np.isfinite(dist[c]):
-            return Reason.DEAD_END
-        if r == c:
+    h = pts.shape[0] - 1
+    if s[StraightSlot.ROUTE] and c != s[StraightSlot.CHECKED] and dist[c] < state.checked[0] - RECHECK:
+        s[StraightSlot.CHECKED] = c
+        state.checked[0] = dist[c]
+        if line_is_free(q, task, cfg, state, body):
             s[StraightSlot.ROUTE] = 0
-            if kind == GoalKind.LOCATION:
-                _line_location(q, pts[pts.shape[0] - 1], task.goal, c, r, cfg, state, nodes, cmd)
-            else:
-                _toward(q, task.goal, cmd)
-        else:
+            s[StraightSlot.SEEN] = 0
+    r = route_node(c, LOOKAHEAD, task.goal_kind, dist, cfg.node_hand, nodes, body.graph.out_indptr,
+                   body.graph.out_dst)
+    if not s[StraightSlot.ROUTE]:
+        _line(q, pts[h, 0], pts[h, 1], task, c, r, cfg, state, nodes, HAND_STEP, cmd)
+        if _blocked(q, cmd, c, cfg.rects, cfg.models, state.nxt, state.pts, task.inhibited,
+                    body.index):
+            s[StraightSlot.ROUTE] = 1
+            s[StraightSlot.CHECKED] = c
+            state.checked[0] = dist[c]
+    if s[StraightSlot.ROUTE]:
+        if r != c:
             _toward(q, nodes[r], cmd)
-            if s[StraightSlot.ROUTE] > 1 or dist[c] > RESUME_RATIO * _goal_distance(q, pts, task):
-                s[StraightSlot.ROUTE] = max(s[StraightSlot.ROUTE] - 1, 1)
-            else:
-                s[StraightSlot.ROUTE] = 0
-                s[StraightSlot.SEEN] = 0      # the line's progress is judged afresh
-    # within the learned step and range
-    step, lo, hi = cfg.models.step, cfg.models.q_lo, cfg.models.q_hi
-    m = 0.0
-    for j in range(q.shape[0]):
-        m = max(m, abs(cmd[j]) / step[j])
-    if m > 1.0:
-        for j in range(q.shape[0]):
-            cmd[j] /= m
-    for j in range(q.shape[0]):
-        cmd[j] = min(max(q[j] + cmd[j], lo[j]), hi[j]) - q[j]
+        elif not np.isfinite(dist[c]):
+            return Reason.DEAD_END
+        else:
+            # at the end of the route (on the goal manifold): the line again
+            s[StraightSlot.ROUTE] = 0
+            s[StraightSlot.SEEN] = 0
+            _line(q, pts[h, 0], pts[h, 1], task, c, r, cfg, state, nodes, HAND_STEP, cmd)
+    _limit(q, cmd, cfg.models)
     return CONTINUE
 
 
 @nb.njit(cache=True, inline="always")
 def moved(q, qp, pts, task, body, cfg, state):
-    """The new current node; a stall (too little progress over the window) hands the
-    movement to the route."""
+    """The new current node; a stall of the line (too little progress over the window)
+    hands the movement to the route."""
     s = state.slots
-    s[StraightSlot.CUR], _ = index_nearest(q, body.index)
+    c, _ = index_nearest(q, body.index)
+    s[StraightSlot.CUR] = c
     w = state.window
     k = s[StraightSlot.SEEN]
     d = _goal_distance(q, pts, task)
     if k >= STALL_WINDOW:
         before = w[k % STALL_WINDOW]
-        if s[StraightSlot.ROUTE] == 0 and before - d < STALL_PROGRESS:
-            s[StraightSlot.ROUTE] = ROUTE_STEPS
+        if not s[StraightSlot.ROUTE] and before - d < STALL_PROGRESS:
+            s[StraightSlot.ROUTE] = 1
+            s[StraightSlot.CHECKED] = c
+            state.checked[0] = state.dist[c]
             s[StraightSlot.STALLS] += 1
             s[StraightSlot.SEEN] = 0
             return
