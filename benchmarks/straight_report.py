@@ -2,10 +2,11 @@
 tolerances, posture goals and the Fig. 3 obstacles, on held-out learning seeds, and the
 time of a 702-trial evaluation (compilation excluded, best of 5).
 
-    python benchmarks/straight_report.py --seeds 100 101 102 --sets 3 --json straight.json
+    python benchmarks/straight_report.py --seeds 100 101 102 --sets 3 --md benchmarks/straight_report.md
 
-Numbers are means over seeds x sets of the per-set counts (of 702) and of the per-trial QoP
-of reached trials. The seeds used while the controller's constants were chosen were 0 and 1.
+Reached: successes per set of 702, mean ± sd over learning seeds (each the mean of its sets);
+QoP: the mean over reached trials, mean ± sd over seeds. Learning seeds 0, 1 and 100-101 were
+used while the controller's constants were chosen; the report's seeds should be others.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ def main() -> None:
     ap.add_argument("--sets", type=int, default=3)
     ap.add_argument("--steps", type=int, default=100_000)
     ap.add_argument("--json")
+    ap.add_argument("--md", help="write the report as Markdown here")
     a = ap.parse_args()
     rows = {}
     for seed in a.seeds:
@@ -40,12 +42,14 @@ def main() -> None:
         for name, kw in SETTINGS.items():
             for tol in (0.2, 0.1, 0.05):
                 r = sr.evaluate(m, "STD", sets=a.sets, seed=10 * seed, params=sr.ReachParams(tolerance=tol, **kw))
-                rows.setdefault((name, f"location, tolerance {tol}"), []).append((r["reached"], r["qop"]))
+                rows.setdefault((name, f"location, tolerance {tol}"), []).append((r["reached"], r["qop"],
+                                                                                  r["mean_steps"]))
             r = sr.evaluate(m, "STD", sets=a.sets, seed=10 * seed, goal="posture", params=sr.ReachParams(**kw))
-            rows.setdefault((name, "posture goals"), []).append((r["reached"], r["qop"]))
+            rows.setdefault((name, "posture goals"), []).append((r["reached"], r["qop"], r["mean_steps"]))
             r = sr.evaluate(m, "STD", sets=a.sets, seed=10 * seed, obstacles=FIG3_OBSTACLES,
                             params=sr.ReachParams(**kw))
-            rows.setdefault((name, "Fig. 3 obstacles, tolerance 0.2"), []).append((r["reached"], r["qop"]))
+            rows.setdefault((name, "Fig. 3 obstacles, tolerance 0.2"), []).append((r["reached"], r["qop"],
+                                                                                   r["mean_steps"]))
         print(f"seed {seed} done", flush=True)
     m = sr.learn(steps=a.steps, seed=a.seeds[0], progress=False)
     timing = {}
@@ -58,18 +62,25 @@ def main() -> None:
             sr.evaluate(m, "STD", params=p)
             best = min(best, time.perf_counter() - t)
         timing[name] = best
-    print(f"\n{platform.processor() or platform.machine()}, Python {platform.python_version()}; "
-          f"{a.steps:,} learning steps, seeds {a.seeds}, {a.sets} sets each\n")
-    print("| controller | trials | reached of 702 (min-max over seeds) | QoP |")
-    print("|---|---|---|---|")
+    lines = [f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, "
+             f"NumPy {np.__version__}; {a.steps:,} learning steps, learning seeds {a.seeds}, {a.sets} trial "
+             f"sets of 702 each (`python benchmarks/straight_report.py --seeds {' '.join(map(str, a.seeds))} "
+             f"--sets {a.sets} --md benchmarks/straight_report.md`)", "",
+             "| controller | trials | reached of 702 | QoP | mean steps |", "|---|---|---|---|---|"]
     out = []
     for (name, what), v in rows.items():
         v = np.array(v)
-        print(f"| {name} | {what} | {v[:, 0].mean():.1f} ({v[:, 0].min():.1f}-{v[:, 0].max():.1f}) | {v[:, 1].mean():.3f} |")
-        out.append({"controller": name, "trials": what, "reached": v[:, 0].tolist(), "qop": v[:, 1].tolist()})
-    print("\n| controller | 702-trial evaluation, s (best of 5) |\n|---|---|")
-    for name, t in timing.items():
-        print(f"| {name} | {t:.3f} |")
+        lines.append(f"| {name} | {what} | {v[:, 0].mean():.1f} ± {v[:, 0].std():.1f} | "
+                     f"{v[:, 1].mean():.3f} ± {v[:, 1].std():.3f} | {v[:, 2].mean():.1f} |")
+        out.append({"controller": name, "trials": what, "reached": v[:, 0].tolist(), "qop": v[:, 1].tolist(),
+                    "mean_steps": v[:, 2].tolist()})
+    lines += ["", "| controller | 702-trial evaluation, s (best of 5, compilation excluded) |", "|---|---|"]
+    lines += [f"| {name} | {t:.3f} |" for name, t in timing.items()]
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if a.md:
+        with open(a.md, "w") as f:
+            f.write("# The straight controller beside the graph controller\n\n" + text)
     if a.json:
         with open(a.json, "w") as f:
             json.dump({"rows": out, "timing": timing, "seeds": a.seeds, "sets": a.sets, "steps": a.steps}, f, indent=1)

@@ -112,9 +112,22 @@ def test_the_distance_field_is_dijkstras(kind, obstacles):
     task = Task(goal, int(kind), goal_node, 0.2, act, su.planner.inhibited)
     q = starts[5].copy()
     su.controller.loops.start(q, m.arm.forward(q), task, su.body, su.cfg, su.state)
-    want = ref_distance_field(m, goal, kind, su.planner.inhibited, su.cfg)
+    want = ref_distance_field(m, goal, kind, su.cfg.inhibited, su.cfg)
     np.testing.assert_allclose(su.state.dist, want, rtol=1e-12)
     assert np.isfinite(want).mean() > 0.5
+
+
+def test_its_inhibition_is_the_forward_models_arm_at_each_node_against_the_grown_obstacles():
+    from surereach.arm import arm_hits
+    from surereach.controllers.straight import NODE_CLEARANCE
+    m = model()
+    su = prepare(m, "STD", FIG3_OBSTACLES, STRAIGHT)
+    grown = np.asarray(FIG3_OBSTACLES) + np.array([-1, -1, 1, 1]) * NODE_CLEARANCE
+    predicted = m.predict(m.posture_net.nodes)
+    want = np.array([arm_hits(np.ascontiguousarray(p), grown) for p in predicted])
+    np.testing.assert_array_equal(su.cfg.inhibited, want)
+    assert 0.05 < want.mean() < 0.5
+    assert not prepare(m, "STD", (), STRAIGHT).cfg.inhibited.any()
 
 
 def drive(m, su, body, q0, goal, seed=0, cap=400):

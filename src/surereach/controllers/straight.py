@@ -54,12 +54,13 @@ import numpy as np
 from ..arm import arm_hits
 from ..forward import LocalModels, local_predict
 from ..nearest import GridIndex, index_nearest
-from ..planning import MODE_CODES, GoalKind, MappingColumns, activate_location, _heap_pop, _heap_push
+from ..planning import (MODE_CODES, GoalKind, MappingColumns, _heap_pop, _heap_push, _predicted_hits,
+                        activate_location)
 from ..simulator import CONTINUE, Reason, at_goal
 
 __all__ = ["StraightSlot", "StraightConfig", "StraightState", "build", "start", "command", "moved", "CONTROLLER",
            "HAND_STEP", "NULL_GAIN", "LOOKAHEAD", "STALL_WINDOW", "STALL_PROGRESS", "ROLLOUT_STEPS", "MAX_STALLS",
-           "DAMPING", "CLEARANCE", "ROLLOUT_SLACK", "ROLLOUT_HAND_STEP", "RECHECK", "line_is_free"]
+           "DAMPING", "CLEARANCE", "NODE_CLEARANCE", "ROLLOUT_SLACK", "ROLLOUT_HAND_STEP", "RECHECK", "line_is_free"]
 
 HAND_STEP = 0.05
 """Longest hand movement per step on the line (workspace units)."""
@@ -87,6 +88,8 @@ DAMPING = 0.01
 """Damping mu^2 of the least-squares step."""
 CLEARANCE = 0.05
 """Obstacles grow by this much when the next posture's predicted arm is checked."""
+NODE_CLEARANCE = 0.1
+"""Obstacles grow by this much when the nodes the controller inhibits are found."""
 
 
 class StraightSlot(IntEnum):
@@ -117,6 +120,10 @@ class StraightConfig(NamedTuple):
     cols: MappingColumns
     rects: np.ndarray
     """Obstacles (n, 4), grown by CLEARANCE."""
+    inhibited: np.ndarray
+    """(n_nodes,) bool: posture nodes whose arm, as the forward model predicts it at the
+    node's posture, meets an obstacle grown by NODE_CLEARANCE (the controller's own
+    inhibition: finer than the mapping's, which knows locations only to theta_L)."""
 
 
 class StraightState(NamedTuple):
@@ -164,8 +171,12 @@ def build(model, params, mode: str, rects=None):
     rects = np.zeros((0, 4)) if rects is None else np.asarray(rects, np.float64).reshape(-1, 4)
     grown = np.ascontiguousarray(rects + np.array([-CLEARANCE, -CLEARANCE, CLEARANCE, CLEARANCE]))
     g = model.planning_graph()
+    points = lm.mean_x + np.einsum("nrj,nj->nr", lm.jac, nodes - lm.mean_q)
+    node_grown = rects + np.array([-NODE_CLEARANCE, -NODE_CLEARANCE, NODE_CLEARANCE, NODE_CLEARANCE])
+    inhibited = (_predicted_hits(np.ascontiguousarray(points.reshape(n, -1, 2)), lm.known,
+                                 np.ascontiguousarray(node_grown)) if len(rects) else np.zeros(n, np.bool_))
     cfg = StraightConfig(lm, np.ascontiguousarray(node_hand), int(MODE_CODES[mode]), params.tau, params.xi,
-                         model.location_net.grid_index(), g.cols["hand"], grown)
+                         model.location_net.grid_index(), g.cols["hand"], grown, inhibited)
     state = StraightState(np.zeros(len(StraightSlot), np.int64), np.full(n, np.inf), np.zeros(max(nj, 2)),
                           np.full(1, -1, np.int64), np.zeros(STALL_WINDOW), np.zeros((2, nj)), np.ones(nj, np.bool_),
                           np.zeros((nj, 2)), np.zeros(nj), np.zeros(2), np.zeros(nj), np.zeros(nj), np.zeros(1))
@@ -191,7 +202,7 @@ def distance_field(task, cfg, nodes, in_indptr, in_src, dist):
     """dist <- for every node, the cost of the cheapest path over the posture graph to the
     goal manifold (inf: none); inhibited nodes take no part."""
     n = nodes.shape[0]
-    inhibited = task.inhibited
+    inhibited = cfg.inhibited
     goal = task.goal
     kind = task.goal_kind
     dist[:] = np.inf
@@ -250,6 +261,21 @@ def route_node(c, hops, kind, dist, node_hand, nodes, out_indptr, out_dst):
     return c
 
 
+@nb.njit(cache=True)
+def _nearer_neighbour(c, hand, goal, node_hand, out_indptr, out_dst):
+    """The out-neighbour of c whose predicted hand is nearest the goal, if nearer than the
+    sensed hand; else -1."""
+    best = -1
+    bd = math.hypot(hand[0] - goal[0], hand[1] - goal[1])
+    for k in range(out_indptr[c], out_indptr[c + 1]):
+        v = out_dst[k]
+        d = math.hypot(node_hand[v, 0] - goal[0], node_hand[v, 1] - goal[1])
+        if d < bd:
+            bd = d
+            best = v
+    return best
+
+
 @nb.njit(cache=True, inline="always")
 def _goal_distance(q, pts, task):
     goal = task.goal
@@ -285,7 +311,13 @@ def start(q, pts, task, body, cfg, state):
     s[StraightSlot.SEEN] = 0
     s[StraightSlot.CHECKED] = c
     state.checked[0] = state.dist[c]
-    s[StraightSlot.ROUTE] = 0 if line_is_free(q, task, cfg, state, body) else 1
+    if line_is_free(q, task, cfg, state, body):
+        s[StraightSlot.ROUTE] = 0
+    else:
+        # the route, if there is one from here (else the line may still get through)
+        g = body.graph
+        r = route_node(c, 1, task.goal_kind, state.dist, cfg.node_hand, body.index.nodes, g.out_indptr, g.out_dst)
+        s[StraightSlot.ROUTE] = 1 if r != c or np.isfinite(state.dist[c]) else 0
 
 
 @nb.njit(cache=True)
@@ -343,16 +375,17 @@ def _toward(q, target, cmd):
 
 
 @nb.njit(cache=True)
-def _blocked(q, cmd, c, rects, models, nxt, pts, inhibited, index):
+def _blocked(q, cmd, c, routed, rects, models, nxt, pts, inhibited, index):
     """Whether the posture q + cmd is forbidden: its nearest node is inhibited (while the
-    current node c is not: leaving an inhibited region is allowed), or the arm the forward
-    model predicts there meets an obstacle."""
+    current node c is not, leaving an inhibited region being allowed, and c has a route,
+    `routed`: where obstacle inhibition leaves no route to the goal the line may still get
+    there), or the arm the forward model predicts there meets an obstacle."""
     if rects.shape[0] == 0:
         return False          # without obstacles no node is inhibited
     for j in range(q.shape[0]):
         nxt[j] = q[j] + cmd[j]
     n, _ = index_nearest(nxt, index)
-    if inhibited[n] and not inhibited[c]:
+    if routed and inhibited[n] and not inhibited[c]:
         return True
     for p in range(pts.shape[0]):
         pts[p, 0] = local_predict(models, c, nxt, 2 * p)
@@ -455,7 +488,7 @@ def line_is_free(q, task, cfg, state, body):
                 return False
             mark = d
         _line(qs, hx, hy, task, c, r, cfg, state, nodes, ROLLOUT_HAND_STEP, cmd)
-        if _blocked(qs, cmd, c, cfg.rects, models, state.nxt, state.pts, task.inhibited, body.index):
+        if _blocked(qs, cmd, c, np.isfinite(state.dist[c]), cfg.rects, models, state.nxt, state.pts, cfg.inhibited, body.index):
             return False
         _limit(qs, cmd, models)
         for j in range(nj):
@@ -485,7 +518,7 @@ def command(q, pts, task, body, cfg, state, cmd):
                    body.graph.out_dst)
     if not s[StraightSlot.ROUTE]:
         _line(q, pts[h, 0], pts[h, 1], task, c, r, cfg, state, nodes, HAND_STEP, cmd)
-        if _blocked(q, cmd, c, cfg.rects, cfg.models, state.nxt, state.pts, task.inhibited,
+        if _blocked(q, cmd, c, np.isfinite(dist[c]), cfg.rects, cfg.models, state.nxt, state.pts, cfg.inhibited,
                     body.index):
             s[StraightSlot.ROUTE] = 1
             s[StraightSlot.CHECKED] = c
@@ -496,10 +529,24 @@ def command(q, pts, task, body, cfg, state, cmd):
         elif not np.isfinite(dist[c]):
             return Reason.DEAD_END
         else:
-            # at the end of the route (on the goal manifold): the line again
-            s[StraightSlot.ROUTE] = 0
-            s[StraightSlot.SEEN] = 0
+            # at the end of the route (on the goal manifold): the line again, or, where the
+            # line has stalled before, the neighbour whose predicted hand is nearest the goal
+            v = -1
+            if s[StraightSlot.STALLS] > 0 and task.goal_kind == GoalKind.LOCATION:
+                v = _nearer_neighbour(c, pts[h], task.goal, cfg.node_hand, body.graph.out_indptr,
+                                      body.graph.out_dst)
+            if v >= 0:
+                _toward(q, nodes[v], cmd)
+            else:
+                s[StraightSlot.ROUTE] = 0
+                s[StraightSlot.SEEN] = 0
+                _line(q, pts[h, 0], pts[h, 1], task, c, r, cfg, state, nodes, HAND_STEP, cmd)
+        if _blocked(q, cmd, c, False, cfg.rects, cfg.models, state.nxt, state.pts, cfg.inhibited, body.index):
+            # the arm predicted one step along the route meets an obstacle: the line, if that is clear
             _line(q, pts[h, 0], pts[h, 1], task, c, r, cfg, state, nodes, HAND_STEP, cmd)
+            if _blocked(q, cmd, c, False, cfg.rects, cfg.models, state.nxt, state.pts, cfg.inhibited,
+                        body.index):
+                return Reason.DEAD_END
     _limit(q, cmd, cfg.models)
     return CONTINUE
 
