@@ -82,7 +82,7 @@ than where it was last anticipated (and the current node has changed)."""
 ROLLOUT_SLACK = 0.05
 """The anticipated line is free when it ends this much beyond the tolerance of the goal
 (the forward model's own error)."""
-MAX_STALLS = 40
+MAX_STALLS = 20
 """Stalls in a trial after which it ends as "stuck"."""
 DAMPING = 0.01
 """Damping mu^2 of the least-squares step."""
@@ -107,6 +107,9 @@ class StraightSlot(IntEnum):
     """1 when `dist` holds the distance field of the goal in `goal`."""
     CHECKED = 5
     """The node at which the line was last anticipated."""
+    BEST = 6
+    """The goal manifold's node nearest the goal (-1: none): after a stall, the posture the
+    line's null space pulls toward."""
 
 
 class StraightConfig(NamedTuple):
@@ -200,7 +203,8 @@ def _edge_cost(u, v, kind, node_hand, nodes):
 @nb.njit(cache=True)
 def distance_field(task, cfg, nodes, in_indptr, in_src, dist):
     """dist <- for every node, the cost of the cheapest path over the posture graph to the
-    goal manifold (inf: none); inhibited nodes take no part."""
+    goal manifold (inf: none); inhibited nodes take no part. Returns the manifold node
+    nearest the goal (by its predicted hand; a posture goal: the goal node), or -1."""
     n = nodes.shape[0]
     inhibited = cfg.inhibited
     goal = task.goal
@@ -209,6 +213,7 @@ def distance_field(task, cfg, nodes, in_indptr, in_src, dist):
     keys = np.empty(n + in_src.shape[0] + 1)
     vals = np.empty(n + in_src.shape[0] + 1, np.int64)
     size = 0
+    best = -1
     if kind == GoalKind.LOCATION:
         a_ext = np.zeros(n)
         l, _ = index_nearest(goal, cfg.hand_index)
@@ -218,8 +223,11 @@ def distance_field(task, cfg, nodes, in_indptr, in_src, dist):
             if a_ext[p] > 0.0 and not inhibited[p]:
                 dist[p] = math.hypot(cfg.node_hand[p, 0] - goal[0], cfg.node_hand[p, 1] - goal[1])
                 size = _heap_push(keys, vals, size, -dist[p], p)
+                if best < 0 or dist[p] < dist[best]:
+                    best = p
     elif not inhibited[task.goal_node]:
         g = task.goal_node
+        best = g
         d2 = 0.0
         for i in range(nodes.shape[1]):
             d2 += (nodes[g, i] - goal[i]) ** 2
@@ -239,6 +247,7 @@ def distance_field(task, cfg, nodes, in_indptr, in_src, dist):
             if nd < dist[p]:
                 dist[p] = nd
                 size = _heap_push(keys, vals, size, -nd, p)
+    return best
 
 
 @nb.njit(cache=True)
@@ -300,7 +309,8 @@ def start(q, pts, task, body, cfg, state):
                 same = False
                 break
     if not same:
-        distance_field(task, cfg, body.index.nodes, body.graph.in_indptr, body.graph.in_src, state.dist)
+        s[StraightSlot.BEST] = distance_field(task, cfg, body.index.nodes, body.graph.in_indptr, body.graph.in_src,
+                                              state.dist)
         for i in range(task.goal.shape[0]):
             state.goal[i] = task.goal[i]
         state.goal_kind[0] = task.goal_kind
@@ -516,8 +526,9 @@ def command(q, pts, task, body, cfg, state, cmd):
             s[StraightSlot.SEEN] = 0
     r = route_node(c, LOOKAHEAD, task.goal_kind, dist, cfg.node_hand, nodes, body.graph.out_indptr,
                    body.graph.out_dst)
+    pull = s[StraightSlot.BEST] if s[StraightSlot.STALLS] > 0 and s[StraightSlot.BEST] >= 0 else r
     if not s[StraightSlot.ROUTE]:
-        _line(q, pts[h, 0], pts[h, 1], task, c, r, cfg, state, nodes, HAND_STEP, cmd)
+        _line(q, pts[h, 0], pts[h, 1], task, c, pull, cfg, state, nodes, HAND_STEP, cmd)
         if _blocked(q, cmd, c, np.isfinite(dist[c]), cfg.rects, cfg.models, state.nxt, state.pts, cfg.inhibited,
                     body.index):
             s[StraightSlot.ROUTE] = 1
@@ -540,7 +551,7 @@ def command(q, pts, task, body, cfg, state, cmd):
             else:
                 s[StraightSlot.ROUTE] = 0
                 s[StraightSlot.SEEN] = 0
-                _line(q, pts[h, 0], pts[h, 1], task, c, r, cfg, state, nodes, HAND_STEP, cmd)
+                _line(q, pts[h, 0], pts[h, 1], task, c, pull, cfg, state, nodes, HAND_STEP, cmd)
         if _blocked(q, cmd, c, False, cfg.rects, cfg.models, state.nxt, state.pts, cfg.inhibited, body.index):
             # the arm predicted one step along the route meets an obstacle: the line, if that is clear
             _line(q, pts[h, 0], pts[h, 1], task, c, r, cfg, state, nodes, HAND_STEP, cmd)
