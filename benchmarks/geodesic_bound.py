@@ -84,7 +84,8 @@ def bounds(arm, trial_set: int, tol: float, n: int) -> np.ndarray:
     axes = [np.linspace(lo[j], hi[j], n) for j in range(3)]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
     hand = np.ascontiguousarray(arm.hand(grid))
-    offsets = np.array([(a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1) if (a, b, c) != (0, 0, 0)])
+    offsets = np.array([(a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)
+                        if (a, b, c) != (0, 0, 0)])
     starts, goal_postures = sr.start_goal_set(arm, trial_set)
     goals = arm.hand(goal_postures)
     out = np.empty(len(starts))

@@ -65,7 +65,7 @@ def main() -> None:
     lines = [f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, "
              f"NumPy {np.__version__}; {a.steps:,} learning steps, learning seeds {a.seeds}, {a.sets} trial "
              f"sets of 702 each (`python benchmarks/straight_report.py --seeds {' '.join(map(str, a.seeds))} "
-             f"--sets {a.sets} --md benchmarks/straight_report.md`)", "",
+             f"--sets {a.sets} --steps {a.steps} --md {a.md}`)", "",
              "| controller | trials | reached of 702 | QoP | mean steps |", "|---|---|---|---|---|"]
     out = []
     for (name, what), v in rows.items():

@@ -30,7 +30,7 @@ from .arm import arm_hits, obstacles_array
 from .nearest import GridIndex, index_nearest
 
 __all__ = ["PlanningGraph", "PostureGraph", "MappingColumns", "Planner", "GoalKind", "Activation", "plan",
-           "propagate", "activate_location", "obstacle_inhibition"]
+           "propagate", "activate_location", "obstacle_inhibition", "heap_push", "heap_pop", "predicted_hits"]
 
 
 class GoalKind(IntEnum):
@@ -127,7 +127,8 @@ def activate_location(col_p, col_w, mode, tau, xi, a_ext):
 
 
 @nb.njit(cache=True)
-def _heap_push(keys, vals, size, key, val):
+def heap_push(keys, vals, size, key, val):
+    """Push (key, val) on the max-heap keys[:size], vals[:size]; returns the new size."""
     i = size
     keys[i] = key
     vals[i] = val
@@ -142,7 +143,8 @@ def _heap_push(keys, vals, size, key, val):
 
 
 @nb.njit(cache=True)
-def _heap_pop(keys, vals, size):
+def heap_pop(keys, vals, size):
+    """Pop the largest key of the max-heap: returns (key, val, new size)."""
     key, val = keys[0], vals[0]
     size -= 1
     keys[0], vals[0] = keys[size], vals[size]
@@ -228,9 +230,9 @@ def _propagate_dijkstra(a_ext, inhibited, in_indptr, in_src, gamma, act):
             act[p] = 0.0
         else:
             act[p] = a_ext[p]
-            size = _heap_push(keys, vals, size, a_ext[p], p)
+            size = heap_push(keys, vals, size, a_ext[p], p)
     while size > 0:
-        a, s, size = _heap_pop(keys, vals, size)
+        a, s, size = heap_pop(keys, vals, size)
         if a < act[s]:
             continue
         b = gamma * a
@@ -238,7 +240,7 @@ def _propagate_dijkstra(a_ext, inhibited, in_indptr, in_src, gamma, act):
             p = in_src[k]
             if not inhibited[p] and b > act[p]:
                 act[p] = b
-                size = _heap_push(keys, vals, size, b, p)
+                size = heap_push(keys, vals, size, b, p)
 
 
 @nb.njit(cache=True)
@@ -292,7 +294,7 @@ class PlanningGraph:
 
 
 @nb.njit(cache=True)
-def _predicted_hits(points, known, rects):
+def predicted_hits(points, known, rects):
     """For each posture node: whether its predicted arm (base, then points[p]) meets a rectangle."""
     out = np.zeros(points.shape[0], np.bool_)
     for p in range(points.shape[0]):
@@ -351,5 +353,5 @@ def obstacle_inhibition(model, graph: PlanningGraph, obstacles, tau: float, marg
     if rule == "segments":
         points, known = predicted_points(model)
         grown = rects + np.array([-margin, -margin, margin, margin])
-        inhibited |= _predicted_hits(points, known, grown)
+        inhibited |= predicted_hits(points, known, grown)
     return inhibited

@@ -37,9 +37,20 @@ Control, every step, at the current node c (nearest the sensed posture):
   goal, else on the route, and on the route the rollout is tried again each time the
   route left has shortened by `RECHECK`, so the line resumes as soon as it is free.
 
+After a stall the null space pulls toward the manifold node whose predicted hand is
+nearest the target instead, and at the route's end the arm steps to the neighbour whose
+predicted hand is nearer the target.
+
+Obstacles: the controller inhibits its own nodes, those whose arm, as the forward model
+predicts it at the node's posture, meets an obstacle grown by `NODE_CLEARANCE` (finer than
+the mapping's inhibition, which knows locations only to theta_L); every step's predicted
+arm is checked against the obstacles grown by `CLEARANCE`; where inhibition leaves no
+route to the goal, the line may still get there.
+
 Ends: "reached"; "dead_end" when the route is needed and neither the current node nor
-any neighbour has one to the goal manifold; "stuck" after `MAX_STALLS` stalls; "collision" and "step_cap" from the
-plant.
+any neighbour has one to the goal manifold, or when both the route's and the line's next
+step would meet an obstacle; "stuck" after `MAX_STALLS` stalls; "collision" and
+"step_cap" from the plant.
 """
 
 from __future__ import annotations
@@ -54,8 +65,7 @@ import numpy as np
 from ..arm import arm_hits
 from ..forward import LocalModels, local_predict
 from ..nearest import GridIndex, index_nearest
-from ..planning import (MODE_CODES, GoalKind, MappingColumns, _heap_pop, _heap_push, _predicted_hits,
-                        activate_location)
+from ..planning import MODE_CODES, GoalKind, MappingColumns, activate_location, heap_pop, heap_push, predicted_hits
 from ..simulator import CONTINUE, Reason, at_goal
 
 __all__ = ["StraightSlot", "StraightConfig", "StraightState", "build", "start", "command", "moved", "CONTROLLER",
@@ -176,7 +186,7 @@ def build(model, params, mode: str, rects=None):
     g = model.planning_graph()
     points = lm.mean_x + np.einsum("nrj,nj->nr", lm.jac, nodes - lm.mean_q)
     node_grown = rects + np.array([-NODE_CLEARANCE, -NODE_CLEARANCE, NODE_CLEARANCE, NODE_CLEARANCE])
-    inhibited = (_predicted_hits(np.ascontiguousarray(points.reshape(n, -1, 2)), lm.known,
+    inhibited = (predicted_hits(np.ascontiguousarray(points.reshape(n, -1, 2)), lm.known,
                                  np.ascontiguousarray(node_grown)) if len(rects) else np.zeros(n, np.bool_))
     cfg = StraightConfig(lm, np.ascontiguousarray(node_hand), int(MODE_CODES[mode]), params.tau, params.xi,
                          model.location_net.grid_index(), g.cols["hand"], grown, inhibited)
@@ -222,7 +232,7 @@ def distance_field(task, cfg, nodes, in_indptr, in_src, dist):
         for p in range(n):
             if a_ext[p] > 0.0 and not inhibited[p]:
                 dist[p] = math.hypot(cfg.node_hand[p, 0] - goal[0], cfg.node_hand[p, 1] - goal[1])
-                size = _heap_push(keys, vals, size, -dist[p], p)
+                size = heap_push(keys, vals, size, -dist[p], p)
                 if best < 0 or dist[p] < dist[best]:
                     best = p
     elif not inhibited[task.goal_node]:
@@ -232,10 +242,10 @@ def distance_field(task, cfg, nodes, in_indptr, in_src, dist):
         for i in range(nodes.shape[1]):
             d2 += (nodes[g, i] - goal[i]) ** 2
         dist[g] = math.sqrt(d2)
-        size = _heap_push(keys, vals, size, -dist[g], g)
+        size = heap_push(keys, vals, size, -dist[g], g)
     # a min-heap by negated keys on planning's max-heap
     while size > 0:
-        key, s, size = _heap_pop(keys, vals, size)
+        key, s, size = heap_pop(keys, vals, size)
         d = -key
         if d > dist[s]:
             continue
@@ -246,7 +256,7 @@ def distance_field(task, cfg, nodes, in_indptr, in_src, dist):
             nd = d + _edge_cost(p, s, kind, cfg.node_hand, nodes)
             if nd < dist[p]:
                 dist[p] = nd
-                size = _heap_push(keys, vals, size, -nd, p)
+                size = heap_push(keys, vals, size, -nd, p)
     return best
 
 
@@ -498,7 +508,8 @@ def line_is_free(q, task, cfg, state, body):
                 return False
             mark = d
         _line(qs, hx, hy, task, c, r, cfg, state, nodes, ROLLOUT_HAND_STEP, cmd)
-        if _blocked(qs, cmd, c, np.isfinite(state.dist[c]), cfg.rects, models, state.nxt, state.pts, cfg.inhibited, body.index):
+        if _blocked(qs, cmd, c, np.isfinite(state.dist[c]), cfg.rects, models, state.nxt, state.pts, cfg.inhibited,
+                    body.index):
             return False
         _limit(qs, cmd, models)
         for j in range(nj):
