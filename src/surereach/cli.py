@@ -225,7 +225,10 @@ def cmd_demo(args) -> int:
     start, target, obstacles = FIG3_START, FIG3_TARGET, FIG3_OBSTACLES
     free = model.reach(start, target)
     blocked = model.reach(start, target, obstacles=obstacles)
-    fig3 = plot_trajectories(model, [free, blocked], ["(a) without obstacles", "(b) with two obstacles"],
+    straight = model.reach(start, target, obstacles=obstacles, params=ReachParams(controller="straight"))
+    fig3 = plot_trajectories(model, [free, blocked, straight],
+                             ["(a) without obstacles", "(b) with two obstacles",
+                              "(c) with two obstacles, controller='straight'"],
                              out / "fig3_trajectories.png", suptitle="Reaching the same target (cf. the paper's Fig. 3)")
     nets = plot_networks(model, out / "networks.png")
     with open(out / "table1.json", "w") as f:
