@@ -35,7 +35,7 @@ __all__ = ["BodyModel", "learn", "FORMAT_VERSION"]
 FORMAT_NAME = "surereach-body-model"
 FORMAT_VERSION = 2
 READS_VERSIONS = (1, 2)
-"""Format versions load reads: version 1 files (surereach 0.2) have no forward model; they
+"""Format versions load reads: version 1 files (surereach 0.1 and 0.2) have no forward model; they
 load with an empty one, which further learning fills."""
 CHUNK = 20_000
 
