@@ -69,7 +69,7 @@ def ref_distance_field(m, goal, kind, inhibited, cfg):
     if kind == GoalKind.LOCATION:
         su = prepare(m, "STD", (), STRAIGHT)
         l, _ = m.location_net.nearest(np.asarray(goal)[None])
-        cols = cfg.cols
+        cols = cfg.planner.cols
         a, b = cols.indptr[l[0]], cols.indptr[l[0] + 1]
         keep = cols.weight[a:b] >= su.params.tau
         sources = cols.posture[a:b][keep] if keep.any() else cols.posture[a:a + 1]
@@ -112,7 +112,7 @@ def test_the_distance_field_is_dijkstras(kind, obstacles):
     task = Task(goal, int(kind), goal_node, 0.2, act, su.planner.inhibited)
     q = starts[5].copy()
     su.controller.loops.start(q, m.arm.forward(q), task, su.body, su.cfg, su.state)
-    want = ref_distance_field(m, goal, kind, su.cfg.inhibited, su.cfg)
+    want = ref_distance_field(m, goal, kind, su.cfg.planner.inhibited, su.cfg)
     np.testing.assert_allclose(su.state.dist, want, rtol=1e-12)
     assert np.isfinite(want).mean() > 0.5
 
@@ -125,9 +125,9 @@ def test_its_inhibition_is_the_forward_models_arm_at_each_node_against_the_grown
     grown = np.asarray(FIG3_OBSTACLES) + np.array([-1, -1, 1, 1]) * NODE_CLEARANCE
     predicted = m.predict(m.posture_net.nodes)
     want = np.array([arm_hits(np.ascontiguousarray(p), grown) for p in predicted])
-    np.testing.assert_array_equal(su.cfg.inhibited, want)
+    np.testing.assert_array_equal(su.cfg.planner.inhibited, want)
     assert 0.05 < want.mean() < 0.5
-    assert not prepare(m, "STD", (), STRAIGHT).cfg.inhibited.any()
+    assert not prepare(m, "STD", (), STRAIGHT).cfg.planner.inhibited.any()
 
 
 def drive(m, su, body, q0, goal, seed=0, cap=400):

@@ -171,7 +171,6 @@ class BodyModel:
         wp = self.posture_net.partial_fit(postures, commands)
         trace = self._trace.run(wp)
         n_p = self.posture_net.n_nodes
-        self.forward.ensure_rows(n_p)
         self.forward.update(wp, postures, points, commands)
         for s, name in enumerate(self.arm.point_names):
             wl = self.location_nets[name].partial_fit(points[:, s], commands)

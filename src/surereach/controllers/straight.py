@@ -64,13 +64,13 @@ import numpy as np
 
 from ..arm import arm_hits
 from ..forward import LocalModels, local_predict
-from ..nearest import GridIndex, index_nearest
-from ..planning import MODE_CODES, GoalKind, MappingColumns, activate_location, heap_pop, heap_push, predicted_hits
+from ..nearest import index_nearest
+from ..planning import MODE_CODES, GoalKind, Planner, activate_location, heap_pop, heap_push, predicted_hits
 from ..simulator import CONTINUE, Reason, at_goal
 
 __all__ = ["StraightSlot", "StraightConfig", "StraightState", "build", "start", "command", "moved", "CONTROLLER",
            "HAND_STEP", "NULL_GAIN", "LOOKAHEAD", "STALL_WINDOW", "STALL_PROGRESS", "ROLLOUT_STEPS", "MAX_STALLS",
-           "DAMPING", "CLEARANCE", "NODE_CLEARANCE", "ROLLOUT_SLACK", "ROLLOUT_HAND_STEP", "RECHECK", "line_is_free"]
+           "DAMPING", "CLEARANCE", "NODE_CLEARANCE", "ROLLOUT_SLACK", "RECHECK", "line_is_free"]
 
 HAND_STEP = 0.05
 """Longest hand movement per step on the line (workspace units)."""
@@ -82,8 +82,6 @@ STALL_WINDOW = 10
 """Steps over which the line's progress is judged."""
 STALL_PROGRESS = 0.02
 """Least approach to the goal in STALL_WINDOW steps (hand space; posture goals: rad)."""
-ROLLOUT_HAND_STEP = 0.05
-"""Longest hand movement per step of the anticipated line (coarser than the arm's own)."""
 ROLLOUT_STEPS = 120
 """Longest anticipated line (steps of the forward model)."""
 RECHECK = 0.3
@@ -126,17 +124,13 @@ class StraightConfig(NamedTuple):
     models: LocalModels
     node_hand: np.ndarray
     """(n_nodes, 2) the hand the forward model predicts at each node's posture."""
-    activation: int
-    tau: float
-    xi: float
-    hand_index: GridIndex
-    cols: MappingColumns
+    planner: Planner
+    """Goal activation's inputs (the mode's activation, tau, xi, the hand network and
+    mapping), with the controller's own inhibition: the posture nodes whose arm, as the
+    forward model predicts it at the node's posture, meets an obstacle grown by
+    NODE_CLEARANCE (finer than the mapping's, which knows locations only to theta_L)."""
     rects: np.ndarray
     """Obstacles (n, 4), grown by CLEARANCE."""
-    inhibited: np.ndarray
-    """(n_nodes,) bool: posture nodes whose arm, as the forward model predicts it at the
-    node's posture, meets an obstacle grown by NODE_CLEARANCE (the controller's own
-    inhibition: finer than the mapping's, which knows locations only to theta_L)."""
 
 
 class StraightState(NamedTuple):
@@ -178,18 +172,17 @@ def build(model, params, mode: str, rects=None):
     lm = model.local_models()
     nodes = model.posture_net.nodes
     n, nj = nodes.shape
-    hand = 2 * (model.forward.n_points - 1)
-    node_hand = lm.mean_x[:, hand:hand + 2] + np.einsum("nrj,nj->nr", lm.jac[:, hand:hand + 2],
-                                                        nodes - lm.mean_q)
+    # every arm point the forward model predicts at each node's own posture, the hand last
+    points = lm.mean_x + np.einsum("nrj,nj->nr", lm.jac, nodes - lm.mean_q)
     rects = np.zeros((0, 4)) if rects is None else np.asarray(rects, np.float64).reshape(-1, 4)
     grown = np.ascontiguousarray(rects + np.array([-CLEARANCE, -CLEARANCE, CLEARANCE, CLEARANCE]))
     g = model.planning_graph()
-    points = lm.mean_x + np.einsum("nrj,nj->nr", lm.jac, nodes - lm.mean_q)
     node_grown = rects + np.array([-NODE_CLEARANCE, -NODE_CLEARANCE, NODE_CLEARANCE, NODE_CLEARANCE])
     inhibited = (predicted_hits(np.ascontiguousarray(points.reshape(n, -1, 2)), lm.known,
                                  np.ascontiguousarray(node_grown)) if len(rects) else np.zeros(n, np.bool_))
-    cfg = StraightConfig(lm, np.ascontiguousarray(node_hand), int(MODE_CODES[mode]), params.tau, params.xi,
-                         model.location_net.grid_index(), g.cols["hand"], grown, inhibited)
+    planner = Planner(MODE_CODES[mode], params.tau, params.xi, params.gamma, inhibited,
+                      model.location_net.grid_index(), g.cols["hand"])
+    cfg = StraightConfig(lm, np.ascontiguousarray(points[:, -2:]), planner, grown)
     state = StraightState(np.zeros(len(StraightSlot), np.int64), np.full(n, np.inf), np.zeros(max(nj, 2)),
                           np.full(1, -1, np.int64), np.zeros(STALL_WINDOW), np.zeros((2, nj)), np.ones(nj, np.bool_),
                           np.zeros((nj, 2)), np.zeros(nj), np.zeros(2), np.zeros(nj), np.zeros(nj), np.zeros(1))
@@ -216,7 +209,8 @@ def distance_field(task, cfg, nodes, in_indptr, in_src, dist):
     goal manifold (inf: none); inhibited nodes take no part. Returns the manifold node
     nearest the goal (by its predicted hand; a posture goal: the goal node), or -1."""
     n = nodes.shape[0]
-    inhibited = cfg.inhibited
+    planner = cfg.planner
+    inhibited = planner.inhibited
     goal = task.goal
     kind = task.goal_kind
     dist[:] = np.inf
@@ -226,9 +220,10 @@ def distance_field(task, cfg, nodes, in_indptr, in_src, dist):
     best = -1
     if kind == GoalKind.LOCATION:
         a_ext = np.zeros(n)
-        l, _ = index_nearest(goal, cfg.hand_index)
-        a, b = cfg.cols.indptr[l], cfg.cols.indptr[l + 1]
-        activate_location(cfg.cols.posture[a:b], cfg.cols.weight[a:b], cfg.activation, cfg.tau, cfg.xi, a_ext)
+        l, _ = index_nearest(goal, planner.hand_index)
+        cols = planner.cols
+        a, b = cols.indptr[l], cols.indptr[l + 1]
+        activate_location(cols.posture[a:b], cols.weight[a:b], planner.activation, planner.tau, planner.xi, a_ext)
         for p in range(n):
             if a_ext[p] > 0.0 and not inhibited[p]:
                 dist[p] = math.hypot(cfg.node_hand[p, 0] - goal[0], cfg.node_hand[p, 1] - goal[1])
@@ -341,7 +336,7 @@ def start(q, pts, task, body, cfg, state):
 
 
 @nb.njit(cache=True)
-def _line_location(q, hand, goal, c, r, mjac, lo, hi, J, free, nodes, hand_step, cmd):
+def _line_location(q, hand, goal, c, r, mjac, lo, hi, J, free, nodes, cmd):
     """The resolved-rate hand step toward goal into cmd, joints frozen at their learned
     range, the null space pulling toward route node r."""
     nj = q.shape[0]
@@ -349,9 +344,9 @@ def _line_location(q, hand, goal, c, r, mjac, lo, hi, J, free, nodes, hand_step,
     e0 = goal[0] - hand[0]
     e1 = goal[1] - hand[1]
     d = math.hypot(e0, e1)
-    if d > hand_step:
-        e0 *= hand_step / d
-        e1 *= hand_step / d
+    if d > HAND_STEP:
+        e0 *= HAND_STEP / d
+        e1 *= HAND_STEP / d
     free[:] = True
     for _ in range(nj):
         for j in range(nj):
@@ -428,14 +423,14 @@ def _limit(q, cmd, models):
 
 
 @nb.njit(cache=True, inline="always")
-def _line(q, hx, hy, task, c, r, cfg, state, nodes, hand_step, cmd):
+def _line(q, hx, hy, task, c, r, cfg, state, nodes, cmd):
     """The line's command from posture q with the hand at (hx, hy)."""
     if task.goal_kind == GoalKind.LOCATION:
         hand = state.hand
         hand[0] = hx
         hand[1] = hy
         m = cfg.models
-        _line_location(q, hand, task.goal, c, r, m.jac, m.q_lo, m.q_hi, state.jac, state.free, nodes, hand_step, cmd)
+        _line_location(q, hand, task.goal, c, r, m.jac, m.q_lo, m.q_hi, state.jac, state.free, nodes, cmd)
     else:
         _toward(q, task.goal, cmd)
 
@@ -507,9 +502,9 @@ def line_is_free(q, task, cfg, state, body):
             if mark - d < STALL_PROGRESS:
                 return False
             mark = d
-        _line(qs, hx, hy, task, c, r, cfg, state, nodes, ROLLOUT_HAND_STEP, cmd)
-        if _blocked(qs, cmd, c, np.isfinite(state.dist[c]), cfg.rects, models, state.nxt, state.pts, cfg.inhibited,
-                    body.index):
+        _line(qs, hx, hy, task, c, r, cfg, state, nodes, cmd)
+        if _blocked(qs, cmd, c, np.isfinite(state.dist[c]), cfg.rects, models, state.nxt, state.pts,
+                    cfg.planner.inhibited, body.index):
             return False
         _limit(qs, cmd, models)
         for j in range(nj):
@@ -539,8 +534,8 @@ def command(q, pts, task, body, cfg, state, cmd):
                    body.graph.out_dst)
     pull = s[StraightSlot.BEST] if s[StraightSlot.STALLS] > 0 and s[StraightSlot.BEST] >= 0 else r
     if not s[StraightSlot.ROUTE]:
-        _line(q, pts[h, 0], pts[h, 1], task, c, pull, cfg, state, nodes, HAND_STEP, cmd)
-        if _blocked(q, cmd, c, np.isfinite(dist[c]), cfg.rects, cfg.models, state.nxt, state.pts, cfg.inhibited,
+        _line(q, pts[h, 0], pts[h, 1], task, c, pull, cfg, state, nodes, cmd)
+        if _blocked(q, cmd, c, np.isfinite(dist[c]), cfg.rects, cfg.models, state.nxt, state.pts, cfg.planner.inhibited,
                     body.index):
             s[StraightSlot.ROUTE] = 1
             s[StraightSlot.CHECKED] = c
@@ -562,11 +557,12 @@ def command(q, pts, task, body, cfg, state, cmd):
             else:
                 s[StraightSlot.ROUTE] = 0
                 s[StraightSlot.SEEN] = 0
-                _line(q, pts[h, 0], pts[h, 1], task, c, pull, cfg, state, nodes, HAND_STEP, cmd)
-        if _blocked(q, cmd, c, False, cfg.rects, cfg.models, state.nxt, state.pts, cfg.inhibited, body.index):
+                _line(q, pts[h, 0], pts[h, 1], task, c, pull, cfg, state, nodes, cmd)
+        if _blocked(q, cmd, c, False, cfg.rects, cfg.models, state.nxt, state.pts, cfg.planner.inhibited,
+                    body.index):
             # the arm predicted one step along the route meets an obstacle: the line, if that is clear
-            _line(q, pts[h, 0], pts[h, 1], task, c, r, cfg, state, nodes, HAND_STEP, cmd)
-            if _blocked(q, cmd, c, False, cfg.rects, cfg.models, state.nxt, state.pts, cfg.inhibited,
+            _line(q, pts[h, 0], pts[h, 1], task, c, r, cfg, state, nodes, cmd)
+            if _blocked(q, cmd, c, False, cfg.rects, cfg.models, state.nxt, state.pts, cfg.planner.inhibited,
                         body.index):
                 return Reason.DEAD_END
     _limit(q, cmd, cfg.models)
