@@ -12,10 +12,11 @@ import pytest
 
 import surereach as sr
 from surereach.arm import ArmSpec
-from surereach.control import prepare
+from surereach.control import prepare, run_batch
 from surereach.evaluation import FIG3_OBSTACLES
 from surereach.planning import GoalKind, plan
 from surereach.simulator import CONTINUE, REASONS, Body, Task
+from surereach.controllers.straight import DROP_RADIUS, SEED_WEIGHT, StraightSlot, drop_seeds
 
 STRAIGHT = sr.ReachParams(controller="straight")
 
@@ -59,8 +60,8 @@ def test_around_obstacles_it_reaches_more_than_the_graph_and_never_touches_them(
         assert not any(m.arm.collides(q, obstacles) for q in t.postures)
 
 
-def ref_distance_field(m, goal, kind, inhibited, cfg):
-    """Dijkstra by heapq over the posture graph's reversed edges."""
+def ref_distance_field(m, goal, kind, inhibited, cfg, dropped=None):
+    """Dijkstra by heapq over the posture graph's reversed edges; dropped nodes are no goal."""
     nodes = m.posture_net.nodes
     hand = cfg.node_hand
     n = len(nodes)
@@ -74,8 +75,8 @@ def ref_distance_field(m, goal, kind, inhibited, cfg):
         keep = cols.weight[a:b] >= su.params.tau
         sources = cols.posture[a:b][keep] if keep.any() else cols.posture[a:a + 1]
         for p in sources:
-            if not inhibited[p]:
-                dist[p] = np.hypot(*(hand[p] - goal))
+            if not inhibited[p] and (dropped is None or not dropped[p]):
+                dist[p] = SEED_WEIGHT * np.hypot(*(hand[p] - goal))
                 heap.append((dist[p], p))
     else:
         g, _ = m.posture_net.nearest(np.asarray(goal)[None])
@@ -100,21 +101,64 @@ def ref_distance_field(m, goal, kind, inhibited, cfg):
     return dist
 
 
-@pytest.mark.parametrize("kind,obstacles", [(GoalKind.LOCATION, ()), (GoalKind.LOCATION, FIG3_OBSTACLES),
-                                            (GoalKind.POSTURE, ())])
-def test_the_distance_field_is_dijkstras(kind, obstacles):
+def started(kind=GoalKind.LOCATION, obstacles=(), trial=5):
     m = model()
     su = prepare(m, "STD", obstacles, STRAIGHT)
     starts, goal_postures = sr.start_goal_set(m.arm, 2)
-    goal = m.arm.hand(goal_postures[5]) if kind == GoalKind.LOCATION else goal_postures[5]
+    goal = m.arm.hand(goal_postures[trial]) if kind == GoalKind.LOCATION else goal_postures[trial]
     act = np.zeros(m.posture_net.n_nodes)
     goal_node, _ = plan(goal, int(kind), su.planner, su.body.graph, su.body.index, act)
     task = Task(goal, int(kind), goal_node, 0.2, act, su.planner.inhibited)
-    q = starts[5].copy()
+    q = starts[trial].copy()
     su.controller.loops.start(q, m.arm.forward(q), task, su.body, su.cfg, su.state)
+    return m, su, task, goal
+
+
+@pytest.mark.parametrize("kind,obstacles", [(GoalKind.LOCATION, ()), (GoalKind.LOCATION, FIG3_OBSTACLES),
+                                            (GoalKind.POSTURE, ())])
+def test_the_distance_field_is_dijkstras(kind, obstacles):
+    m, su, task, goal = started(kind, obstacles)
     want = ref_distance_field(m, goal, kind, su.cfg.planner.inhibited, su.cfg)
     np.testing.assert_allclose(su.state.dist, want, rtol=1e-12)
     assert np.isfinite(want).mean() > 0.5
+
+
+def test_a_stall_drops_the_manifold_nodes_near_it_and_plans_again_without_them():
+    m, su, task, goal = started()
+    st = su.state
+    seeds = np.flatnonzero(st.seeded)
+    assert len(seeds) > 3
+    nodes = m.posture_net.nodes
+    q = nodes[seeds[0]] + 0.01
+    near = np.linalg.norm(nodes[seeds] - q, axis=1) < DROP_RADIUS
+    assert 0 < near.sum() < len(seeds)
+    drop_seeds(q, task, su.body, su.cfg, st)
+    np.testing.assert_array_equal(np.flatnonzero(st.dropped), np.sort(seeds[near]))
+    np.testing.assert_array_equal(np.flatnonzero(st.seeded), np.sort(seeds[~near]))
+    want = ref_distance_field(m, goal, GoalKind.LOCATION, su.cfg.planner.inhibited, su.cfg, st.dropped)
+    np.testing.assert_allclose(st.dist, want, rtol=1e-12)
+    assert st.slots[StraightSlot.PLANNED] == 0      # the next trial plans its own field
+    # never the last of the manifold: a stall near all that is left drops nothing
+    before = st.dist.copy()
+    for p in np.flatnonzero(st.seeded):
+        drop_seeds(nodes[p], task, su.body, su.cfg, st)
+    assert st.seeded.any() and np.isfinite(st.dist).any()
+    # the next start of the same goal plans the whole manifold again
+    su.controller.loops.start(nodes[seeds[0]].copy(), m.arm.forward(nodes[seeds[0]]), task, su.body, su.cfg, st)
+    np.testing.assert_array_equal(np.flatnonzero(st.seeded), seeds)
+    assert not st.dropped.any() and not np.array_equal(before, st.dist)
+
+
+@pytest.mark.parametrize("tol", [0.2, 0.05])
+def test_no_trial_runs_into_the_step_cap(tol):
+    # a learning seed and trial sets on which a route that followed the current node's
+    # successor chattered between two nodes (2000 steps at a joint limit) in 8 trials
+    m = sr.learn(steps=100_000, seed=1, progress=False)
+    for trial_set in (11, 12):
+        starts, goal_postures = sr.start_goal_set(m.arm, trial_set)
+        r = run_batch(m, starts, m.arm.hand(goal_postures), "location",
+                      params=sr.ReachParams(controller="straight", tolerance=tol))
+        assert not np.any(r["reason"] == REASONS.index("step_cap"))
 
 
 def test_its_inhibition_is_the_forward_models_arm_at_each_node_against_the_grown_obstacles():

@@ -15,7 +15,9 @@ every non-inhibited node its distance-to-goal: the shortest hand path the learne
 graph offers (edge cost: the distance between the hands the forward model predicts
 for the edge's nodes; plus the last node's hand to the target). It plays the part of
 the paper's propagated activity (Eq. 2 with an edge discount exp(-cost) is the same
-search), in hand-path length instead of hops. A posture goal uses distances in
+search), in hand-path length instead of hops. A manifold node starts at `SEED_WEIGHT`
+times its predicted hand's distance to the target: a manifold node is a promise of the
+mapping, not a measured path, and a far one often cannot keep it. A posture goal uses distances in
 posture space.
 
 Control, every step, at the current node c (nearest the sensed posture):
@@ -37,9 +39,14 @@ Control, every step, at the current node c (nearest the sensed posture):
   goal, else on the route, and on the route the rollout is tried again each time the
   route left has shortened by `RECHECK`, so the line resumes as soon as it is free.
 
-After a stall the null space pulls toward the manifold node whose predicted hand is
-nearest the target instead, and at the route's end the arm steps to the neighbour whose
-predicted hand is nearer the target.
+The route moves toward a route node that only ever moves down the distance field (it
+cannot chatter between two nodes whose routes point at each other). After a stall the
+null space pulls toward the manifold node whose predicted hand is nearest the target,
+and the manifold nodes near the stalled posture stop being goals for the rest of the
+trial (`drop_seeds`): the field is planned again without them, so the route leads to
+the part of the manifold from which the line can get there (near a joint limit the
+manifold falls apart into pieces, and the nearest piece may be one the line cannot
+leave toward the target).
 
 Obstacles: the controller inhibits its own nodes, those whose arm, as the forward model
 predicts it at the node's posture, meets an obstacle grown by `NODE_CLEARANCE` (finer than
@@ -70,7 +77,8 @@ from ..simulator import CONTINUE, Reason, at_goal
 
 __all__ = ["StraightSlot", "StraightConfig", "StraightState", "build", "start", "command", "moved", "CONTROLLER",
            "HAND_STEP", "NULL_GAIN", "LOOKAHEAD", "STALL_WINDOW", "STALL_PROGRESS", "ROLLOUT_STEPS", "MAX_STALLS",
-           "DAMPING", "CLEARANCE", "NODE_CLEARANCE", "ROLLOUT_SLACK", "RECHECK", "line_is_free"]
+           "DAMPING", "CLEARANCE", "NODE_CLEARANCE", "ROLLOUT_SLACK", "RECHECK", "SEED_WEIGHT",
+           "DROP_RADIUS", "line_is_free", "drop_seeds"]
 
 HAND_STEP = 0.05
 """Longest hand movement per step on the line (workspace units)."""
@@ -98,6 +106,10 @@ CLEARANCE = 0.05
 """Obstacles grow by this much when the next posture's predicted arm is checked."""
 NODE_CLEARANCE = 0.1
 """Obstacles grow by this much when the nodes the controller inhibits are found."""
+SEED_WEIGHT = 6.0
+"""A manifold node's distance-field value per unit of its predicted hand's distance to the target."""
+DROP_RADIUS = 0.6
+"""After a stall, manifold nodes within this posture distance (rad) stop being goals for the trial."""
 
 
 class StraightSlot(IntEnum):
@@ -118,6 +130,10 @@ class StraightSlot(IntEnum):
     BEST = 6
     """The goal manifold's node nearest the goal (-1: none): after a stall, the posture the
     line's null space pulls toward."""
+    TARGET = 7
+    """The route node being moved toward (-1: none yet). It only ever moves down the
+    distance field, so the route cannot chatter between two nodes whose routes point at
+    each other."""
 
 
 class StraightConfig(NamedTuple):
@@ -160,6 +176,11 @@ class StraightState(NamedTuple):
     """(n_joints,) scratch: the anticipated command."""
     checked: np.ndarray
     """(1,) the distance field's value where the line was last anticipated."""
+    seeded: np.ndarray
+    """(n_nodes,) bool: the goal manifold's nodes the distance field starts from."""
+    dropped: np.ndarray
+    """(n_nodes,) bool: manifold nodes dropped in this trial, near a posture where the line
+    stalled (see `drop_seeds`)."""
 
 
 def build(model, params, mode: str, rects=None):
@@ -185,7 +206,8 @@ def build(model, params, mode: str, rects=None):
     cfg = StraightConfig(lm, np.ascontiguousarray(points[:, -2:]), planner, grown)
     state = StraightState(np.zeros(len(StraightSlot), np.int64), np.full(n, np.inf), np.zeros(max(nj, 2)),
                           np.full(1, -1, np.int64), np.zeros(STALL_WINDOW), np.zeros((2, nj)), np.ones(nj, np.bool_),
-                          np.zeros((nj, 2)), np.zeros(nj), np.zeros(2), np.zeros(nj), np.zeros(nj), np.zeros(1))
+                          np.zeros((nj, 2)), np.zeros(nj), np.zeros(2), np.zeros(nj), np.zeros(nj), np.zeros(1),
+                          np.zeros(n, np.bool_), np.zeros(n, np.bool_))
     return cfg, state
 
 
@@ -204,16 +226,18 @@ def _edge_cost(u, v, kind, node_hand, nodes):
 
 
 @nb.njit(cache=True)
-def distance_field(task, cfg, nodes, in_indptr, in_src, dist):
+def distance_field(task, cfg, nodes, in_indptr, in_src, dist, seeded, dropped):
     """dist <- for every node, the cost of the cheapest path over the posture graph to the
-    goal manifold (inf: none); inhibited nodes take no part. Returns the manifold node
-    nearest the goal (by its predicted hand; a posture goal: the goal node), or -1."""
+    goal manifold (inf: none); inhibited nodes take no part, dropped ones are no goal.
+    seeded <- the manifold nodes used. Returns the manifold node nearest the goal (by its
+    predicted hand; a posture goal: the goal node), or -1."""
     n = nodes.shape[0]
     planner = cfg.planner
     inhibited = planner.inhibited
     goal = task.goal
     kind = task.goal_kind
     dist[:] = np.inf
+    seeded[:] = False
     keys = np.empty(n + in_src.shape[0] + 1)
     vals = np.empty(n + in_src.shape[0] + 1, np.int64)
     size = 0
@@ -225,8 +249,9 @@ def distance_field(task, cfg, nodes, in_indptr, in_src, dist):
         a, b = cols.indptr[l], cols.indptr[l + 1]
         activate_location(cols.posture[a:b], cols.weight[a:b], planner.activation, planner.tau, planner.xi, a_ext)
         for p in range(n):
-            if a_ext[p] > 0.0 and not inhibited[p]:
-                dist[p] = math.hypot(cfg.node_hand[p, 0] - goal[0], cfg.node_hand[p, 1] - goal[1])
+            if a_ext[p] > 0.0 and not inhibited[p] and not dropped[p]:
+                seeded[p] = True
+                dist[p] = SEED_WEIGHT * math.hypot(cfg.node_hand[p, 0] - goal[0], cfg.node_hand[p, 1] - goal[1])
                 size = heap_push(keys, vals, size, -dist[p], p)
                 if best < 0 or dist[p] < dist[best]:
                     best = p
@@ -275,21 +300,6 @@ def route_node(c, hops, kind, dist, node_hand, nodes, out_indptr, out_dst):
     return c
 
 
-@nb.njit(cache=True)
-def _nearer_neighbour(c, hand, goal, node_hand, out_indptr, out_dst):
-    """The out-neighbour of c whose predicted hand is nearest the goal, if nearer than the
-    sensed hand; else -1."""
-    best = -1
-    bd = math.hypot(hand[0] - goal[0], hand[1] - goal[1])
-    for k in range(out_indptr[c], out_indptr[c + 1]):
-        v = out_dst[k]
-        d = math.hypot(node_hand[v, 0] - goal[0], node_hand[v, 1] - goal[1])
-        if d < bd:
-            bd = d
-            best = v
-    return best
-
-
 @nb.njit(cache=True, inline="always")
 def _goal_distance(q, pts, task):
     goal = task.goal
@@ -314,8 +324,9 @@ def start(q, pts, task, body, cfg, state):
                 same = False
                 break
     if not same:
+        state.dropped[:] = False
         s[StraightSlot.BEST] = distance_field(task, cfg, body.index.nodes, body.graph.in_indptr, body.graph.in_src,
-                                              state.dist)
+                                              state.dist, state.seeded, state.dropped)
         for i in range(task.goal.shape[0]):
             state.goal[i] = task.goal[i]
         state.goal_kind[0] = task.goal_kind
@@ -324,6 +335,7 @@ def start(q, pts, task, body, cfg, state):
     s[StraightSlot.CUR] = c
     s[StraightSlot.STALLS] = 0
     s[StraightSlot.SEEN] = 0
+    s[StraightSlot.TARGET] = -1
     s[StraightSlot.CHECKED] = c
     state.checked[0] = state.dist[c]
     if line_is_free(q, task, cfg, state, body):
@@ -336,11 +348,10 @@ def start(q, pts, task, body, cfg, state):
 
 
 @nb.njit(cache=True)
-def _line_location(q, hand, goal, c, r, mjac, lo, hi, J, free, nodes, cmd):
-    """The resolved-rate hand step toward goal into cmd, joints frozen at their learned
-    range, the null space pulling toward route node r."""
+def _line_location(q, hand, goal, r, jh, lo, hi, J, free, nodes, cmd):
+    """The resolved-rate hand step toward goal into cmd with the hand Jacobian jh (2, nj),
+    joints frozen at their learned range, the null space pulling toward route node r."""
     nj = q.shape[0]
-    hr = mjac.shape[1] - 2
     e0 = goal[0] - hand[0]
     e1 = goal[1] - hand[1]
     d = math.hypot(e0, e1)
@@ -350,8 +361,8 @@ def _line_location(q, hand, goal, c, r, mjac, lo, hi, J, free, nodes, cmd):
     free[:] = True
     for _ in range(nj):
         for j in range(nj):
-            J[0, j] = mjac[c, hr, j] if free[j] else 0.0
-            J[1, j] = mjac[c, hr + 1, j] if free[j] else 0.0
+            J[0, j] = jh[0, j] if free[j] else 0.0
+            J[1, j] = jh[1, j] if free[j] else 0.0
         a00 = DAMPING
         a01 = 0.0
         a11 = DAMPING
@@ -423,14 +434,21 @@ def _limit(q, cmd, models):
 
 
 @nb.njit(cache=True, inline="always")
-def _line(q, hx, hy, task, c, r, cfg, state, nodes, cmd):
-    """The line's command from posture q with the hand at (hx, hy)."""
+def _hand_jacobian(models, c):
+    """Node c's learned hand Jacobian, (2, n_joints)."""
+    hr = models.jac.shape[1] - 2
+    return models.jac[c, hr:hr + 2]
+
+
+@nb.njit(cache=True, inline="always")
+def _line(q, hx, hy, task, jh, r, cfg, state, nodes, cmd):
+    """The line's command from posture q with the hand at (hx, hy) and hand Jacobian jh."""
     if task.goal_kind == GoalKind.LOCATION:
         hand = state.hand
         hand[0] = hx
         hand[1] = hy
         m = cfg.models
-        _line_location(q, hand, task.goal, c, r, m.jac, m.q_lo, m.q_hi, state.jac, state.free, nodes, cmd)
+        _line_location(q, hand, task.goal, r, jh, m.q_lo, m.q_hi, state.jac, state.free, nodes, cmd)
     else:
         _toward(q, task.goal, cmd)
 
@@ -502,7 +520,7 @@ def line_is_free(q, task, cfg, state, body):
             if mark - d < STALL_PROGRESS:
                 return False
             mark = d
-        _line(qs, hx, hy, task, c, r, cfg, state, nodes, cmd)
+        _line(qs, hx, hy, task, _hand_jacobian(models, c), r, cfg, state, nodes, cmd)
         if _blocked(qs, cmd, c, np.isfinite(state.dist[c]), cfg.rects, models, state.nxt, state.pts,
                     cfg.planner.inhibited, body.index):
             return False
@@ -534,34 +552,31 @@ def command(q, pts, task, body, cfg, state, cmd):
                    body.graph.out_dst)
     pull = s[StraightSlot.BEST] if s[StraightSlot.STALLS] > 0 and s[StraightSlot.BEST] >= 0 else r
     if not s[StraightSlot.ROUTE]:
-        _line(q, pts[h, 0], pts[h, 1], task, c, pull, cfg, state, nodes, cmd)
+        _line(q, pts[h, 0], pts[h, 1], task, _hand_jacobian(cfg.models, c), pull, cfg, state, nodes, cmd)
         if _blocked(q, cmd, c, np.isfinite(dist[c]), cfg.rects, cfg.models, state.nxt, state.pts, cfg.planner.inhibited,
                     body.index):
             s[StraightSlot.ROUTE] = 1
+            s[StraightSlot.TARGET] = -1
             s[StraightSlot.CHECKED] = c
             state.checked[0] = dist[c]
     if s[StraightSlot.ROUTE]:
-        if r != c:
-            _toward(q, nodes[r], cmd)
+        t = s[StraightSlot.TARGET]
+        if t < 0 or dist[r] < dist[t]:
+            t = r
+            s[StraightSlot.TARGET] = r
+        if t != c:
+            _toward(q, nodes[t], cmd)
         elif not np.isfinite(dist[c]):
             return Reason.DEAD_END
         else:
-            # at the end of the route (on the goal manifold): the line again, or, where the
-            # line has stalled before, the neighbour whose predicted hand is nearest the goal
-            v = -1
-            if s[StraightSlot.STALLS] > 0 and task.goal_kind == GoalKind.LOCATION:
-                v = _nearer_neighbour(c, pts[h], task.goal, cfg.node_hand, body.graph.out_indptr,
-                                      body.graph.out_dst)
-            if v >= 0:
-                _toward(q, nodes[v], cmd)
-            else:
-                s[StraightSlot.ROUTE] = 0
-                s[StraightSlot.SEEN] = 0
-                _line(q, pts[h, 0], pts[h, 1], task, c, pull, cfg, state, nodes, cmd)
+            # at the end of the route (on the goal manifold): the line again
+            s[StraightSlot.ROUTE] = 0
+            s[StraightSlot.SEEN] = 0
+            _line(q, pts[h, 0], pts[h, 1], task, _hand_jacobian(cfg.models, c), pull, cfg, state, nodes, cmd)
         if _blocked(q, cmd, c, False, cfg.rects, cfg.models, state.nxt, state.pts, cfg.planner.inhibited,
                     body.index):
             # the arm predicted one step along the route meets an obstacle: the line, if that is clear
-            _line(q, pts[h, 0], pts[h, 1], task, c, r, cfg, state, nodes, cmd)
+            _line(q, pts[h, 0], pts[h, 1], task, _hand_jacobian(cfg.models, c), r, cfg, state, nodes, cmd)
             if _blocked(q, cmd, c, False, cfg.rects, cfg.models, state.nxt, state.pts, cfg.planner.inhibited,
                         body.index):
                 return Reason.DEAD_END
@@ -583,13 +598,52 @@ def moved(q, qp, pts, task, body, cfg, state):
         before = w[k % STALL_WINDOW]
         if not s[StraightSlot.ROUTE] and before - d < STALL_PROGRESS:
             s[StraightSlot.ROUTE] = 1
+            s[StraightSlot.TARGET] = -1
             s[StraightSlot.CHECKED] = c
             state.checked[0] = state.dist[c]
             s[StraightSlot.STALLS] += 1
             s[StraightSlot.SEEN] = 0
+            if task.goal_kind == GoalKind.LOCATION:
+                drop_seeds(q, task, body, cfg, state)
             return
     w[k % STALL_WINDOW] = d
     s[StraightSlot.SEEN] = k + 1
+
+
+@nb.njit(cache=True)
+def drop_seeds(q, task, body, cfg, state):
+    """After a stall: the manifold nodes within DROP_RADIUS of the posture q are no goal for
+    the rest of the trial (the line could not get from their neighbourhood to the target:
+    a joint limit, or too few nodes there to show the way), unless they are all that is left,
+    and the distance field is planned again without them, so the route leads to the rest of
+    the manifold. The field then no longer belongs to the goal alone: the next trial plans
+    its own."""
+    nodes = body.index.nodes
+    near = 0
+    rest = 0
+    for p in range(nodes.shape[0]):
+        if state.seeded[p]:
+            d2 = 0.0
+            for j in range(q.shape[0]):
+                d2 += (nodes[p, j] - q[j]) ** 2
+            if d2 < DROP_RADIUS * DROP_RADIUS:
+                near += 1
+            else:
+                rest += 1
+    if near == 0 or rest == 0:
+        return
+    for p in range(nodes.shape[0]):
+        if state.seeded[p]:
+            d2 = 0.0
+            for j in range(q.shape[0]):
+                d2 += (nodes[p, j] - q[j]) ** 2
+            if d2 < DROP_RADIUS * DROP_RADIUS:
+                state.dropped[p] = True
+    s = state.slots
+    s[StraightSlot.BEST] = distance_field(task, cfg, nodes, body.graph.in_indptr, body.graph.in_src, state.dist,
+                                          state.seeded, state.dropped)
+    s[StraightSlot.PLANNED] = 0
+    s[StraightSlot.TARGET] = -1
 
 
 def _controller():
