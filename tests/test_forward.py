@@ -12,7 +12,7 @@ import pytest
 
 import surereach as sr
 from surereach.errors import SurereachError
-from surereach.forward import RIDGE, ForwardModel
+from surereach.forward import RIDGE, ForwardModel, hinge_jacobians
 
 
 @functools.lru_cache(maxsize=None)
@@ -51,7 +51,7 @@ def test_the_statistics_are_those_of_a_batch_fit_of_each_nodes_samples():
     np.testing.assert_array_equal(fm.q_lo, postures.min(0))
     np.testing.assert_array_equal(fm.q_hi, postures.max(0))
     np.testing.assert_array_equal(fm.step, np.abs(commands).max(0))
-    lm = fm.local_models()
+    lm = fm.local_models("fit")
     n, mq, mx, cqq, cxq = batch_fit(winners, postures, points)[3]
     J = cxq @ np.linalg.inv(cqq + RIDGE * n * np.eye(nj))
     np.testing.assert_allclose(lm.jac[3], J, atol=1e-6)
@@ -66,17 +66,32 @@ def test_an_exactly_linear_arm_is_predicted_exactly():
     fm = ForwardModel(2, 2)
     fm.ensure_rows(1)
     fm.update(np.zeros(300, np.int32), postures, points, np.zeros((300, 2)))
-    lm = fm.local_models()
+    lm = fm.local_models("fit")
     np.testing.assert_allclose(lm.jac[0], A, rtol=1e-3)
     q = np.array([0.3, -0.2])
     np.testing.assert_allclose(lm.mean_x[0] + lm.jac[0] @ (q - lm.mean_q[0]), A @ q + 0.5, atol=1e-3)
 
 
-def test_predictions_approach_the_true_arm_and_beat_the_nearest_nodes_own_points():
+@pytest.mark.parametrize("n_joints", [1, 3, 7])
+def test_hinge_slopes_at_the_true_points_are_the_true_jacobian(n_joints):
+    rng = np.random.default_rng(n_joints)
+    arm = sr.PlanarArm(lengths=rng.uniform(0.1, 1.0, n_joints))
+    q = arm.random_postures(20, rng)
+    jac = hinge_jacobians(arm.forward(q).reshape(20, -1))
+    eps = 1e-6
+    for j in range(n_joints):
+        d = np.zeros(n_joints)
+        d[j] = eps
+        fd = (arm.forward(q + d) - arm.forward(q - d)).reshape(20, -1) / (2 * eps)
+        np.testing.assert_allclose(jac[:, :, j], fd, atol=1e-6)
+
+
+@pytest.mark.parametrize("slopes", ["hinge", "fit"])
+def test_predictions_approach_the_true_arm_and_beat_the_nearest_nodes_own_points(slopes):
     m = model()
     q = m.arm.random_postures(4000, np.random.default_rng(3))
     truth = m.arm.forward(q)
-    err = np.linalg.norm(m.predict(q) - truth, axis=-1)
+    err = np.linalg.norm(m.predict(q, slopes) - truth, axis=-1)
     c, _ = m.posture_net.nearest(q)
     piecewise_constant = np.linalg.norm(m.arm.forward(m.posture_net.nodes[c]) - truth, axis=-1)
     assert err.shape == (4000, 3) and np.all(np.isfinite(err))
@@ -89,6 +104,8 @@ def test_predictions_approach_the_true_arm_and_beat_the_nearest_nodes_own_points
 def test_predict_checks_its_postures():
     with pytest.raises(SurereachError, match="joint limits"):
         model().predict([9.0, 0.0, 0.0])
+    with pytest.raises(SurereachError, match="slopes must be one of"):
+        model().predict([0.0, 0.0, 0.0], slopes="spline")
     with pytest.raises(SurereachError, match="no forward model yet"):
         sr.BodyModel().predict([0.0, 0.0, 0.0])
 

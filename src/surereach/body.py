@@ -143,22 +143,25 @@ class BodyModel:
             self._planning = PlanningGraph(self)
         return self._planning
 
-    def local_models(self):
+    def local_models(self, slopes: str = "hinge"):
         """The forward model as kernels read it (a :class:`surereach.forward.LocalModels`),
-        solved once per learning state."""
+        solved once per learning state and kind of slopes (surereach.forward.SLOPES)."""
         if self._local is None:
-            self._local = self.forward.local_models()
-        return self._local
+            self._local = {}
+        if slopes not in self._local:
+            self._local[slopes] = self.forward.local_models(slopes)
+        return self._local[slopes]
 
-    def predict(self, postures) -> np.ndarray:
+    def predict(self, postures, slopes: str = "hinge") -> np.ndarray:
         """The arm's points (..., n_joints, 2), base to hand, as the learned forward model
         predicts them for postures (..., n_joints): by the local model of each posture's
-        nearest posture node. Learned data only; NaN where that node has no samples."""
+        nearest posture node (slopes: surereach.forward.SLOPES). Learned data only; NaN
+        where that node has no samples."""
         q = self.arm.check_postures(postures, "postures")
         if self.posture_net.n_nodes == 0 or self.forward.empty:
             raise SurereachError("the model has no forward model yet: call learn_more(steps) first")
+        lm = self.local_models(slopes)
         c, _ = self.posture_net.nearest(q)
-        lm = self.local_models()
         x = lm.mean_x[c] + np.einsum("...rj,...j->...r", lm.jac[c], q - lm.mean_q[c])
         x[~lm.known[c]] = np.nan
         return x.reshape(q.shape[:-1] + (self.arm.n_joints, 2))

@@ -2,14 +2,23 @@
 
 The paper closes with "forward kinematic mappings can also be learned along similar
 lines, allowing the anticipation of action consequences". Ours is learned from the same
-babbling experience as the rest of the body model: every posture node keeps a local
-linear model of the arm's points, fitted to the samples the node won,
+babbling experience as the rest of the body model: every posture node keeps running
+statistics of the samples it won (count, means of the posture and of the arm's points,
+co-moments; Welford-style, so chunking changes nothing) and from them a local linear
+model of the arm's points,
 
-    x(q) = mean_x + J (q - mean_q),   J = C_xq (C_qq + ridge)^-1,
+    x(q) = mean_x + J (q - mean_q).
 
-from running sufficient statistics (count, means, co-moments, Welford-style, so the
-fit equals a batch least-squares fit of the node's samples and chunking changes
-nothing). It also keeps what the babbling showed of the motor system: the range each
+The slopes J (SLOPES) come either from the least-squares fit of the node's samples,
+J = C_xq (C_qq + ridge)^-1, which assumes nothing about the body, or ("hinge", the
+default) from the learned mean points read as a chain of hinges: joint j turns every
+point after it about point j - 1, so column j of a point's J is that point's offset from
+point j - 1 turned by 90 degrees. The hinge slopes assume what the arm is (a planar chain
+of revolute joints, each angle relative to the previous segment) but nothing of its
+measures: where the joints are, is learned. They need only means, which a few samples
+give well, where a fit needs many samples per node: at 7 joints after 500,000 steps a
+node has about 5 samples, and the fitted slopes are off by 90% (median relative error
+against the true Jacobian; hinge slopes 2% at the node's mean posture). It also keeps what the babbling showed of the motor system: the range each
 joint was seen in and the largest command each joint executed, so a controller that
 reads only learned data can respect joint limits and step sizes without being told
 them. Predictions for a posture use its nearest posture node's model.
@@ -23,12 +32,35 @@ import numba as nb
 import numpy as np
 
 from .errors import SurereachError
+from .validation import Options
 
-__all__ = ["ForwardModel", "LocalModels", "forward_update", "local_predict", "RIDGE"]
+__all__ = ["ForwardModel", "LocalModels", "forward_update", "local_predict", "hinge_jacobians", "RIDGE", "SLOPES"]
 
 RIDGE = 1e-4
 """Ridge per sample on C_qq (rad^2): directions a node's samples barely span get a
 Jacobian shrunk toward zero instead of a noisy one."""
+SLOPES = ("hinge", "fit")
+"""Where the local models' slopes J come from: "hinge", the learned mean points of the node
+read as a chain of hinges (joint j turns the points after it about point j - 1, the
+first about the origin of hand space, the shoulder); "fit", the least-squares fit of the
+node's samples, which assumes nothing about the body but needs many samples per node
+(about 5 per node at 7 joints after 500,000 steps: too few for 14 slopes)."""
+
+
+def hinge_jacobians(mean_x: np.ndarray) -> np.ndarray:
+    """(n, 2P, nj) the derivative of every arm point for a chain of hinges at the mean
+    points: joint j turns every point from j on about point j - 1 (the base, the origin, for j = 0)."""
+    n, m = mean_x.shape
+    P = m // 2
+    pts = mean_x.reshape(n, P, 2)
+    pivots = np.concatenate([np.zeros((n, 1, 2)), pts[:, :-1]], axis=1)
+    r = pts[:, :, None, :] - pivots[:, None, :, :]               # (n, point, joint, 2)
+    below = np.tril(np.ones((P, P), bool))[None, :, :, None]      # joint j moves points k >= j
+    r = np.where(below, r, 0.0)
+    jac = np.empty((n, P, 2, P))
+    jac[:, :, 0, :] = -r[..., 1]
+    jac[:, :, 1, :] = r[..., 0]
+    return np.ascontiguousarray(jac.reshape(n, m, P))
 
 
 @nb.njit(cache=True)
@@ -132,13 +164,21 @@ class ForwardModel:
         """No sample learned yet (for example a model saved before forward models existed)."""
         return not np.any(self.count[: self.n_nodes] > 0)
 
-    def local_models(self) -> LocalModels:
-        """Each node's affine model, solved from its statistics (ridge RIDGE per sample)."""
+    def local_models(self, slopes: str = "hinge") -> LocalModels:
+        """Each node's affine model: its mean posture and mean points, and slopes (SLOPES)
+        from the mean points ("hinge") or from its statistics ("fit", ridge RIDGE per sample)."""
+        slopes = Options(SLOPES).check("slopes", slopes)
         n, nj = self.n_nodes, self.n_joints
         count = self.count[:n]
-        A = self.c_qq[:n] + (RIDGE * count + 1e-12)[:, None, None] * np.eye(nj)
-        # J = C_xq A^-1, i.e. A^T J^T = C_xq^T with A symmetric
-        jac = np.linalg.solve(A, np.swapaxes(self.c_xq[:n], 1, 2)).swapaxes(1, 2) if n else self.c_xq[:0]
+        if slopes == "hinge":
+            if self.n_points != nj:
+                raise SurereachError(f"hinge slopes need one point per joint, this model has {self.n_points} points "
+                                     f"for {nj} joints")
+            jac = hinge_jacobians(self.mean_x[:n])
+        else:
+            A = self.c_qq[:n] + (RIDGE * count + 1e-12)[:, None, None] * np.eye(nj)
+            # J = C_xq A^-1, i.e. A^T J^T = C_xq^T with A symmetric
+            jac = np.linalg.solve(A, np.swapaxes(self.c_xq[:n], 1, 2)).swapaxes(1, 2) if n else self.c_xq[:0]
         return LocalModels(self.mean_q[:n].copy(), self.mean_x[:n].copy(), np.ascontiguousarray(jac), count > 0,
                            self.q_lo.copy(), self.q_hi.copy(), self.step.copy())
 

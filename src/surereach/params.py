@@ -199,6 +199,9 @@ class ReachParams(_Params):
     """Which controller reaches (surereach.controllers): "graph", the paper's (Sec. 2.2);
     "graph" with approach_steps > 0 runs "approach", the graph controller with the final
     approach phase. Controllers registered later are accepted too."""
+    slopes: str = param("hinge", Options(("hinge", "fit")))
+    """Ours, the straight controller's: the learned forward model's slopes (surereach.forward.SLOPES),
+    "hinge" (the learned arm points as a chain of hinges) or "fit" (each node's least-squares fit)."""
 
 
 def check_mode(mode) -> str:

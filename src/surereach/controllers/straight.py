@@ -147,6 +147,9 @@ class StraightConfig(NamedTuple):
     NODE_CLEARANCE (finer than the mapping's, which knows locations only to theta_L)."""
     rects: np.ndarray
     """Obstacles (n, 4), grown by CLEARANCE."""
+    hinge_at_q: bool
+    """With hinge slopes (ReachParams.slopes): the line's Jacobian from the hinges where the
+    forward model puts them at the current posture, turning the sensed hand."""
 
 
 class StraightState(NamedTuple):
@@ -181,6 +184,8 @@ class StraightState(NamedTuple):
     dropped: np.ndarray
     """(n_nodes,) bool: manifold nodes dropped in this trial, near a posture where the line
     stalled (see `drop_seeds`)."""
+    jh: np.ndarray
+    """(2, n_joints) scratch: the hand's Jacobian."""
 
 
 def build(model, params, mode: str, rects=None):
@@ -190,7 +195,7 @@ def build(model, params, mode: str, rects=None):
     if model.forward.empty:
         raise SurereachError("the straight controller needs the learned forward model, and this model has none "
                              "(a model file of format 1): learn_more(steps) fills it in")
-    lm = model.local_models()
+    lm = model.local_models(params.slopes)
     nodes = model.posture_net.nodes
     n, nj = nodes.shape
     # every arm point the forward model predicts at each node's own posture, the hand last
@@ -203,11 +208,12 @@ def build(model, params, mode: str, rects=None):
                                  np.ascontiguousarray(node_grown)) if len(rects) else np.zeros(n, np.bool_))
     planner = Planner(MODE_CODES[mode], params.tau, params.xi, params.gamma, inhibited,
                       model.location_net.grid_index(), g.cols["hand"])
-    cfg = StraightConfig(lm, np.ascontiguousarray(points[:, -2:]), planner, grown)
+    cfg = StraightConfig(lm, np.ascontiguousarray(points[:, -2:]), planner, grown, params.slopes == "hinge")
     state = StraightState(np.zeros(len(StraightSlot), np.int64), np.full(n, np.inf), np.zeros(max(nj, 2)),
                           np.full(1, -1, np.int64), np.zeros(STALL_WINDOW), np.zeros((2, nj)), np.ones(nj, np.bool_),
                           np.zeros((nj, 2)), np.zeros(nj), np.zeros(2), np.zeros(nj), np.zeros(nj), np.zeros(1),
-                          np.zeros(n, np.bool_), np.zeros(n, np.bool_))
+                          np.zeros(n, np.bool_), np.zeros(n, np.bool_),
+                          np.zeros((2, nj)))
     return cfg, state
 
 
@@ -348,9 +354,10 @@ def start(q, pts, task, body, cfg, state):
 
 
 @nb.njit(cache=True)
-def _line_location(q, hand, goal, r, jh, lo, hi, J, free, nodes, cmd):
+def _line_location(q, hand, goal, r, jh, lo, hi, step, J, free, nodes, cmd):
     """The resolved-rate hand step toward goal into cmd with the hand Jacobian jh (2, nj),
-    joints frozen at their learned range, the null space pulling toward route node r."""
+    joints frozen at their learned range, the null space pulling toward route node r with
+    what the learned step leaves of each joint (the hand's step is never shrunk for it)."""
     nj = q.shape[0]
     e0 = goal[0] - hand[0]
     e1 = goal[1] - hand[1]
@@ -389,9 +396,23 @@ def _line_location(q, hand, goal, r, jh, lo, hi, J, free, nodes, cmd):
                 frozen = True
         if not frozen:
             break
+    # cmd = task t + null part; the null part scaled by the largest a in [0, 1] that keeps
+    # every joint within its step (if the task alone exceeds a step, _limit scales it)
+    t0 = (a11 * e0 - a01 * e1) / det
+    t1 = (a00 * e1 - a01 * e0) / det
+    a = 1.0
     for j in range(nj):
         if not free[j]:
             cmd[j] = 0.0
+            continue
+        t = J[0, j] * t0 + J[1, j] * t1
+        n = cmd[j] - t
+        if n != 0.0:
+            a = min(a, max(0.0, (step[j] - (t if n > 0.0 else -t)) / abs(n)))
+    for j in range(nj):
+        if free[j]:
+            t = J[0, j] * t0 + J[1, j] * t1
+            cmd[j] = t + a * (cmd[j] - t)
 
 
 @nb.njit(cache=True, inline="always")
@@ -433,22 +454,40 @@ def _limit(q, cmd, models):
         cmd[j] = min(max(q[j] + cmd[j], lo[j]), hi[j]) - q[j]
 
 
-@nb.njit(cache=True, inline="always")
-def _hand_jacobian(models, c):
-    """Node c's learned hand Jacobian, (2, n_joints)."""
-    hr = models.jac.shape[1] - 2
-    return models.jac[c, hr:hr + 2]
+@nb.njit(cache=True)
+def _hand_jacobian(q, hx, hy, c, cfg, out):
+    """The hand's Jacobian at posture q with the hand at (hx, hy): node c's slopes, or with
+    hinge slopes, the hinges where node c's model puts them at q (joint j about point
+    j - 1, the first about the origin), turning the hand where it is, into out (2, nj)."""
+    m = cfg.models
+    nj = q.shape[0]
+    if not cfg.hinge_at_q:
+        hr = m.jac.shape[1] - 2
+        for j in range(nj):
+            out[0, j] = m.jac[c, hr, j]
+            out[1, j] = m.jac[c, hr + 1, j]
+        return out
+    px = 0.0
+    py = 0.0
+    for j in range(nj):
+        if j > 0:
+            px = local_predict(m, c, q, 2 * (j - 1))
+            py = local_predict(m, c, q, 2 * (j - 1) + 1)
+        out[0, j] = -(hy - py)
+        out[1, j] = hx - px
+    return out
 
 
 @nb.njit(cache=True, inline="always")
-def _line(q, hx, hy, task, jh, r, cfg, state, nodes, cmd):
-    """The line's command from posture q with the hand at (hx, hy) and hand Jacobian jh."""
+def _line(q, hx, hy, task, c, r, cfg, state, nodes, cmd):
+    """The line's command from posture q with the hand at (hx, hy), at node c."""
     if task.goal_kind == GoalKind.LOCATION:
+        jh = _hand_jacobian(q, hx, hy, c, cfg, state.jh)
         hand = state.hand
         hand[0] = hx
         hand[1] = hy
         m = cfg.models
-        _line_location(q, hand, task.goal, r, jh, m.q_lo, m.q_hi, state.jac, state.free, nodes, cmd)
+        _line_location(q, hand, task.goal, r, jh, m.q_lo, m.q_hi, m.step, state.jac, state.free, nodes, cmd)
     else:
         _toward(q, task.goal, cmd)
 
@@ -520,7 +559,7 @@ def line_is_free(q, task, cfg, state, body):
             if mark - d < STALL_PROGRESS:
                 return False
             mark = d
-        _line(qs, hx, hy, task, _hand_jacobian(models, c), r, cfg, state, nodes, cmd)
+        _line(qs, hx, hy, task, c, r, cfg, state, nodes, cmd)
         if _blocked(qs, cmd, c, np.isfinite(state.dist[c]), cfg.rects, models, state.nxt, state.pts,
                     cfg.planner.inhibited, body.index):
             return False
@@ -552,7 +591,7 @@ def command(q, pts, task, body, cfg, state, cmd):
                    body.graph.out_dst)
     pull = s[StraightSlot.BEST] if s[StraightSlot.STALLS] > 0 and s[StraightSlot.BEST] >= 0 else r
     if not s[StraightSlot.ROUTE]:
-        _line(q, pts[h, 0], pts[h, 1], task, _hand_jacobian(cfg.models, c), pull, cfg, state, nodes, cmd)
+        _line(q, pts[h, 0], pts[h, 1], task, c, pull, cfg, state, nodes, cmd)
         if _blocked(q, cmd, c, np.isfinite(dist[c]), cfg.rects, cfg.models, state.nxt, state.pts, cfg.planner.inhibited,
                     body.index):
             s[StraightSlot.ROUTE] = 1
@@ -572,11 +611,11 @@ def command(q, pts, task, body, cfg, state, cmd):
             # at the end of the route (on the goal manifold): the line again
             s[StraightSlot.ROUTE] = 0
             s[StraightSlot.SEEN] = 0
-            _line(q, pts[h, 0], pts[h, 1], task, _hand_jacobian(cfg.models, c), pull, cfg, state, nodes, cmd)
+            _line(q, pts[h, 0], pts[h, 1], task, c, pull, cfg, state, nodes, cmd)
         if _blocked(q, cmd, c, False, cfg.rects, cfg.models, state.nxt, state.pts, cfg.planner.inhibited,
                     body.index):
             # the arm predicted one step along the route meets an obstacle: the line, if that is clear
-            _line(q, pts[h, 0], pts[h, 1], task, _hand_jacobian(cfg.models, c), r, cfg, state, nodes, cmd)
+            _line(q, pts[h, 0], pts[h, 1], task, c, r, cfg, state, nodes, cmd)
             if _blocked(q, cmd, c, False, cfg.rects, cfg.models, state.nxt, state.pts, cfg.planner.inhibited,
                         body.index):
                 return Reason.DEAD_END
