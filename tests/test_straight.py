@@ -130,7 +130,7 @@ def test_a_stall_drops_the_manifold_nodes_near_it_and_plans_again_without_them()
     assert len(seeds) > 3
     nodes = m.posture_net.nodes
     q = nodes[seeds[0]] + 0.01
-    near = np.linalg.norm(nodes[seeds] - q, axis=1) < DROP_RADIUS
+    near = np.linalg.norm(nodes[seeds] - q, axis=1) < DROP_RADIUS * m.params.theta_p
     assert 0 < near.sum() < len(seeds)
     drop_seeds(q, task, su.body, su.cfg, st)
     np.testing.assert_array_equal(np.flatnonzero(st.dropped), np.sort(seeds[near]))

@@ -23,11 +23,14 @@ posture space.
 Control, every step, at the current node c (nearest the sensed posture):
 
 - *line*: a resolved-rate step of at most `HAND_STEP` of the hand straight toward the
-  target: damped least squares with c's learned Jacobian; a joint that would leave its
+  target: damped least squares with the hand's learned Jacobian (with hinge slopes,
+  ReachParams.slopes: the joints where c's model puts them at the current posture,
+  turning the sensed hand; else c's fitted slopes); a joint that would leave its
   learned range is frozen and the step solved again without it (the hand then slides
   along the limit); the arm's redundancy goes to the plan: in the null space of the hand
   task the posture is pulled toward the route node `LOOKAHEAD` hops down the
-  distance field from c. A posture goal moves straight in joint space.
+  distance field from c, with what the learned step leaves each joint after the hand's
+  step. A posture goal moves straight in joint space.
 - *route*: the arm follows the graph's route itself (steps in posture space toward the
   route node) where the line would fail: when the line stalls (the goal not
   `STALL_PROGRESS` nearer in `STALL_WINDOW` steps: a joint limit, the unreachable ring
@@ -36,8 +39,11 @@ Control, every step, at the current node c (nearest the sensed posture):
 - *anticipation* (the paper's "anticipation of action consequences ... for forward
   planning"): the line is first run on the learned forward model instead of the arm
   (`line_is_free`); the movement starts on the line only if that rollout reaches the
-  goal, else on the route, and on the route the rollout is tried again each time the
-  route left has shortened by `RECHECK`, so the line resumes as soon as it is free.
+  goal (or the route is more than `DETOUR` times longer than the straight distance),
+  else on the route, and on the route the rollout is tried again each time the route
+  left has shortened by `RECHECK` below the shortest it was at any check, so the line
+  resumes as soon as it is free, and a rollout that is wrong cannot send the arm back
+  and forth between the line's stall and the route.
 
 The route moves toward a route node that only ever moves down the distance field (it
 cannot chatter between two nodes whose routes point at each other). After a stall the
@@ -78,7 +84,7 @@ from ..simulator import CONTINUE, Reason, at_goal
 __all__ = ["StraightSlot", "StraightConfig", "StraightState", "build", "start", "command", "moved", "CONTROLLER",
            "HAND_STEP", "NULL_GAIN", "LOOKAHEAD", "STALL_WINDOW", "STALL_PROGRESS", "ROLLOUT_STEPS", "MAX_STALLS",
            "DAMPING", "CLEARANCE", "NODE_CLEARANCE", "ROLLOUT_SLACK", "RECHECK", "SEED_WEIGHT",
-           "DROP_RADIUS", "line_is_free", "drop_seeds"]
+           "DETOUR", "DROP_RADIUS", "line_is_free", "drop_seeds"]
 
 HAND_STEP = 0.05
 """Longest hand movement per step on the line (workspace units)."""
@@ -108,8 +114,11 @@ NODE_CLEARANCE = 0.1
 """Obstacles grow by this much when the nodes the controller inhibits are found."""
 SEED_WEIGHT = 6.0
 """A manifold node's distance-field value per unit of its predicted hand's distance to the target."""
-DROP_RADIUS = 0.6
-"""After a stall, manifold nodes within this posture distance (rad) stop being goals for the trial."""
+DETOUR = 4.0
+"""Until the first stall, the line is taken even against anticipation where the route is
+longer than DETOUR times the straight distance (the sparse graph of many joints offers long routes)."""
+DROP_RADIUS = 1.5
+"""After a stall, manifold nodes within this many theta_P (posture distance) stop being goals for the trial."""
 
 
 class StraightSlot(IntEnum):
@@ -147,6 +156,8 @@ class StraightConfig(NamedTuple):
     NODE_CLEARANCE (finer than the mapping's, which knows locations only to theta_L)."""
     rects: np.ndarray
     """Obstacles (n, 4), grown by CLEARANCE."""
+    drop_radius: float
+    """DROP_RADIUS * theta_P."""
     hinge_at_q: bool
     """With hinge slopes (ReachParams.slopes): the line's Jacobian from the hinges where the
     forward model puts them at the current posture, turning the sensed hand."""
@@ -208,7 +219,8 @@ def build(model, params, mode: str, rects=None):
                                  np.ascontiguousarray(node_grown)) if len(rects) else np.zeros(n, np.bool_))
     planner = Planner(MODE_CODES[mode], params.tau, params.xi, params.gamma, inhibited,
                       model.location_net.grid_index(), g.cols["hand"])
-    cfg = StraightConfig(lm, np.ascontiguousarray(points[:, -2:]), planner, grown, params.slopes == "hinge")
+    cfg = StraightConfig(lm, np.ascontiguousarray(points[:, -2:]), planner, grown,
+                         DROP_RADIUS * model.params.theta_p, params.slopes == "hinge")
     state = StraightState(np.zeros(len(StraightSlot), np.int64), np.full(n, np.inf), np.zeros(max(nj, 2)),
                           np.full(1, -1, np.int64), np.zeros(STALL_WINDOW), np.zeros((2, nj)), np.ones(nj, np.bool_),
                           np.zeros((nj, 2)), np.zeros(nj), np.zeros(2), np.zeros(nj), np.zeros(nj), np.zeros(1),
@@ -344,7 +356,7 @@ def start(q, pts, task, body, cfg, state):
     s[StraightSlot.TARGET] = -1
     s[StraightSlot.CHECKED] = c
     state.checked[0] = state.dist[c]
-    if line_is_free(q, task, cfg, state, body):
+    if line_is_free(q, task, cfg, state, body) or state.dist[c] > DETOUR * _goal_distance(q, pts, task):
         s[StraightSlot.ROUTE] = 0
     else:
         # the route, if there is one from here (else the line may still get through)
@@ -584,7 +596,7 @@ def command(q, pts, task, body, cfg, state, cmd):
     if s[StraightSlot.ROUTE] and c != s[StraightSlot.CHECKED] and dist[c] < state.checked[0] - RECHECK:
         s[StraightSlot.CHECKED] = c
         state.checked[0] = dist[c]
-        if line_is_free(q, task, cfg, state, body):
+        if line_is_free(q, task, cfg, state, body) or (s[StraightSlot.STALLS] == 0 and dist[c] > DETOUR * _goal_distance(q, pts, task)):
             s[StraightSlot.ROUTE] = 0
             s[StraightSlot.SEEN] = 0
     r = route_node(c, LOOKAHEAD, task.goal_kind, dist, cfg.node_hand, nodes, body.graph.out_indptr,
@@ -597,7 +609,7 @@ def command(q, pts, task, body, cfg, state, cmd):
             s[StraightSlot.ROUTE] = 1
             s[StraightSlot.TARGET] = -1
             s[StraightSlot.CHECKED] = c
-            state.checked[0] = dist[c]
+            state.checked[0] = min(state.checked[0], dist[c])
     if s[StraightSlot.ROUTE]:
         t = s[StraightSlot.TARGET]
         if t < 0 or dist[r] < dist[t]:
@@ -639,7 +651,7 @@ def moved(q, qp, pts, task, body, cfg, state):
             s[StraightSlot.ROUTE] = 1
             s[StraightSlot.TARGET] = -1
             s[StraightSlot.CHECKED] = c
-            state.checked[0] = state.dist[c]
+            state.checked[0] = min(state.checked[0], state.dist[c])
             s[StraightSlot.STALLS] += 1
             s[StraightSlot.SEEN] = 0
             if task.goal_kind == GoalKind.LOCATION:
@@ -651,7 +663,7 @@ def moved(q, qp, pts, task, body, cfg, state):
 
 @nb.njit(cache=True)
 def drop_seeds(q, task, body, cfg, state):
-    """After a stall: the manifold nodes within DROP_RADIUS of the posture q are no goal for
+    """After a stall: the manifold nodes within DROP_RADIUS theta_P of the posture q are no goal for
     the rest of the trial (the line could not get from their neighbourhood to the target:
     a joint limit, or too few nodes there to show the way), unless they are all that is left,
     and the distance field is planned again without them, so the route leads to the rest of
@@ -665,7 +677,7 @@ def drop_seeds(q, task, body, cfg, state):
             d2 = 0.0
             for j in range(q.shape[0]):
                 d2 += (nodes[p, j] - q[j]) ** 2
-            if d2 < DROP_RADIUS * DROP_RADIUS:
+            if d2 < cfg.drop_radius ** 2:
                 near += 1
             else:
                 rest += 1
@@ -676,7 +688,7 @@ def drop_seeds(q, task, body, cfg, state):
             d2 = 0.0
             for j in range(q.shape[0]):
                 d2 += (nodes[p, j] - q[j]) ** 2
-            if d2 < DROP_RADIUS * DROP_RADIUS:
+            if d2 < cfg.drop_radius ** 2:
                 state.dropped[p] = True
     s = state.slots
     s[StraightSlot.BEST] = distance_field(task, cfg, nodes, body.graph.in_indptr, body.graph.in_src, state.dist,
