@@ -132,7 +132,7 @@ def test_a_stall_drops_the_manifold_nodes_near_it_and_plans_again_without_them()
     q = nodes[seeds[0]] + 0.01
     near = np.linalg.norm(nodes[seeds] - q, axis=1) < DROP_RADIUS * m.params.theta_p
     assert 0 < near.sum() < len(seeds)
-    drop_seeds(q, task, su.body, su.cfg, st)
+    drop_seeds(q, -1, task, su.body, su.cfg, st)
     np.testing.assert_array_equal(np.flatnonzero(st.dropped), np.sort(seeds[near]))
     np.testing.assert_array_equal(np.flatnonzero(st.seeded), np.sort(seeds[~near]))
     want = ref_distance_field(m, goal, GoalKind.LOCATION, su.cfg.planner.inhibited, su.cfg, st.dropped)
@@ -141,7 +141,7 @@ def test_a_stall_drops_the_manifold_nodes_near_it_and_plans_again_without_them()
     # never the last of the manifold: a stall near all that is left drops nothing
     before = st.dist.copy()
     for p in np.flatnonzero(st.seeded):
-        drop_seeds(nodes[p], task, su.body, su.cfg, st)
+        drop_seeds(nodes[p], -1, task, su.body, su.cfg, st)
     assert st.seeded.any() and np.isfinite(st.dist).any()
     # the next start of the same goal plans the whole manifold again
     su.controller.loops.start(nodes[seeds[0]].copy(), m.arm.forward(nodes[seeds[0]]), task, su.body, su.cfg, st)
@@ -246,3 +246,54 @@ def test_the_policy_runs_the_straight_controller():
     obs = np.concatenate([env_like_q, m.arm.hand(env_like_q), target])
     a = pol(obs)
     assert a.shape == (3,) and np.all(np.abs(a) <= 1.0) and np.any(a != 0)
+
+
+@pytest.mark.parametrize("slopes", ["hinge", "fit"])
+def test_the_lines_jacobian_is_the_hinges_where_the_model_puts_them(slopes):
+    from surereach.controllers.straight import _hand_jacobian
+    m = model()
+    su = prepare(m, "STD", (), sr.ReachParams(controller="straight", slopes=slopes))
+    lm = su.cfg.models
+    rng = np.random.default_rng(5)
+    for q in m.arm.random_postures(20, rng):
+        c = int(m.posture_net.nearest(q[None])[0][0])
+        hand = rng.normal(size=2)
+        got = _hand_jacobian(q, hand[0], hand[1], c, su.cfg, np.zeros((2, 3))).copy()
+        if slopes == "fit":
+            want = lm.jac[c, -2:]
+        else:
+            pts = (lm.mean_x[c] + lm.jac[c] @ (q - lm.mean_q[c])).reshape(3, 2)
+            pivots = np.vstack([np.zeros(2), pts[:-1]])
+            r = hand - pivots
+            want = np.vstack([-r[:, 1], r[:, 0]])
+        np.testing.assert_allclose(got, want, atol=1e-12)
+
+
+def test_the_null_space_pull_gets_what_the_step_leaves_and_the_hand_step_is_kept():
+    from surereach.controllers.straight import DAMPING, HAND_STEP, NULL_GAIN, _line_location
+    rng = np.random.default_rng(6)
+    nj = 4
+    nodes = rng.uniform(-1, 1, (3, nj))
+    step = np.full(nj, 0.1)
+    scaled = 0
+    for _ in range(200):
+        q = rng.uniform(-0.5, 0.5, nj)
+        J = rng.normal(scale=0.5, size=(2, nj))
+        hand, goal = rng.normal(size=2), rng.normal(size=2)
+        cmd = np.zeros(nj)
+        _line_location(q, hand, goal, 1, J, np.full(nj, -9.0), np.full(nj, 9.0), step, np.zeros((2, nj)),
+                       np.ones(nj, np.bool_), nodes, cmd)
+        e = goal - hand
+        e *= min(1.0, HAND_STEP / np.linalg.norm(e))
+        A = J @ J.T + DAMPING * np.eye(2)
+        task = J.T @ np.linalg.solve(A, e)
+        z = NULL_GAIN * (nodes[1] - q)
+        null = z - J.T @ np.linalg.solve(A, J @ z)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(null != 0, (step - np.where(null > 0, task, -task)) / np.abs(null), np.inf)
+        a = float(np.clip(room.min(), 0.0, 1.0))
+        scaled += a < 1.0
+        np.testing.assert_allclose(cmd, task + a * null, atol=1e-12)
+        if np.all(np.abs(task) <= step):
+            assert np.all(np.abs(cmd) <= step + 1e-12)
+    assert 20 < scaled < 200        # both cases were seen

@@ -143,6 +143,8 @@ class StraightSlot(IntEnum):
     """The route node being moved toward (-1: none yet). It only ever moves down the
     distance field, so the route cannot chatter between two nodes whose routes point at
     each other."""
+    LAUNCH = 8
+    """The route's end the line last set out from (-1: none)."""
 
 
 class StraightConfig(NamedTuple):
@@ -354,6 +356,7 @@ def start(q, pts, task, body, cfg, state):
     s[StraightSlot.STALLS] = 0
     s[StraightSlot.SEEN] = 0
     s[StraightSlot.TARGET] = -1
+    s[StraightSlot.LAUNCH] = -1
     s[StraightSlot.CHECKED] = c
     state.checked[0] = state.dist[c]
     if line_is_free(q, task, cfg, state, body) or state.dist[c] > DETOUR * _goal_distance(q, pts, task):
@@ -621,6 +624,7 @@ def command(q, pts, task, body, cfg, state, cmd):
             return Reason.DEAD_END
         else:
             # at the end of the route (on the goal manifold): the line again
+            s[StraightSlot.LAUNCH] = c
             s[StraightSlot.ROUTE] = 0
             s[StraightSlot.SEEN] = 0
             _line(q, pts[h, 0], pts[h, 1], task, c, pull, cfg, state, nodes, cmd)
@@ -655,46 +659,49 @@ def moved(q, qp, pts, task, body, cfg, state):
             s[StraightSlot.STALLS] += 1
             s[StraightSlot.SEEN] = 0
             if task.goal_kind == GoalKind.LOCATION:
-                drop_seeds(q, task, body, cfg, state)
+                drop_seeds(q, s[StraightSlot.LAUNCH], task, body, cfg, state)
             return
     w[k % STALL_WINDOW] = d
     s[StraightSlot.SEEN] = k + 1
 
 
 @nb.njit(cache=True)
-def drop_seeds(q, task, body, cfg, state):
-    """After a stall: the manifold nodes within DROP_RADIUS theta_P of the posture q are no goal for
-    the rest of the trial (the line could not get from their neighbourhood to the target:
-    a joint limit, or too few nodes there to show the way), unless they are all that is left,
-    and the distance field is planned again without them, so the route leads to the rest of
-    the manifold. The field then no longer belongs to the goal alone: the next trial plans
-    its own."""
+def drop_seeds(q, launch, task, body, cfg, state):
+    """After a stall: the manifold nodes within DROP_RADIUS theta_P of the posture q, and the
+    route's end `launch` the line last set out from (-1: none), are no goal for the rest
+    of the trial (the line could not get from there to the target: a joint limit, or too
+    few nodes there to show the way), unless they are all that is left, and the distance
+    field is planned again without them, so the route leads to the rest of the manifold.
+    The field then no longer belongs to the goal alone: the next trial plans its own."""
     nodes = body.index.nodes
     near = 0
     rest = 0
     for p in range(nodes.shape[0]):
         if state.seeded[p]:
-            d2 = 0.0
-            for j in range(q.shape[0]):
-                d2 += (nodes[p, j] - q[j]) ** 2
-            if d2 < cfg.drop_radius ** 2:
+            if _drops(p, q, launch, nodes, cfg.drop_radius):
                 near += 1
             else:
                 rest += 1
     if near == 0 or rest == 0:
         return
     for p in range(nodes.shape[0]):
-        if state.seeded[p]:
-            d2 = 0.0
-            for j in range(q.shape[0]):
-                d2 += (nodes[p, j] - q[j]) ** 2
-            if d2 < cfg.drop_radius ** 2:
-                state.dropped[p] = True
+        if state.seeded[p] and _drops(p, q, launch, nodes, cfg.drop_radius):
+            state.dropped[p] = True
     s = state.slots
     s[StraightSlot.BEST] = distance_field(task, cfg, nodes, body.graph.in_indptr, body.graph.in_src, state.dist,
                                           state.seeded, state.dropped)
     s[StraightSlot.PLANNED] = 0
     s[StraightSlot.TARGET] = -1
+
+
+@nb.njit(cache=True, inline="always")
+def _drops(p, q, launch, nodes, radius):
+    if p == launch:
+        return True
+    d2 = 0.0
+    for j in range(q.shape[0]):
+        d2 += (nodes[p, j] - q[j]) ** 2
+    return d2 < radius * radius
 
 
 def _controller():
