@@ -133,7 +133,8 @@ REACH_RANGES = {
 INTEGER_FIELDS = {"max_weights", "extra_transitions", "max_edge_steps", "step_cap", "approach_steps"}
 LEARNING_CHOICES = {"decay_count": ("trace", "updates"), "location_activity": ("winner", "trace")}
 REACH_CHOICES = {"stop_rule": ("global", "local"), "transition": ("distance", "nnem"), "motor": ("code", "node"),
-                 "obstacle_rule": ("points", "segments"), "controller": ("graph", "approach")}
+                 "obstacle_rule": ("points", "segments"), "controller": ("graph", "approach"),
+                 "slopes": ("hinge", "fit")}
 WRONG_TYPES = (True, False, "0.1", None, NAN, INF, -INF, [0.1])
 
 

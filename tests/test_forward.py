@@ -126,3 +126,22 @@ def test_a_format_1_file_loads_without_a_forward_model_and_learning_fills_it():
         m.reach([0.0, 0.0, 0.0], [0.5, 0.5], params=sr.ReachParams(controller="straight"))
     m.learn_more(2000)
     assert not m.forward.empty and m.forward.count.sum() == 2000
+
+
+def test_with_few_samples_per_node_hinge_slopes_beat_the_fit():
+    """7 joints: a few samples per node are too few to fit 14 slopes; the mean points are enough."""
+    arm = sr.PlanarArm(lengths=[0.25] * 7, joint_limits=[(-2.0, 2.0)] * 7)
+    m = sr.learn(arm, steps=20_000, params=sr.LearningParams(theta_p=0.61), seed=0, progress=False)
+    fm = m.forward
+    n = m.posture_net.n_nodes
+    assert np.median(fm.count[:n]) < 15
+    known = fm.count[:n] > 0
+    q = fm.mean_q[:n][known]
+    eps = 1e-6
+    truth = np.stack([(arm.hand(q + eps * e) - arm.hand(q - eps * e)) / (2 * eps) for e in np.eye(7)], axis=-1)
+
+    def error(slopes):
+        jac = fm.local_models(slopes).jac[known][:, -2:]
+        return np.median(np.linalg.norm(jac - truth, axis=(1, 2)) / np.linalg.norm(truth, axis=(1, 2)))
+
+    assert error("hinge") < 0.1 < 0.5 < error("fit")

@@ -138,6 +138,11 @@ def test_a_stall_drops_the_manifold_nodes_near_it_and_plans_again_without_them()
     want = ref_distance_field(m, goal, GoalKind.LOCATION, su.cfg.planner.inhibited, su.cfg, st.dropped)
     np.testing.assert_allclose(st.dist, want, rtol=1e-12)
     assert st.slots[StraightSlot.PLANNED] == 0      # the next trial plans its own field
+    # the route's end the line set out from is dropped wherever the stall was
+    far = np.full(3, 50.0)
+    launch = int(np.flatnonzero(st.seeded)[0])
+    drop_seeds(far, launch, task, su.body, su.cfg, st)
+    assert st.dropped[launch] and not st.seeded[launch] and st.dropped.sum() == near.sum() + 1
     # never the last of the manifold: a stall near all that is left drops nothing
     before = st.dist.copy()
     for p in np.flatnonzero(st.seeded):
