@@ -6,7 +6,9 @@ last arm point; no other point) and, of the body model, the posture graph, the
 mapping, and the learned forward model (`surereach.forward`: per posture node a local
 linear model of the arm's points, the joint ranges and the largest step babbling
 showed). They never read the arm's segment lengths, its analytic kinematics or
-Jacobian, its limits or its step size: the simulator's plant alone does.
+Jacobian, its limits or its step size: the simulator's plant alone does. With hinge slopes
+(ReachParams.slopes, the default) it assumes what kind of body it has, a planar chain of
+revolute joints with the shoulder at the origin of hand space, and learns where the joints are.
 
 Plan (once per goal): the goal manifold is activated as the paper's mode says (Eq. 1,
 Table 1: STD/NNEM above tau, 1ACT the strongest, ALLACT all connected; a posture goal
