@@ -302,3 +302,29 @@ def test_the_null_space_pull_gets_what_the_step_leaves_and_the_hand_step_is_kept
         if np.all(np.abs(task) <= step):
             assert np.all(np.abs(cmd) <= step + 1e-12)
     assert 20 < scaled < 200        # both cases were seen
+
+
+def test_the_line_is_taken_against_anticipation_only_where_the_route_is_a_long_detour():
+    from surereach.controllers.straight import DETOUR, line_is_free
+    m = model()
+    su = prepare(m, "STD", (), STRAIGHT)
+    starts, goal_postures = sr.start_goal_set(m.arm, 2)
+    st = su.state
+    for i in range(702):     # a trial whose anticipated line fails, on a near route
+        goal = m.arm.hand(goal_postures[i])
+        act = np.zeros(m.posture_net.n_nodes)
+        goal_node, _ = plan(goal, int(GoalKind.LOCATION), su.planner, su.body.graph, su.body.index, act)
+        task = Task(goal, int(GoalKind.LOCATION), goal_node, 0.2, act, su.planner.inhibited)
+        q = starts[i].copy()
+        pts = m.arm.forward(q)
+        su.controller.loops.start(q, pts, task, su.body, su.cfg, st)
+        c = st.slots[StraightSlot.CUR]
+        if not line_is_free(q, task, su.cfg, st, su.body) and np.isfinite(st.dist[c]):
+            break
+    assert st.slots[StraightSlot.ROUTE] == 1
+    # the same goal again (its field is kept) with every route DETOUR times longer than now
+    straight = np.hypot(*(pts[-1] - goal))
+    assert st.dist[c] <= DETOUR * straight
+    st.dist[:] *= 1.01 * DETOUR * straight / st.dist[c]
+    su.controller.loops.start(q, pts, task, su.body, su.cfg, st)
+    assert st.slots[StraightSlot.ROUTE] == 0
