@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from .errors import SurereachError
+from .forward import SLOPES
 from .validation import Interval, Options
 
 __all__ = ["LearningParams", "ReachParams", "SurereachError", "MODES"]
@@ -199,7 +200,7 @@ class ReachParams(_Params):
     """Which controller reaches (surereach.controllers): "graph", the paper's (Sec. 2.2);
     "graph" with approach_steps > 0 runs "approach", the graph controller with the final
     approach phase. Controllers registered later are accepted too."""
-    slopes: str = param("hinge", Options(("hinge", "fit")))
+    slopes: str = param("hinge", Options(SLOPES))
     """Ours, the straight controller's: the learned forward model's slopes (surereach.forward.SLOPES),
     "hinge" (the learned arm points as a chain of hinges) or "fit" (each node's least-squares fit)."""
 
