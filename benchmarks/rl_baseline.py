@@ -32,7 +32,7 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -61,9 +61,23 @@ class Config:
     sac_train_freq: int = 1
     """SAC takes one gradient step every this many environment steps (SB3's default 1).
     The interaction budget stays the same; a larger value only saves compute."""
+    tolerances: list = field(default_factory=lambda: [0.2])
+    """Tolerances the trained agents are evaluated at (the first is also the training one)."""
+    sets: int = 1
+    """Draws of the 702 trials evaluated, trial seeds trial_seed .. trial_seed + sets - 1."""
+    trial_seed: int | None = None
+    """Seed of the first trial set (default: seed; benchmarks/straight_report.py uses 10 * seed)."""
     threads: int = 1
     """torch threads. One: with two, on this 2-core machine, a small network's update took
     about 20x longer (the threads fight each other and whatever else runs)."""
+
+
+def save_paths(path, r, starts, targets):
+    """The hand paths of one evaluation (float32, flat with offsets), for the comparison figure."""
+    lengths = np.array([len(h) for h in r["hands"]])
+    np.savez_compressed(path, starts=starts.astype(np.float32), targets=targets.astype(np.float32),
+                        hands=np.concatenate(r["hands"]).astype(np.float32),
+                        offsets=np.concatenate([[0], np.cumsum(lengths)]), success=r["success"])
 
 
 def trial_set(arm, seed):
@@ -89,6 +103,7 @@ def run_trials(act, arm, starts, targets, cfg: Config, seed: int) -> dict:
     steps = np.zeros(n, np.int64)
     success = np.zeros(n, bool)
     final = straight.copy()
+    hands = [[h.copy()] for h in hand]
     live = np.ones(n, bool)
     while live.any():
         idx = np.flatnonzero(live)
@@ -98,13 +113,15 @@ def run_trials(act, arm, starts, targets, cfg: Config, seed: int) -> dict:
             h = arm.hand(envs[i].posture)
             path[i] += np.linalg.norm(h - hand[i])
             hand[i] = h
+            hands[i].append(h)
             obs[i] = o
             steps[i] += 1
             final[i] = info["distance"]
             if terminated or truncated:
                 live[i] = False
                 success[i] = info["is_success"]
-    return {"success": success, "steps": steps, "path": path, "straight": straight, "final": final}
+    return {"success": success, "steps": steps, "path": path, "straight": straight, "final": final,
+            "hands": [np.array(h) for h in hands]}
 
 
 def run_policy_trials(policy, arm, starts, targets, cfg: Config, seed: int) -> dict:
@@ -185,24 +202,33 @@ def main(argv=None) -> int:
     ap.add_argument("--eval-steps", type=int, default=Config.eval_steps)
     ap.add_argument("--sac-train-freq", type=int, default=Config.sac_train_freq,
                     help="SAC: one gradient step every N environment steps (default 1, SB3's)")
+    ap.add_argument("--tolerances", type=float, nargs="+", default=[0.2],
+                    help="evaluate at each (the first also trains; default 0.2)")
+    ap.add_argument("--sets", type=int, default=1, help="trial sets evaluated (default 1)")
+    ap.add_argument("--trial-seed", type=int, default=None,
+                    help="seed of the first trial set (default: --seed)")
     ap.add_argument("--save", metavar="DIR", help="save each trained agent (SB3 .zip) into DIR")
+    ap.add_argument("--paths", metavar="DIR", help="save each agent's hand paths on the first trial "
+                    "set at the first tolerance (.npz) into DIR")
     ap.add_argument("--out", default=None, help="write the results as JSON here")
     a = ap.parse_args(argv)
     cfg = Config(algos=[x for x in (a.algo or ["sac"]) if x != "none"], timesteps=a.timesteps, seed=a.seed, train_episode=a.train_episode,
-                 eval_steps=a.eval_steps, sac_train_freq=a.sac_train_freq)
+                 eval_steps=a.eval_steps, sac_train_freq=a.sac_train_freq,
+                 tolerances=a.tolerances, sets=a.sets, trial_seed=a.trial_seed, tolerance=a.tolerances[0])
 
     import surereach as sr
     from bench_core import machine
     from surereach.params import ReachParams
 
     arm = sr.PlanarArm()
-    starts, targets = trial_set(arm, cfg.seed)
+    trial_seed = cfg.seed if cfg.trial_seed is None else cfg.trial_seed
+    starts, targets = trial_set(arm, trial_seed)
     results = {"config": asdict(cfg), "machine": machine()}
 
     t0 = time.perf_counter()
     model = sr.learn(arm, steps=cfg.timesteps, seed=cfg.seed, progress=False)
     learn_s = time.perf_counter() - t0
-    ev = sr.evaluate(model, "STD", seed=cfg.seed, params=ReachParams(tolerance=cfg.tolerance))
+    ev = sr.evaluate(model, "STD", seed=trial_seed, params=ReachParams(tolerance=cfg.tolerance))
     results["body_model"] = {"reached": ev["reached"], "of": 702, "qop": ev["qop"], "mean_steps": ev["mean_steps"],
                              "median_steps": ev["median_steps"], "mean_final_distance": ev["mean_final_distance"],
                              "learn_seconds": learn_s,
@@ -213,7 +239,7 @@ def main(argv=None) -> int:
 
     if hasattr(model, "policy"):
         t0 = time.perf_counter()
-        s = summarise(run_policy_trials(model.policy(mode="STD"), arm, starts, targets, cfg, cfg.seed),
+        s = summarise(run_policy_trials(model.policy(mode="STD"), arm, starts, targets, cfg, trial_seed),
                       cfg.train_episode)
         s["eval_seconds"] = time.perf_counter() - t0
         results["body_model_policy"] = s
@@ -224,18 +250,32 @@ def main(argv=None) -> int:
     for algo in cfg.algos:
         import torch
         agent, info = train(algo, cfg, arm)
-        t0 = time.perf_counter()
-        with torch.no_grad():
-            r = run_trials(lambda o: agent.predict(o, deterministic=True)[0], arm, starts, targets, cfg, cfg.seed)
-        s = summarise(r, cfg.train_episode)
         if a.save:
             agent.save(Path(a.save) / f"{algo}_{cfg.timesteps}_seed{cfg.seed}.zip")
-        s.update(info, eval_seconds=time.perf_counter() - t0)
-        results[algo] = s
-        print(f"{algo.upper()} ({cfg.timesteps:,} env steps, {info['train_seconds']:.0f} s, "
-              f"{info['train_episodes']} episodes): {s['reached']}/702 reached, QoP {s['qop']:.2f}, "
-              f"mean steps {s['mean_steps']:.1f}, mean final distance {s['mean_final_distance']:.3f}; "
-              f"{s[f'reached_within_{cfg.train_episode}']} within {cfg.train_episode} steps", flush=True)
+        results[algo] = dict(info)
+        for tol in cfg.tolerances:
+            runs = []
+            t0 = time.perf_counter()
+            for k in range(cfg.sets):
+                st, tg = trial_set(arm, trial_seed + k)
+                with torch.no_grad():
+                    r = run_trials(lambda o: agent.predict(o, deterministic=True)[0], arm, st, tg,
+                                   replace(cfg, tolerance=tol), trial_seed + k)
+                if a.paths and k == 0 and tol == cfg.tolerances[0]:
+                    save_paths(Path(a.paths) / f"{algo}_{cfg.timesteps}_seed{cfg.seed}_paths.npz", r, st, tg)
+                runs.append(summarise(r, cfg.train_episode))
+            s = {key: float(np.mean([x[key] for x in runs])) for key in runs[0]}
+            s["per_set_reached"] = [x["reached"] for x in runs]
+            s["eval_seconds"] = time.perf_counter() - t0
+            results[algo] = {**results[algo], **s} if tol == cfg.tolerances[0] else results[algo]
+            results[algo].setdefault("by_tolerance", {})[str(tol)] = s
+            print(f"{algo.upper()} ({cfg.timesteps:,} env steps, {info['train_seconds']:.0f} s, "
+                  f"{info['train_episodes']} episodes), tolerance {tol}: {s['reached']:.1f}/702 reached, "
+                  f"QoP {s['qop']:.3f}, mean steps {s['mean_steps']:.1f}, mean final distance "
+                  f"{s['mean_final_distance']:.3f}; {s[f'reached_within_{cfg.train_episode}']:.1f} within "
+                  f"{cfg.train_episode} steps", flush=True)
+        if a.out:  # nothing lost if a later agent fails
+            Path(a.out).write_text(json.dumps(results, indent=2))
 
     if a.out:
         Path(a.out).write_text(json.dumps(results, indent=2))
