@@ -778,6 +778,9 @@ def test_run_experiment_bad_workers(tmp_path):
     (["sweep", "--param", "theta_p", "--values", "nan"], ("theta_p must be finite",)),
     (["table1", "--param", "alpha"], ("--param and --values belong to `surereach experiment sweep`",)),
     (["large", "--checkpoints", "0"], ("checkpoints", "0")),
+    (["table1", "--controller", "nope"], ("controller must be one of", "'nope'")),
+    (["obstacles", "--tolerance", "-1"], ("tolerance", "-1")),
+    (["calibrate", "--controller", "straight"], ("--controller", "calibration", "other experiments")),
     (["table1", "--runs", "1", "--workers", "0"], ("workers must be a positive integer", "0")),
 ], ids=lambda v: " ".join(v) if isinstance(v, list) else None)
 def test_cli_bad_experiment_settings(tmp_path, capsys, argv, fragments):

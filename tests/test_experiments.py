@@ -14,6 +14,7 @@ import surereach as sr
 from surereach.experiments import (EXPERIMENTS, Large, Obstacles, ResultStore, Sweep, Table1, report,
                                    run_experiment, run_task)
 from surereach.experiments.runner import pending
+from surereach.params import ReachParams
 
 TINY = dict(runs=4, sets=1, steps=8_000)
 
@@ -238,6 +239,17 @@ def test_cli_experiment_and_report(tmp_path, capsys):
     assert (tmp_path / "again" / "table1.md").read_text() == (out / "table1.md").read_text()
     assert main(["experiment", "table1", "--param", "alpha", "--db", str(db)]) == 2
     assert "--param" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["table1", "sweep", "obstacles", "large"])
+def test_cli_experiment_reaching_options_reach_every_run(name):
+    from surereach.cli import _experiment_from_args, build_parser
+    args = build_parser().parse_args(["experiment", name, "--controller", "straight", "--tolerance", "0.1"])
+    for task in _experiment_from_args(args).tasks():
+        reach = ReachParams.from_dict(task.config["reach"])
+        assert (reach.controller, reach.tolerance, reach.tau) == ("straight", 0.1, ReachParams().tau)
+    plain = _experiment_from_args(build_parser().parse_args(["experiment", name]))
+    assert plain.reach == ReachParams()
 
 
 def test_pending_registers_every_configuration(tmp_path):

@@ -251,7 +251,15 @@ def _experiment_from_args(args):
         raise SurereachError("--param and --values belong to `surereach experiment sweep`")
     if args.name == "large" and args.checkpoints is not None:
         kw["checkpoints"] = args.checkpoints
+    if _reach_options_given(args):
+        kw["reach"] = _reach_params(args)
     return cls(**kw)
+
+
+def _reach_options_given(args) -> list[str]:
+    from .params import ReachParams
+    return ["--" + f.name.replace("_", "-") for f in dataclasses.fields(ReachParams)
+            if getattr(args, f"ReachParams.{f.name}") is not None]
 
 
 def _check_dir(path) -> Path:
@@ -280,6 +288,9 @@ def _calibration_from_args(args):
     from .experiments.calibrate import Calibration
     if args.param or args.values or args.checkpoints is not None:
         raise SurereachError("--param, --values and --checkpoints do not belong to `surereach experiment calibrate`")
+    if _reach_options_given(args):
+        raise SurereachError(f"{', '.join(_reach_options_given(args))}: the calibration evaluates the paper's "
+                             "reaching parameters; reaching options belong to the other experiments")
     names = {"trials": "trials", "batch": "batch", "runs": "fit_runs", "sets": "fit_sets", "steps": "steps",
              "seed": "seed", "validate": "validate", "sensitivity": "sensitivity"}
     return Calibration(**{field: getattr(args, a) for a, field in names.items() if getattr(args, a) is not None})
@@ -450,6 +461,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sensitivity", type=int, help="calibrate: values per unknown around the best (default 5; 0: none)")
     p.add_argument("--db", default="surereach-results.db", help="SQLite results database (default surereach-results.db)")
     p.add_argument("--out", default="surereach-results", help="directory for tables and figures")
+    _add_dataclass_options(p, ReachParams, "reaching parameters of every evaluation (ReachParams; not for "
+                           "calibrate), e.g. --controller straight")
     p.add_argument("--workers", type=int, default=None, help="local Dask workers (default: one per core)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="use the Dask cluster at tcp://host:port")
     p.add_argument("--serial", action="store_true", help="run in this process, without Dask")
