@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 import reference as ref
 from surereach import TGNG, PlanarArm, SurereachError
 from surereach.babbling import Babbler
+from surereach.nearest import LEAF_SIZE, MAX_DEPTH, TREE_MIN_DIM
 
 
 def babbling_data(n_joints=3, steps=3000, seed=0):
@@ -71,25 +72,28 @@ def test_other_dimensions_equal_reference(n_joints, theta):
     assert_same_network(net, r["net"], w, r["winners"])
 
 
-def test_coarsened_grid_equals_reference():
-    # A tiny threshold in 5 dimensions: the grid's cells are coarser than theta.
+def test_many_nodes_in_five_dimensions_equal_reference():
+    # A tiny threshold in 5 dimensions: thousands of nodes, a deep box tree.
     rng = np.random.default_rng(0)
     X = np.clip(np.cumsum(rng.normal(0, 0.03, (2500, 5)), axis=0), -1, 1)
     net = TGNG(5, 0.02, 0.3, [(-1, 1)] * 5, 2)
-    assert net._cell > 0.02
     M = rng.normal(size=(2500, 2))
     w = net.partial_fit(X, M)
     r = ref.tgng_fit(X, M, 0.02, 0.3)
     assert_same_network(net, r["net"], w, r["winners"])
 
 
-def test_chunked_fit_equals_whole_fit():
-    arm, P, C = babbling_data(3, 3000, seed=4)
-    whole = TGNG(3, 0.4, 0.075, arm.joint_limits, 3)
+@pytest.mark.parametrize("n_joints", [3, 7])
+def test_chunked_fit_equals_whole_fit(n_joints):
+    # capacity 16: nodes, edges and (7 joints) the box tree grow many times on the way
+    arm, P, C = babbling_data(n_joints, 3000, seed=4)
+    theta = 0.4 * math.sqrt(n_joints / 3)
+    whole = TGNG(n_joints, theta, 0.075, arm.joint_limits, n_joints)
     w_whole = whole.partial_fit(P, C)
-    parts = TGNG(3, 0.4, 0.075, arm.joint_limits, 3, capacity=16)
+    parts = TGNG(n_joints, theta, 0.075, arm.joint_limits, n_joints, capacity=16)
     w_parts = np.concatenate([parts.partial_fit(P[a:b], C[a:b]) for a, b in
                               [(0, 1), (1, 700), (700, 701), (701, 3000)]])
+    assert whole.n_nodes > 100
     assert np.array_equal(w_whole, w_parts)
     for k, v in whole.to_arrays().items():
         assert np.array_equal(v, parts.to_arrays()[k]), k
@@ -203,10 +207,10 @@ def test_inserted_nodes_are_farther_than_theta_from_older_nodes(case):
 
 @st.composite
 def point_sets(draw):
-    dim = draw(st.integers(1, 5))
+    dim = draw(st.integers(1, 10))
     theta = draw(st.floats(0.3 if dim >= 4 else 0.05, 1.5))
     seed = draw(st.integers(0, 2**32 - 1))
-    n = draw(st.integers(1, 60))
+    n = draw(st.integers(1, 60 if dim < TREE_MIN_DIM else 400))
     rng = np.random.default_rng(seed)
     lo = rng.uniform(-2, 0, dim)
     hi = lo + rng.uniform(0.5, 3, dim)
@@ -219,7 +223,8 @@ def point_sets(draw):
 
 
 @given(point_sets())
-def test_grid_nearest_equals_brute_force(case):
+def test_nearest_equals_brute_force(case):
+    """Grid (up to 3 dimensions) and box tree (4 to 10) alike."""
     dim, theta, bounds, N, rng = case
     net = TGNG.from_arrays({"nodes": N, "src": np.zeros(0, int), "dst": np.zeros(0, int),
                             "code": np.zeros((0, 1)), "count": np.zeros(0, int), "prev": np.array(-1)},
@@ -237,6 +242,49 @@ def test_grid_nearest_equals_brute_force(case):
         j, d2 = ref.nearest(N, q)
         assert i == j
         assert d == math.sqrt(d2)
+
+
+def check_box_tree(net):
+    """Every node is in exactly one leaf, inside the box of that leaf and of each tree node
+    above it; inner tree nodes hold no nodes; leaves past LEAF_SIZE nodes only where the
+    tree had no room to split them."""
+    tree, nodes = net._tree, net.nodes
+    size = int(tree.size[0])
+    seen = np.zeros(net.n_nodes, int)
+    for t in range(size):
+        members = []
+        j = tree.head[t]
+        while j >= 0:
+            members.append(j)
+            j = tree.next[j]
+        assert len(members) == tree.count[t]
+        if tree.child[t, 0] >= 0:
+            assert not members
+            for c in tree.child[t]:
+                assert tree.parent[c] == t and tree.depth[c] == tree.depth[t] + 1
+            continue
+        assert len(members) <= LEAF_SIZE or tree.depth[t] == MAX_DEPTH
+        for j in members:
+            assert tree.leaf[j] == t
+            seen[j] += 1
+            a = t
+            while a >= 0:
+                assert np.all(tree.lo[a] <= nodes[j]) and np.all(nodes[j] <= tree.hi[a]), (j, a)
+                a = tree.parent[a]
+    assert np.all(seen == 1)
+
+
+@given(st.integers(TREE_MIN_DIM, 10), st.integers(0, 2**32 - 1), st.floats(0.05, 0.6), st.floats(0.0, 1.0))
+def test_box_tree_holds_every_node_while_learning(dim, seed, theta, eps):
+    rng = np.random.default_rng(seed)
+    X = np.clip(np.cumsum(rng.normal(0, 0.1, (600, dim)), axis=0), -1, 1)
+    net = TGNG(dim, theta, eps, [(-1, 1)] * dim, 1, capacity=16)
+    w = net.partial_fit(X[:300])
+    check_box_tree(net)
+    w = np.concatenate([w, net.partial_fit(X[300:])])
+    check_box_tree(net)
+    r = ref.tgng_fit(X, np.zeros((len(X), 1)), theta, eps)
+    assert np.array_equal(w, r["winners"])
 
 
 def test_grid_nearest_on_a_learned_network_with_far_queries(rng):

@@ -111,9 +111,9 @@ def prepare(model, mode: str = "STD", obstacles=(), params: ReachParams | None =
     rects = obstacles_array(obstacles)
     g = model.planning_graph()
     inhibited = obstacle_inhibition(model, g, rects, params.tau, params.obstacle_margin, params.obstacle_rule)
-    index = model.posture_net.grid_index()
+    index = model.posture_net.node_index()
     planner = Planner(MODE_CODES[mode], params.tau, params.xi, params.gamma, inhibited,
-                      model.location_net.grid_index(), g.cols["hand"])
+                      model.location_net.node_index(), g.cols["hand"])
     ctrl = controllers.get(controller_name(params))
     cfg, state = ctrl.build(model, params, mode, rects)
     return Setup(mode, params, rects, ctrl, planner, Body(g.arrays, index, model.arm.spec()), cfg, state)

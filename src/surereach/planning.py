@@ -27,7 +27,7 @@ import numba as nb
 import numpy as np
 
 from .arm import arm_hits, obstacles_array
-from .nearest import GridIndex, index_nearest
+from .nearest import NodeIndex, index_nearest
 
 __all__ = ["PlanningGraph", "PostureGraph", "MappingColumns", "Planner", "GoalKind", "Activation", "plan",
            "propagate", "activate_location", "obstacle_inhibition", "heap_push", "heap_pop", "predicted_hits"]
@@ -101,7 +101,7 @@ class Planner(NamedTuple):
     gamma: float
     inhibited: np.ndarray
     """Posture nodes obstacles inhibit (n_nodes,) bool."""
-    hand_index: GridIndex
+    hand_index: NodeIndex
     """The hand location network's nodes and nearest-node grid."""
     cols: MappingColumns
     """The hand mapping by location node."""
@@ -246,7 +246,7 @@ def _propagate_dijkstra(a_ext, inhibited, in_indptr, in_src, gamma, act):
 @nb.njit(cache=True)
 def plan(goal, goal_kind, planner, graph, index, act):
     """Goal activation and propagation for one goal over the posture graph (a
-    PostureGraph, its nodes' GridIndex) into act. Returns (goal_node, fallback): the goal
+    PostureGraph, its nodes' NodeIndex) into act. Returns (goal_node, fallback): the goal
     node of a posture goal (-1 for a location goal), and whether STD fell back."""
     a_ext = np.zeros(act.shape[0])
     fallback = False

@@ -33,7 +33,7 @@ from numba.extending import overload
 
 from .arm import ArmSpec, arm_hits, arm_step, forward_one, standard_normal
 from .planning import GoalKind, PostureGraph, plan
-from .nearest import GridIndex
+from .nearest import NodeIndex
 
 __all__ = ["Reason", "REASONS", "CONTINUE", "Task", "Body", "Loops", "loops", "reach_trial", "run_trials",
            "trajectory_metrics", "plant_move", "start_kernel", "command_kernel", "moved_kernel"]
@@ -81,7 +81,7 @@ class Body(NamedTuple):
     """What a controller reads of the learned body model and the arm."""
 
     graph: PostureGraph
-    index: GridIndex
+    index: NodeIndex
     """The posture network's nodes and nearest-node grid."""
     arm: ArmSpec
 

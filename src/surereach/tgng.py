@@ -6,7 +6,7 @@ the current one (temporal succession); the edge stores the running mean of the m
 command executed when the transition happened and how often it happened. The edge's
 distance is the distance between its two nodes (`edge_lengths`), derived, not stored.
 
-Nearest-node search is the grid index of nearest.py.
+Nearest-node search is nearest.py's: its grid up to three dimensions, its box tree beyond.
 
 Edges are directed (v -> w means the arm moved from v's region into w's); the edge
 lists per node are singly linked lists through `out_head` / `out_next`.
@@ -20,7 +20,8 @@ import numba as nb
 import numpy as np
 
 from .errors import SurereachError
-from .nearest import MAX_GRID_CELLS, GridIndex, cell_of, grid_nearest, grid_push, grid_remove, nearest_many
+from .nearest import (MAX_GRID_CELLS, TREE_MIN_DIM, NodeIndex, cell_of, grid_nearest, grid_push, grid_remove,
+                      grown_tree, nearest_many, new_tree, tree_insert, tree_move, tree_nearest)
 from .validation import Interval, check_int
 
 __all__ = ["TGNG"]
@@ -42,23 +43,30 @@ def find_edge(v, w, dst, out_head, out_next):
 
 @nb.njit(cache=True)
 def tgng_fit(X, M, nodes, src, dst, code, count, out_head, out_next,
-             cell_head, node_next, node_cell, state, lo, cell, shape, strides,
+             cell_head, node_next, node_cell, state, lo, cell, shape, strides, tree,
              theta, eps, winners):
     """Learn from inputs X (T, dim) with motor commands M (T, motor_dim).
 
     Writes each step's winner into winners and returns how many inputs were consumed:
-    fewer than T when node or edge capacity ran out (the caller grows and resumes).
+    fewer than T when node, edge or tree capacity ran out (the caller grows and resumes).
+    `tree` is the network's box tree, or a placeholder of capacity 0 where the grid is used.
     """
     theta2 = theta * theta
     dim = X.shape[1]
+    use_tree = tree.lo.shape[0] > 0
     for t in range(X.shape[0]):
         n = state[N_NODES]
         if n >= nodes.shape[0] or state[N_EDGES] >= src.shape[0]:
             return t
+        if use_tree and tree.size[0] + 2 > tree.lo.shape[0]:
+            return t
         x = X[t]
         w = -1
         if n > 0:
-            w, d2 = grid_nearest(x, nodes[:n], cell_head, node_next, lo, cell, shape, strides, theta2)
+            if use_tree:
+                w, d2 = tree_nearest(x, nodes[:n], tree, state[PREV], theta2)
+            else:
+                w, d2 = grid_nearest(x, nodes[:n], cell_head, node_next, lo, cell, shape, strides, theta2)
             if d2 > theta2:
                 w = -1
         if w < 0:
@@ -66,15 +74,21 @@ def tgng_fit(X, M, nodes, src, dst, code, count, out_head, out_next,
             for i in range(dim):
                 nodes[w, i] = x[i]
             out_head[w] = -1
-            grid_push(w, cell_of(x, lo, cell, shape, strides), cell_head, node_next, node_cell)
+            if use_tree:
+                tree_insert(w, nodes, tree)
+            else:
+                grid_push(w, cell_of(x, lo, cell, shape, strides), cell_head, node_next, node_cell)
             state[N_NODES] = n + 1
         else:
             for i in range(dim):
                 nodes[w, i] += eps * (x[i] - nodes[w, i])
-            flat = cell_of(nodes[w], lo, cell, shape, strides)
-            if flat != node_cell[w]:
-                grid_remove(w, cell_head, node_next, node_cell)
-                grid_push(w, flat, cell_head, node_next, node_cell)
+            if use_tree:
+                tree_move(w, nodes, tree)
+            else:
+                flat = cell_of(nodes[w], lo, cell, shape, strides)
+                if flat != node_cell[w]:
+                    grid_remove(w, cell_head, node_next, node_cell)
+                    grid_push(w, flat, cell_head, node_next, node_cell)
         v = state[PREV]
         if v >= 0 and v != w:
             e = find_edge(v, w, dst, out_head, out_next)
@@ -126,6 +140,9 @@ class TGNG:
         self.bounds = b
         span = b[:, 1] - b[:, 0]
         cell = self.theta
+        self._use_tree = self.dim >= TREE_MIN_DIM
+        if self._use_tree:      # the grid is one unused cell
+            cell = float(np.max(span)) * 2.0
         # Keep the grid small: coarser cells for high dimensions or tiny thresholds.
         while np.prod(np.ceil(span / cell + 1e-9) + 1, dtype=np.float64) > MAX_GRID_CELLS:
             cell *= 1.25
@@ -149,6 +166,12 @@ class TGNG:
         self._code = np.zeros((cap_e, self.motor_dim))
         self._count = np.zeros(cap_e, np.int64)
         self._out_next = np.full(cap_e, -1, np.int32)
+        self._tree = new_tree(self.dim, self._tree_capacity(cap_n) if self._use_tree else 0, cap_n)
+
+    @staticmethod
+    def _tree_capacity(cap_n: int) -> int:
+        # leaves split past LEAF_SIZE nodes, so they rarely hold fewer than a quarter of it
+        return max(64, cap_n // 2)
 
     @staticmethod
     def _grown(a: np.ndarray, size: int, fill) -> np.ndarray:
@@ -164,6 +187,10 @@ class TGNG:
             self._node_next = self._grown(self._node_next, n, -1)
             self._node_cell = self._grown(self._node_cell, n, 0)
             self._out_head = self._grown(self._out_head, n, -1)
+            if self._use_tree:
+                self._tree = grown_tree(self._tree, max(self._tree.lo.shape[0], self._tree_capacity(n)), n)
+        if self._use_tree and self._tree.size[0] + 2 > self._tree.lo.shape[0]:
+            self._tree = grown_tree(self._tree, 2 * self._tree.lo.shape[0], n)
         if self.n_edges >= e:
             e *= 2
             self._src = self._grown(self._src, e, 0)
@@ -193,7 +220,7 @@ class TGNG:
             done += tgng_fit(X[done:], M[done:], self._nodes, self._src, self._dst, self._code,
                              self._count, self._out_head, self._out_next, self._cell_head,
                              self._node_next, self._node_cell, self._state, self._lo, self._cell,
-                             self._shape, self._strides, self.theta, self.eps, winners[done:])
+                             self._shape, self._strides, self._tree, self.theta, self.eps, winners[done:])
             if done < X.shape[0]:
                 self._grow()
         return winners
@@ -203,10 +230,10 @@ class TGNG:
         self._state[PREV] = -1
 
     # -- queries -----------------------------------------------------------------------
-    def grid_index(self) -> GridIndex:
-        """The nodes and the nearest-node grid as kernels read them (views, no copies)."""
-        return GridIndex(self._nodes[: self.n_nodes], self._cell_head, self._node_next, self._lo, self._cell,
-                         self._shape, self._strides)
+    def node_index(self) -> NodeIndex:
+        """The nodes and their nearest-node index as kernels read them (views, no copies)."""
+        return NodeIndex(self._nodes[: self.n_nodes], self._cell_head, self._node_next, self._lo, self._cell,
+                         self._shape, self._strides, self._tree)
 
     def nearest(self, X) -> tuple[np.ndarray, np.ndarray]:
         """Nearest node of each query point (..., dim): indices and distances."""
@@ -216,8 +243,7 @@ class TGNG:
         if self.n_nodes == 0:
             raise SurereachError("the network has no nodes yet: learn before querying it")
         flat = np.ascontiguousarray(X.reshape(-1, self.dim))
-        idx, d2 = nearest_many(flat, self._nodes[: self.n_nodes], self._cell_head, self._node_next, self._lo,
-                               self._cell, self._shape, self._strides)
+        idx, d2 = nearest_many(flat, self.node_index())
         return idx.reshape(X.shape[:-1]), np.sqrt(d2).reshape(X.shape[:-1])
 
     @property
@@ -303,16 +329,21 @@ class TGNG:
         net._nodes[:n] = nodes
         net._src[:e], net._dst[:e], net._code[:e], net._count[:e] = src, dst, code, count
         _rebuild(net._nodes, n, net._src, e, net._out_head, net._out_next, net._cell_head,
-                 net._node_next, net._node_cell, net._lo, net._cell, net._shape, net._strides)
+                 net._node_next, net._node_cell, net._lo, net._cell, net._shape, net._strides, net._tree)
         net._state[:] = (n, e, prev)
         return net
 
 
 @nb.njit(cache=True)
-def _rebuild(nodes, n, src, e, out_head, out_next, cell_head, node_next, node_cell, lo, cell, shape, strides):
+def _rebuild(nodes, n, src, e, out_head, out_next, cell_head, node_next, node_cell, lo, cell, shape, strides,
+             tree):
+    use_tree = tree.lo.shape[0] > 0
     for j in range(n):
         out_head[j] = -1
-        grid_push(j, cell_of(nodes[j], lo, cell, shape, strides), cell_head, node_next, node_cell)
+        if use_tree:
+            tree_insert(j, nodes, tree)
+        else:
+            grid_push(j, cell_of(nodes[j], lo, cell, shape, strides), cell_head, node_next, node_cell)
     for k in range(e):
         out_next[k] = out_head[src[k]]
         out_head[src[k]] = k

@@ -222,7 +222,7 @@ def build(model, params, mode: str, rects=None):
     inhibited = (predicted_hits(np.ascontiguousarray(points.reshape(n, -1, 2)), lm.known,
                                  np.ascontiguousarray(node_grown)) if len(rects) else np.zeros(n, np.bool_))
     planner = Planner(MODE_CODES[mode], params.tau, params.xi, params.gamma, inhibited,
-                      model.location_net.grid_index(), g.cols["hand"])
+                      model.location_net.node_index(), g.cols["hand"])
     cfg = StraightConfig(lm, np.ascontiguousarray(points[:, -2:]), planner, grown,
                          DROP_RADIUS * model.params.theta_p, params.slopes == "hinge")
     state = StraightState(np.zeros(len(StraightSlot), np.int64), np.full(n, np.inf), np.zeros(max(nj, 2)),
