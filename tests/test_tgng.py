@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 import reference as ref
 from surereach import TGNG, PlanarArm, SurereachError
 from surereach.babbling import Babbler
-from surereach.nearest import LEAF_SIZE, MAX_DEPTH, TREE_MIN_DIM
+from surereach.nearest import LEAF_SIZE, TREE_MIN_DIM
 
 
 def babbling_data(n_joints=3, steps=3000, seed=0):
@@ -245,33 +245,35 @@ def test_nearest_equals_brute_force(case):
 
 
 def check_box_tree(net):
-    """Every node is in exactly one leaf, inside the box of that leaf and of each tree node
-    above it; inner tree nodes hold no nodes; leaves past LEAF_SIZE nodes only where the
-    tree had no room to split them."""
+    """Every node is in exactly one leaf, its coordinates copied there exactly, inside the
+    box of that leaf and of each tree node above it; inner tree nodes hold no nodes; the
+    recorded depth is the deepest leaf's."""
     tree, nodes = net._tree, net.nodes
     size = int(tree.size[0])
     seen = np.zeros(net.n_nodes, int)
+    deepest = 0
     for t in range(size):
-        members = []
-        j = tree.head[t]
-        while j >= 0:
-            members.append(j)
-            j = tree.next[j]
-        assert len(members) == tree.count[t]
-        if tree.child[t, 0] >= 0:
-            assert not members
-            for c in tree.child[t]:
-                assert tree.parent[c] == t and tree.depth[c] == tree.depth[t] + 1
+        if tree.child[t] >= 0:
+            assert tree.count[t] == 0
+            for c in (tree.child[t], tree.child[t] + 1):
+                assert tree.parent[c] == t
             continue
-        assert len(members) <= LEAF_SIZE or tree.depth[t] == MAX_DEPTH
-        for j in members:
-            assert tree.leaf[j] == t
+        assert 0 <= tree.count[t] <= LEAF_SIZE
+        depth, a = 0, t
+        while tree.parent[a] >= 0:
+            a, depth = tree.parent[a], depth + 1
+        deepest = max(deepest, depth)
+        for k in range(tree.count[t]):
+            j = tree.ids[t, k]
+            assert tree.leaf[j] == t and tree.slot[j] == k
+            assert np.array_equal(tree.pts[t, k], nodes[j])
             seen[j] += 1
             a = t
             while a >= 0:
-                assert np.all(tree.lo[a] <= nodes[j]) and np.all(nodes[j] <= tree.hi[a]), (j, a)
+                assert np.all(tree.box[a, 0] <= nodes[j]) and np.all(nodes[j] <= tree.box[a, 1]), (j, a)
                 a = tree.parent[a]
     assert np.all(seen == 1)
+    assert tree.size[1] == deepest
 
 
 @given(st.integers(TREE_MIN_DIM, 10), st.integers(0, 2**32 - 1), st.floats(0.05, 0.6), st.floats(0.0, 1.0))

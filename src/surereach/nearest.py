@@ -25,8 +25,8 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-__all__ = ["NodeIndex", "BoxTree", "index_nearest", "grid_nearest", "tree_nearest", "nearest_many", "cell_of",
-           "grid_push", "grid_remove", "tree_insert", "tree_move", "new_tree", "MAX_GRID_CELLS", "TREE_MIN_DIM",
+__all__ = ["NodeIndex", "BoxTree", "index_nearest", "index_nearest_from", "grid_nearest", "tree_nearest", "nearest_many", "cell_of",
+           "grid_push", "grid_remove", "tree_insert", "tree_build", "tree_move", "new_tree", "MAX_GRID_CELLS", "TREE_MIN_DIM",
            "LEAF_SIZE"]
 
 MAX_GRID_CELLS = 1 << 21
@@ -38,8 +38,6 @@ TREE_MIN_DIM = 4
 LEAF_SIZE = 32
 """Nodes a box tree leaf holds before it splits."""
 
-MAX_DEPTH = 120
-"""Leaves this deep never split (the query's stack is sized by it)."""
 
 
 @nb.njit(cache=True)
@@ -219,93 +217,95 @@ def grid_remove(j, cell_head, node_next, node_cell):
 
 
 class BoxTree(NamedTuple):
-    """A box tree's arrays (m tree nodes of capacity; the network's node capacity n)."""
+    """A box tree's arrays: m tree nodes of capacity, the network's node capacity n.
 
-    lo: np.ndarray
-    """Lower corner of each tree node's box (m, dim); +inf where the box is empty."""
-    hi: np.ndarray
-    """Upper corner of each box (m, dim); -inf where it is empty."""
+    Tree nodes are allocated in pairs of siblings (children c and c + 1), so a query reads
+    both children's boxes from one stretch of memory; a leaf keeps copies of its nodes'
+    coordinates side by side, so scanning it reads no scattered rows of the network."""
+
+    box: np.ndarray
+    """Each tree node's box (m, 2, dim): lower and upper corner; +inf / -inf where empty."""
     child: np.ndarray
-    """Children of each tree node (m, 2); -1 for a leaf."""
+    """First child of each tree node (m,); the second is child + 1; -1 for a leaf."""
     parent: np.ndarray
     """Parent of each tree node (m,); -1 for the root (tree node 0)."""
     split_dim: np.ndarray
-    """Coordinate an inner tree node splits (m,)."""
+    """Coordinate an inner tree node splits (m,); -1: its first child is full of equal nodes
+    and every later node goes to the second."""
     split_at: np.ndarray
-    """Value it splits at (m,): below goes to child 0, the rest to child 1."""
-    head: np.ndarray
-    """First network node of each leaf (m,); -1: none."""
+    """Value it splits at (m,): below goes to the first child, the rest to the second."""
     count: np.ndarray
-    """Network nodes in each leaf (m,)."""
-    depth: np.ndarray
-    """Depth of each tree node (m,); the root's is 0."""
-    next: np.ndarray
-    """Next network node in the same leaf (n,); -1: none."""
+    """Network nodes in each leaf (m,), at most LEAF_SIZE."""
+    ids: np.ndarray
+    """Network nodes of each leaf (m, LEAF_SIZE)."""
+    pts: np.ndarray
+    """Their coordinates (m, LEAF_SIZE, dim), kept equal to the network's."""
     leaf: np.ndarray
     """Leaf of each network node (n,)."""
+    slot: np.ndarray
+    """Its place in the leaf (n,)."""
     size: np.ndarray
-    """Tree nodes in use (1,)."""
+    """(tree nodes in use, greatest depth) (2,)."""
 
 
 def new_tree(dim: int, capacity: int, node_capacity: int) -> BoxTree:
     """An empty box tree (its root an empty leaf); capacity 0 gives the placeholder that
     grid-indexed networks pass where kernels take a tree."""
-    m = int(capacity)
-    t = BoxTree(np.full((m, dim), np.inf), np.full((m, dim), -np.inf), np.full((m, 2), -1, np.int32),
-                np.full(m, -1, np.int32), np.zeros(m, np.int32), np.zeros(m), np.full(m, -1, np.int32),
-                np.zeros(m, np.int32), np.zeros(m, np.int32), np.full(int(node_capacity), -1, np.int32),
-                np.zeros(int(node_capacity), np.int32), np.array([1 if m else 0], np.int64))
-    return t
+    m, n = int(capacity), int(node_capacity)
+    box = np.empty((m, 2, dim))
+    box[:, 0], box[:, 1] = np.inf, -np.inf
+    return BoxTree(box, np.full(m, -1, np.int32), np.full(m, -1, np.int32), np.zeros(m, np.int32), np.zeros(m),
+                   np.zeros(m, np.int32), np.full((m, LEAF_SIZE), -1, np.int32), np.zeros((m, LEAF_SIZE, dim)),
+                   np.zeros(n, np.int32), np.zeros(n, np.int32), np.array([1 if m else 0, 0], np.int64))
 
 
 def grown_tree(tree: BoxTree, capacity: int, node_capacity: int) -> BoxTree:
     """The same tree in larger arrays."""
-    out = new_tree(tree.lo.shape[1], capacity, node_capacity)
-    m, n = tree.lo.shape[0], tree.next.shape[0]
-    for a, b in zip(tree[:9], out[:9]):
+    out = new_tree(tree.box.shape[2], capacity, node_capacity)
+    m, n = tree.box.shape[0], tree.leaf.shape[0]
+    for a, b in zip(tree[:8], out[:8]):
         b[:m] = a
-    out.next[:n], out.leaf[:n] = tree.next, tree.leaf
-    out.size[0] = tree.size[0]
+    out.leaf[:n], out.slot[:n] = tree.leaf, tree.slot
+    out.size[:] = tree.size
     return out
 
 
 @nb.njit(cache=True, inline="always")
-def _box_lb2(x, lo, hi, t):
+def _box_lb2(x, box, t):
     """Squared distance from x to box t (0 inside it); never more than the squared
     distance to any point the box holds, in floating point too (rounding is monotonic)."""
     s = 0.0
     for i in range(x.shape[0]):
-        if x[i] < lo[t, i]:
-            g = lo[t, i] - x[i]
-            s += g * g
-        elif x[i] > hi[t, i]:
-            g = x[i] - hi[t, i]
-            s += g * g
+        lo = box[t, 0, i]
+        hi = box[t, 1, i]
+        if x[i] < lo:
+            s += (lo - x[i]) * (lo - x[i])
+        elif x[i] > hi:
+            s += (x[i] - hi) * (x[i] - hi)
     return s
 
 
-@nb.njit(cache=True)
-def tree_nearest(x, nodes, tree, hint, radius2):
-    """Nearest node to x by the box tree: (index, squared distance); (-1, inf) for an
-    empty network.
-
-    `hint`, a node index or -1, only bounds the search early (the result is exact either
-    way). As grid_nearest: with no node within sqrt(radius2) the search may stop early and
-    return some node farther than that (np.inf: always exact).
-    """
-    best = -1
-    best_d2 = np.inf
+@nb.njit(cache=True, inline="always")
+def _scan_leaf(x, t, count, ids, pts, best, best_d2):
     d = x.shape[0]
-    if hint >= 0:
-        best = hint
-        best_d2 = 0.0
+    for k in range(count[t]):
+        dist2 = 0.0
         for i in range(d):
-            g = nodes[hint, i] - x[i]
-            best_d2 += g * g
-    stack = np.empty(2 * MAX_DEPTH + 4, np.int64)
-    stack_lb = np.empty(2 * MAX_DEPTH + 4)
-    stack[0] = 0
-    stack_lb[0] = _box_lb2(x, tree.lo, tree.hi, 0)
+            g = pts[t, k, i] - x[i]
+            dist2 += g * g
+        j = ids[t, k]
+        if dist2 < best_d2 or (dist2 == best_d2 and j < best):
+            best = j
+            best_d2 = dist2
+    return best, best_d2
+
+
+@nb.njit(cache=True)
+def _search(x, top, lb_top, box, child, count, ids, pts, best, best_d2, radius2, stack, stack_lb):
+    """The nearest so far after the subtree of tree node `top` (its box lb_top from x):
+    depth first, nearer child first, skipping boxes farther than the best so far."""
+    stack[0] = top
+    stack_lb[0] = lb_top
     sp = 1
     while sp > 0:
         sp -= 1
@@ -313,22 +313,13 @@ def tree_nearest(x, nodes, tree, hint, radius2):
         lim = best_d2 if best_d2 < radius2 else radius2
         if stack_lb[sp] > lim:
             continue
-        c0 = tree.child[t, 0]
+        c0 = child[t]
         if c0 < 0:
-            j = tree.head[t]
-            while j >= 0:
-                dist2 = 0.0
-                for i in range(d):
-                    g = nodes[j, i] - x[i]
-                    dist2 += g * g
-                if dist2 < best_d2 or (dist2 == best_d2 and j < best):
-                    best = j
-                    best_d2 = dist2
-                j = tree.next[j]
+            best, best_d2 = _scan_leaf(x, t, count, ids, pts, best, best_d2)
             continue
-        c1 = tree.child[t, 1]
-        l0 = _box_lb2(x, tree.lo, tree.hi, c0)
-        l1 = _box_lb2(x, tree.lo, tree.hi, c1)
+        c1 = c0 + 1
+        l0 = _box_lb2(x, box, c0)
+        l1 = _box_lb2(x, box, c1)
         if l1 < l0:
             c0, c1, l0, l1 = c1, c0, l1, l0
         if l1 <= lim:          # the farther child first, so the nearer is searched first
@@ -342,115 +333,178 @@ def tree_nearest(x, nodes, tree, hint, radius2):
     return best, best_d2
 
 
+@nb.njit(cache=True)
+def tree_nearest(x, nodes, tree, hint, radius2):
+    """Nearest node to x by the box tree: (index, squared distance); (-1, inf) for an
+    empty network.
+
+    With `hint`, a node near x (the previous winner of a walk), the search starts in the
+    hint's leaf and climbs to the root, searching each sibling subtree whose box is not
+    farther than the best so far: every leaf is in exactly one of them, so the result is
+    exact, and near the hint most siblings are skipped after one box test. Without
+    (hint -1) it descends from the root. As grid_nearest: with no node within
+    sqrt(radius2) the search may stop early and return some node farther than that
+    (np.inf: always exact).
+    """
+    # arrays taken out of the tuple once (an attribute read in a loop costs a reference count)
+    box, child, parent, count, ids, pts = tree.box, tree.child, tree.parent, tree.count, tree.ids, tree.pts
+    # each inner node pushes at most its two children: the stack never outgrows depth + 1;
+    # made only when a subtree is searched (near the hint most queries need none)
+    depth = tree.size[1]
+    if hint < 0:
+        stack = np.empty(depth + 2, np.int64)
+        stack_lb = np.empty(depth + 2)
+        return _search(x, 0, _box_lb2(x, box, 0), box, child, count, ids, pts, -1, np.inf, radius2, stack,
+                       stack_lb)
+    t = tree.leaf[hint]
+    best, best_d2 = _scan_leaf(x, t, count, ids, pts, -1, np.inf)
+    stack = np.empty(0, np.int64)
+    stack_lb = np.empty(0)
+    a = parent[t]
+    while a >= 0:
+        sib = child[a] if child[a] != t else child[a] + 1
+        lb = _box_lb2(x, box, sib)
+        if lb <= (best_d2 if best_d2 < radius2 else radius2):
+            if stack.shape[0] == 0:
+                stack = np.empty(depth + 2, np.int64)
+                stack_lb = np.empty(depth + 2)
+            best, best_d2 = _search(x, sib, lb, box, child, count, ids, pts, best, best_d2, radius2, stack,
+                                    stack_lb)
+        t = a
+        a = parent[a]
+    return best, best_d2
+
+
 @nb.njit(cache=True, inline="always")
-def _widen(tree, t, x):
+def _widen(box, t, x):
     for i in range(x.shape[0]):
-        if x[i] < tree.lo[t, i]:
-            tree.lo[t, i] = x[i]
-        if x[i] > tree.hi[t, i]:
-            tree.hi[t, i] = x[i]
+        if x[i] < box[t, 0, i]:
+            box[t, 0, i] = x[i]
+        if x[i] > box[t, 1, i]:
+            box[t, 1, i] = x[i]
+
+
+@nb.njit(cache=True, inline="always")
+def _put(tree, t, j, x):
+    k = tree.count[t]
+    tree.ids[t, k] = j
+    for i in range(x.shape[0]):
+        tree.pts[t, k, i] = x[i]
+    tree.count[t] = k + 1
+    tree.leaf[j] = t
+    tree.slot[j] = k
+    _widen(tree.box, t, x)
 
 
 @nb.njit(cache=True)
-def _split(tree, t, nodes):
-    """Split leaf t at the median of its nodes' widest coordinate (nothing if they coincide)."""
-    d = nodes.shape[1]
-    cnt = tree.count[t]
+def _split(tree, t, j, x):
+    """Leaf t is full: make it an inner node whose two new leaves share its nodes and j
+    (at x), split at the median of their widest coordinate."""
+    d = x.shape[0]
+    n = tree.count[t]
     dim = -1
     ext = 0.0
     for i in range(d):
-        mn = np.inf
-        mx = -np.inf
-        j = tree.head[t]
-        while j >= 0:
-            v = nodes[j, i]
-            mn = min(mn, v)
-            mx = max(mx, v)
-            j = tree.next[j]
+        mn = x[i]
+        mx = x[i]
+        for k in range(n):
+            mn = min(mn, tree.pts[t, k, i])
+            mx = max(mx, tree.pts[t, k, i])
         if mx - mn > ext:
             ext = mx - mn
             dim = i
-    if dim < 0:
-        return
-    vals = np.empty(cnt)
-    j = tree.head[t]
-    k = 0
-    while j >= 0:
-        vals[k] = nodes[j, dim]
-        k += 1
-        j = tree.next[j]
-    vals.sort()
-    # the split between two distinct values nearest the middle, so neither side is empty
-    m = cnt // 2
-    for off in range(cnt):
-        k = m + (off + 1) // 2 if off % 2 else m - off // 2
-        if 0 < k < cnt and vals[k - 1] < vals[k]:
-            break
-    at = 0.5 * (vals[k - 1] + vals[k])
-    if not at > vals[k - 1]:
-        at = vals[k]
+    at = 0.0
+    if dim >= 0:
+        vals = np.empty(n + 1)
+        for k in range(n):
+            vals[k] = tree.pts[t, k, dim]
+        vals[n] = x[dim]
+        vals.sort()
+        # between two distinct values nearest the middle, so neither side is empty
+        m = (n + 1) // 2
+        k = m
+        for off in range(n + 1):
+            k = m + (off + 1) // 2 if off % 2 else m - off // 2
+            if 0 < k <= n and vals[k - 1] < vals[k]:
+                break
+        at = 0.5 * (vals[k - 1] + vals[k])
+        if not at > vals[k - 1]:
+            at = vals[k]
     c0 = tree.size[0]
     tree.size[0] = c0 + 2
+    depth = tree.size[1]
     for c in (c0, c0 + 1):
-        tree.child[c, 0] = -1
-        tree.child[c, 1] = -1
+        tree.child[c] = -1
         tree.parent[c] = t
-        tree.head[c] = -1
         tree.count[c] = 0
-        tree.depth[c] = tree.depth[t] + 1
         for i in range(d):
-            tree.lo[c, i] = np.inf
-            tree.hi[c, i] = -np.inf
-    j = tree.head[t]
-    while j >= 0:
-        nxt = tree.next[j]
-        c = c0 if nodes[j, dim] < at else c0 + 1
-        tree.next[j] = tree.head[c]
-        tree.head[c] = j
-        tree.count[c] += 1
-        tree.leaf[j] = c
-        _widen(tree, c, nodes[j])
-        j = nxt
-    tree.child[t, 0] = c0
-    tree.child[t, 1] = c0 + 1
+            tree.box[c, 0, i] = np.inf
+            tree.box[c, 1, i] = -np.inf
+    for k in range(n):
+        c = c0 if dim < 0 or tree.pts[t, k, dim] < at else c0 + 1
+        _put(tree, c, tree.ids[t, k], tree.pts[t, k])
+    _put(tree, c0 if dim >= 0 and x[dim] < at else c0 + 1, j, x)
+    tree.child[t] = c0
     tree.split_dim[t] = dim
     tree.split_at[t] = at
-    tree.head[t] = -1
     tree.count[t] = 0
+    d_new = 1
+    a = t
+    while a > 0:
+        a = tree.parent[a]
+        d_new += 1
+    if d_new > depth:
+        tree.size[1] = d_new
 
 
 @nb.njit(cache=True)
 def tree_insert(j, nodes, tree):
-    """Add network node j (at nodes[j]); its leaf splits if it is full and the tree has room."""
+    """Add network node j (at nodes[j]); needs room for two more tree nodes."""
     x = nodes[j]
     t = 0
     while True:
-        _widen(tree, t, x)
-        if tree.child[t, 0] < 0:
+        _widen(tree.box, t, x)
+        c = tree.child[t]
+        if c < 0:
             break
-        t = tree.child[t, 0] if x[tree.split_dim[t]] < tree.split_at[t] else tree.child[t, 1]
-    tree.next[j] = tree.head[t]
-    tree.head[t] = j
-    tree.count[t] += 1
-    tree.leaf[j] = t
-    if tree.count[t] > LEAF_SIZE and tree.depth[t] < MAX_DEPTH and tree.size[0] + 2 <= tree.lo.shape[0]:
-        _split(tree, t, nodes)
+        dim = tree.split_dim[t]
+        t = c if dim >= 0 and x[dim] < tree.split_at[t] else c + 1
+    if tree.count[t] < LEAF_SIZE:
+        _put(tree, t, j, x)
+    else:
+        _split(tree, t, j, x)
+
+
+@nb.njit(cache=True)
+def tree_build(nodes, start, stop, tree):
+    """Insert network nodes start..stop-1; returns the first not inserted (stop, or where
+    the tree ran out of room: grow it and continue from there)."""
+    for j in range(start, stop):
+        if tree.size[0] + 2 > tree.box.shape[0]:
+            return j
+        tree_insert(j, nodes, tree)
+    return stop
 
 
 @nb.njit(cache=True)
 def tree_move(j, nodes, tree):
-    """Network node j has moved to nodes[j]: widen the boxes that no longer hold it."""
+    """Network node j has moved to nodes[j]: update its leaf's copy and widen the boxes
+    that no longer hold it."""
     x = nodes[j]
     t = tree.leaf[j]
+    k = tree.slot[j]
+    box = tree.box
+    for i in range(x.shape[0]):
+        tree.pts[t, k, i] = x[i]
     while t >= 0:
         inside = True
         for i in range(x.shape[0]):
-            if x[i] < tree.lo[t, i] or x[i] > tree.hi[t, i]:
+            if x[i] < box[t, 0, i] or x[i] > box[t, 1, i]:
                 inside = False
                 break
         if inside:
             return
-        _widen(tree, t, x)
+        _widen(box, t, x)
         t = tree.parent[t]
 
 
@@ -480,8 +534,18 @@ class NodeIndex(NamedTuple):
 @nb.njit(cache=True)
 def index_nearest(x, index):
     """Nearest node of a NodeIndex to x: (index, squared distance), exact."""
-    if index.tree.lo.shape[0] > 0:
+    if index.tree.box.shape[0] > 0:
         return tree_nearest(x, index.nodes, index.tree, -1, np.inf)
+    return grid_nearest(x, index.nodes, index.cell_head, index.node_next, index.lo, index.cell, index.shape,
+                        index.strides, np.inf)
+
+
+@nb.njit(cache=True)
+def index_nearest_from(x, index, hint):
+    """index_nearest for a query near node `hint` (the previous nearest of a walk): the box
+    tree starts its search from it; the same exact result."""
+    if index.tree.box.shape[0] > 0:
+        return tree_nearest(x, index.nodes, index.tree, hint, np.inf)
     return grid_nearest(x, index.nodes, index.cell_head, index.node_next, index.lo, index.cell, index.shape,
                         index.strides, np.inf)
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from .errors import SurereachError
 from .nearest import (MAX_GRID_CELLS, TREE_MIN_DIM, NodeIndex, cell_of, grid_nearest, grid_push, grid_remove,
-                      grown_tree, nearest_many, new_tree, tree_insert, tree_move, tree_nearest)
+                      grown_tree, nearest_many, new_tree, tree_build, tree_insert, tree_move, tree_nearest)
 from .validation import Interval, check_int
 
 __all__ = ["TGNG"]
@@ -53,12 +53,12 @@ def tgng_fit(X, M, nodes, src, dst, code, count, out_head, out_next,
     """
     theta2 = theta * theta
     dim = X.shape[1]
-    use_tree = tree.lo.shape[0] > 0
+    use_tree = tree.box.shape[0] > 0
     for t in range(X.shape[0]):
         n = state[N_NODES]
         if n >= nodes.shape[0] or state[N_EDGES] >= src.shape[0]:
             return t
-        if use_tree and tree.size[0] + 2 > tree.lo.shape[0]:
+        if use_tree and tree.size[0] + 2 > tree.box.shape[0]:
             return t
         x = X[t]
         w = -1
@@ -188,9 +188,9 @@ class TGNG:
             self._node_cell = self._grown(self._node_cell, n, 0)
             self._out_head = self._grown(self._out_head, n, -1)
             if self._use_tree:
-                self._tree = grown_tree(self._tree, max(self._tree.lo.shape[0], self._tree_capacity(n)), n)
-        if self._use_tree and self._tree.size[0] + 2 > self._tree.lo.shape[0]:
-            self._tree = grown_tree(self._tree, 2 * self._tree.lo.shape[0], n)
+                self._tree = grown_tree(self._tree, max(self._tree.box.shape[0], self._tree_capacity(n)), n)
+        if self._use_tree and self._tree.size[0] + 2 > self._tree.box.shape[0]:
+            self._tree = grown_tree(self._tree, 2 * self._tree.box.shape[0], n)
         if self.n_edges >= e:
             e *= 2
             self._src = self._grown(self._src, e, 0)
@@ -329,20 +329,22 @@ class TGNG:
         net._nodes[:n] = nodes
         net._src[:e], net._dst[:e], net._code[:e], net._count[:e] = src, dst, code, count
         _rebuild(net._nodes, n, net._src, e, net._out_head, net._out_next, net._cell_head,
-                 net._node_next, net._node_cell, net._lo, net._cell, net._shape, net._strides, net._tree)
+                 net._node_next, net._node_cell, net._lo, net._cell, net._shape, net._strides, net._use_tree)
+        done = 0
+        while net._use_tree and done < n:
+            done = tree_build(net._nodes, done, n, net._tree)
+            if done < n:
+                net._tree = grown_tree(net._tree, 2 * net._tree.box.shape[0], net._nodes.shape[0])
         net._state[:] = (n, e, prev)
         return net
 
 
 @nb.njit(cache=True)
 def _rebuild(nodes, n, src, e, out_head, out_next, cell_head, node_next, node_cell, lo, cell, shape, strides,
-             tree):
-    use_tree = tree.lo.shape[0] > 0
+             use_tree):
     for j in range(n):
         out_head[j] = -1
-        if use_tree:
-            tree_insert(j, nodes, tree)
-        else:
+        if not use_tree:
             grid_push(j, cell_of(nodes[j], lo, cell, shape, strides), cell_head, node_next, node_cell)
     for k in range(e):
         out_next[k] = out_head[src[k]]

@@ -20,7 +20,7 @@ import numba as nb
 import numpy as np
 
 from ..simulator import CONTINUE, Reason, at_goal
-from ..nearest import index_nearest
+from ..nearest import index_nearest, index_nearest_from
 
 __all__ = ["Slot", "GraphConfig", "GraphState", "build", "start", "command", "moved", "CONTROLLER"]
 
@@ -215,7 +215,7 @@ def moved(q, qp, pts, task, body, cfg, state):
            or prog2 < 1e-14 or (cfg.motor_node and rest2 <= 0.01 * d2_edge))
     if end:
         s[Slot.IN_EDGE] = 0
-        c_new, _ = index_nearest(q, body.index)
+        c_new, _ = index_nearest_from(q, body.index, s[Slot.CUR])
         if c_new != s[Slot.CUR]:
             s[Slot.CUR] = c_new
             state.visits[c_new] += 1
