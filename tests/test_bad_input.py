@@ -552,7 +552,7 @@ def _nan_node(a):
 
 
 def _weight_above_one(a):
-    a[0, 0] = 1.5
+    a[0] = 1.5
 
 
 def _nudge(a):
@@ -579,7 +579,7 @@ MODEL_FILE_CASES = {
                                       ("format version", str(FORMAT_VERSION + 1), "relearn")),
     "future version, checksum recomputed": (_meta_changed({"version": FORMAT_VERSION + 1}),
                                             ("format version", str(FORMAT_VERSION + 1),
-                                             f"reads version {FORMAT_VERSION}", "relearn")),
+                                             f"reads versions 1, 2, {FORMAT_VERSION}", "relearn")),
     "version 0, checksum recomputed": (_meta_changed({"version": 0}), ("format version", "0")),
     "version as text": (_meta_changed({"version": str(FORMAT_VERSION)}), ("format version", f"'{FORMAT_VERSION}'")),
     "another arm: 2 joints": (_arm_changed(sr.PlanarArm([1.0, 0.8])), ("inconsistent", "joint")),
@@ -597,7 +597,7 @@ MODEL_FILE_CASES = {
     "no arm in the metadata": (_meta_without("arm"), ("incomplete", "arm")),
     "negative steps": (_meta_changed({"steps": -1}), ("inconsistent", "steps", "-1")),
     "NaN node": (_array_changed("posture/nodes", _nan_node), ("inconsistent", "invalid values")),
-    "weight above 1": (_array_changed("mapping/hand/slot_w", _weight_above_one), ("inconsistent", "[0, 1]")),
+    "weight above 1": (_array_changed("mapping/hand/w", _weight_above_one), ("inconsistent", "[0, 1]")),
 }
 
 

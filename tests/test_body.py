@@ -361,10 +361,10 @@ def test_a_model_file_of_the_old_defaults_gives_its_old_numbers():
     from pathlib import Path
     from surereach.evaluation import evaluate
     m = BodyModel.load(Path(__file__).parent / "data" / "model-0.1-defaults.npz")
-    # the fingerprint covers the (empty) forward model a format-1 file loads with
-    assert m.fingerprint() == "165dc9f703ee00e24573744becdc63d08c3ac90776e621347a2d66393ddbd0ba"
+    # the fingerprint covers the (empty) forward model a format-1 file loads with, in format 3
+    assert m.fingerprint() == "1f2b70fcd050ecef575ed8f5cfde5e0743867a06a06d0979bbb8d0f3504f8302"
     r = evaluate(m, "STD", seed=3)
     assert (r["reached"], r["median_steps"]) == (529.0, 174.0)
     assert r["qop"] == pytest.approx(14.710979409431902, rel=1e-12)
     assert r["mean_steps"] == pytest.approx(258.14555765595463, rel=1e-12)
-    assert m.learn_more(1000).fingerprint() == "75d9801612d2b01b81d73bc6583e68dfa6c3b7e75d7fb0b5da1b1b3523338a87"
+    assert m.learn_more(1000).fingerprint() == "26018a36b3e90100e7978df5f87cd605ca4d77213deb1263df63384f626732df"

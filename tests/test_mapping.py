@@ -153,10 +153,11 @@ def test_hebbian_kernel_equals_reference(case):
 def test_hebbian_weights_stay_in_unit_interval(case):
     wp, wl, n_p, n_l, lam, cutoff, params, loc_trace = case
     m, _, _ = run_kernel_hebbian(wp, wl, n_p, lam, cutoff, params, loc_trace)
+    rows, locs, weights = m.rows()
     for p in range(n_p):
         k = m.n_used[p]
-        assert 0 <= k <= params["max_weights"]
-        w, l = m.slot_w[p, :k], m.slot_l[p, :k]
+        assert 0 <= k <= params["max_weights"] and k <= m.cap[p]
+        w, l = weights[rows == p], locs[rows == p]
         assert np.all(w >= 0.0) and np.all(w <= 1.0)
         assert np.all(w >= params["weight_floor"])
         assert len(set(l.tolist())) == k and np.all((l >= 0) & (l < n_l))
@@ -217,18 +218,52 @@ def test_mapping_arrays_roundtrip_and_validation(small_model):
     m2 = HebbianMapping(p.alpha, p.alpha_decay, p.decay_count, p.weight_floor, p.max_weights)
     m2.set_arrays(arrays, n_l)
     assert np.array_equal(m2.dense(n_l), m.dense(n_l))
-    used_row = int(np.flatnonzero(arrays["n_used"] > 0)[0])
-    bad_w = arrays["slot_w"].copy()
-    bad_w[used_row, 0] = 1.5
-    bad_l = arrays["slot_l"].copy()
-    bad_l[used_row, 0] = n_l
-    bad_n = arrays["n_used"].copy()
-    bad_n[used_row] = p.max_weights + 1
-    for bad in [{**arrays, "slot_w": bad_w}, {**arrays, "slot_l": bad_l}, {**arrays, "n_used": bad_n},
-                {**arrays, "slot_w": arrays["slot_w"][:, :3]}]:
+    assert set(arrays) == {"indptr", "loc", "w", "decay_n"} and arrays["w"].size == m.nnz
+    bad_w = arrays["w"].copy()
+    bad_w[0] = 1.5
+    bad_l = arrays["loc"].copy()
+    bad_l[0] = n_l
+    bad_ptr = arrays["indptr"].copy()
+    bad_ptr[1] = p.max_weights + 1
+    for bad in [{**arrays, "w": bad_w}, {**arrays, "loc": bad_l}, {**arrays, "indptr": bad_ptr},
+                {**arrays, "w": arrays["w"][:3]}, {**arrays, "indptr": arrays["indptr"][::-1]}]:
         with pytest.raises(SurereachError):
             HebbianMapping(p.alpha, p.alpha_decay, p.decay_count, p.weight_floor,
                            p.max_weights).set_arrays(bad, n_l)
+
+
+def slot_arrays(m):
+    """A mapping as format versions 1 and 2 stored it: max_weights slots per posture node."""
+    n, K = m.n_posture, m.max_weights
+    slot_l, slot_w = np.full((n, K), -1, np.int32), np.zeros((n, K))
+    rows, locs, weights = m.rows()
+    k = np.arange(rows.size) - np.repeat(np.cumsum(m.n_used[:n]) - m.n_used[:n], m.n_used[:n])
+    slot_l[rows, k], slot_w[rows, k] = locs, weights
+    return {"slot_l": slot_l, "slot_w": slot_w, "n_used": m.n_used[:n].copy(), "decay_n": m.decay_n[:n].copy()}
+
+
+def test_mapping_reads_the_fixed_width_slots_of_format_2_and_learns_on(small_model, rng):
+    m = small_model.mapping
+    n_l = small_model.location_net.n_nodes
+    p = small_model.params
+    old = HebbianMapping(p.alpha, p.alpha_decay, p.decay_count, p.weight_floor, p.max_weights)
+    old.set_arrays(slot_arrays(m), n_l)
+    assert np.array_equal(old.dense(n_l), m.dense(n_l))
+    for k, v in m.to_arrays().items():
+        assert np.array_equal(old.to_arrays()[k], v), k
+    # both learn on alike, though the loaded rows start with no room to spare
+    T, n_p = 300, m.n_posture
+    trace = (rng.integers(0, n_p, (T, 3)), rng.uniform(0.05, 1, (T, 3)), np.full(T, 3))
+    loc = (rng.integers(0, n_l, (T, 2)), np.ones((T, 2)), np.full(T, 2))
+    copy = HebbianMapping(p.alpha, p.alpha_decay, p.decay_count, p.weight_floor, p.max_weights)
+    copy.set_arrays(m.to_arrays(), n_l)
+    for mp in (old, copy):
+        mp.update(tuple(a.copy() for a in trace), tuple(a.copy() for a in loc))
+    assert np.array_equal(old.dense(n_l), copy.dense(n_l)) and old.nnz > m.nnz
+    bad = slot_arrays(m)
+    bad["slot_w"] = bad["slot_w"][:, :3]
+    with pytest.raises(SurereachError, match="inconsistent"):
+        HebbianMapping(p.alpha, p.alpha_decay, p.decay_count, p.weight_floor, p.max_weights).set_arrays(bad, n_l)
 
 
 # -- the mappings of learned models ----------------------------------------------------

@@ -12,9 +12,10 @@ import surereach as sr
 
 pytestmark = pinned
 
-# seed 0, 100,000 steps, defaults: the README's node counts and the model's fingerprint (format 2:
-# the learned forward model joined the model's state; every network, mapping and metric below kept)
-FINGERPRINT = "862a42a663a35304b3a7cee176149e3889fe0be9009fc627b301f5d0ed1cc662"
+# seed 0, 100,000 steps, defaults: the README's node counts and the model's fingerprint (format 3:
+# the mappings stored as sparse rows; every network, mapping weight and metric below kept, checked
+# against format 2's dense weights)
+FINGERPRINT = "7abf96cab1c178589b035a31658654891fceab6684da8eb6a28e69abca51a0a3"
 
 # evaluate(model, mode, seed=0): reached, QoP, mean, median and sd of steps
 METRICS = {

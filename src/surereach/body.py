@@ -33,10 +33,11 @@ from .validation import check_int
 __all__ = ["BodyModel", "learn", "FORMAT_VERSION"]
 
 FORMAT_NAME = "surereach-body-model"
-FORMAT_VERSION = 2
-READS_VERSIONS = (1, 2)
+FORMAT_VERSION = 3
+READS_VERSIONS = (1, 2, 3)
 """Format versions load reads: version 1 files (surereach 0.1 and 0.2) have no forward model; they
-load with an empty one, which further learning fills."""
+load with an empty one, which further learning fills. Versions 1 and 2 store each mapping as
+fixed-width slots (max_weights per posture node), version 3 as compressed sparse rows."""
 CHUNK = 20_000
 
 
@@ -336,7 +337,7 @@ class BodyModel:
             raise SurereachError(f"{path} is not a surereach model file (no model metadata)")
         if meta.get("version") not in READS_VERSIONS:
             raise SurereachError(f"{path} has model format version {meta.get('version')!r}; this surereach "
-                                 f"reads version {FORMAT_VERSION} (and 1): relearn the model with this version")
+                                 f"reads versions {', '.join(map(str, READS_VERSIONS))}: relearn the model with this version")
         if cls._checksum(arrays, meta) != meta.get("checksum"):
             raise SurereachError(f"{path} is corrupted: its checksum does not match its contents")
         try:

@@ -57,57 +57,79 @@ def trace_run(winners, lam, cutoff, idx, val, n_active, out_idx, out_val, out_n)
 
 
 @nb.njit(cache=True)
-def hebbian_run(tr_idx, tr_val, tr_n, loc_idx, loc_val, loc_n, slot_l, slot_w, n_used,
-                decay_n, alpha, decay, count_trace, floor):
-    """Eq. 3 for a sequence of steps: posture trace (tr_*) against location activity (loc_*)."""
-    K = slot_l.shape[1]
+def hebbian_run(tr_idx, tr_val, tr_n, loc_idx, loc_val, loc_n, start, cap, n_used, pool_l, pool_w, top,
+                decay_n, alpha, decay, count_trace, floor, max_weights):
+    """Eq. 3 for a sequence of steps: posture trace (tr_*) against location activity (loc_*).
+
+    Posture node p's weights are slots start[p] .. start[p] + n_used[p] - 1 of the pool
+    (pool_l: location node, pool_w: weight), with room for cap[p]; a row that may outgrow
+    its room moves to the pool's end (top[0]) with twice the room, up to max_weights.
+    Returns the steps applied: fewer than given when the pool is full (the caller makes
+    room and resumes; a step is applied whole or not at all).
+    """
     for t in range(tr_n.shape[0]):
+        for k in range(tr_n[t]):
+            p = tr_idx[t, k]
+            need = min(n_used[p] + loc_n[t], max_weights)
+            if need > cap[p]:
+                new = min(max(need, 2 * cap[p], 4), max_weights)
+                b = top[0]
+                if b + new > pool_l.shape[0]:
+                    return t
+                for s in range(n_used[p]):
+                    pool_l[b + s] = pool_l[start[p] + s]
+                    pool_w[b + s] = pool_w[start[p] + s]
+                start[p] = b
+                cap[p] = new
+                top[0] = b + new
         for k in range(tr_n[t]):
             p = tr_idx[t, k]
             a = tr_val[t, k]
             g = alpha * decay ** decay_n[p] * a
+            b = start[p]
             m = n_used[p]
-            for s in range(m):
+            for s in range(b, b + m):
                 target = 0.0
                 for j in range(loc_n[t]):
-                    if loc_idx[t, j] == slot_l[p, s]:
+                    if loc_idx[t, j] == pool_l[s]:
                         target = loc_val[t, j]
                         break
-                slot_w[p, s] += g * (target - slot_w[p, s])
+                pool_w[s] += g * (target - pool_w[s])
             for j in range(loc_n[t]):
                 l = loc_idx[t, j]
                 present = False
-                for s in range(m):
-                    if slot_l[p, s] == l:
+                for s in range(b, b + m):
+                    if pool_l[s] == l:
                         present = True
                         break
                 if present:
                     continue
                 wv = g * loc_val[t, j]
-                if m < K:
-                    slot_l[p, m] = l
-                    slot_w[p, m] = wv
+                if m < max_weights:
+                    pool_l[b + m] = l
+                    pool_w[b + m] = wv
                     m += 1
                 else:
-                    smin = 0
-                    for s in range(1, m):
-                        if slot_w[p, s] < slot_w[p, smin]:
+                    smin = b
+                    for s in range(b + 1, b + m):
+                        if pool_w[s] < pool_w[smin]:
                             smin = s
-                    if wv > slot_w[p, smin]:
-                        slot_l[p, smin] = l
-                        slot_w[p, smin] = wv
-            s = 0
-            while s < m:
-                if slot_w[p, s] < floor:
+                    if wv > pool_w[smin]:
+                        pool_l[smin] = l
+                        pool_w[smin] = wv
+            s = b
+            while s < b + m:
+                if pool_w[s] < floor:
                     m -= 1
-                    slot_l[p, s] = slot_l[p, m]
-                    slot_w[p, s] = slot_w[p, m]
-                    slot_l[p, m] = -1
-                    slot_w[p, m] = 0.0
+                    pool_l[s] = pool_l[b + m]
+                    pool_w[s] = pool_w[b + m]
+                    pool_l[b + m] = -1
+                    pool_w[b + m] = 0.0
                 else:
                     s += 1
             n_used[p] = m
             decay_n[p] += a if count_trace else 1.0
+    return tr_n.shape[0]
 
 
 class ActivityTrace:
@@ -143,7 +165,9 @@ class ActivityTrace:
 class HebbianMapping:
     """Sparse weights w[p, l] in [0, 1] from one location space to posture space.
 
-    Stored per posture node: up to `max_weights` (location node, weight) slots.
+    Stored per posture node: up to `max_weights` (location node, weight) slots, in one pool
+    where each node has only the room its weights have needed (see hebbian_run); saved as
+    compressed sparse rows.
     """
 
     def __init__(self, alpha: float, alpha_decay: float, decay_count: str, weight_floor: float,
@@ -151,29 +175,59 @@ class HebbianMapping:
         self.alpha, self.alpha_decay = float(alpha), float(alpha_decay)
         self.count_trace = decay_count == "trace"
         self.weight_floor, self.max_weights = float(weight_floor), int(max_weights)
-        self.slot_l = np.full((capacity, self.max_weights), -1, np.int32)
-        self.slot_w = np.zeros((capacity, self.max_weights))
+        self.start = np.zeros(capacity, np.int64)
+        self.cap = np.zeros(capacity, np.int32)
         self.n_used = np.zeros(capacity, np.int32)
         self.decay_n = np.zeros(capacity)
+        self.pool_l = np.full(4 * capacity, -1, np.int32)
+        self.pool_w = np.zeros(4 * capacity)
+        self.top = np.zeros(1, np.int64)
         self.n_posture = 0
         self._csc = None
 
     def ensure_rows(self, n_posture: int) -> None:
         """Make room for n_posture posture nodes."""
-        cap = self.slot_l.shape[0]
+        cap = self.n_used.shape[0]
         if n_posture > cap:
             new = max(n_posture, 2 * cap)
-            grow = lambda a, fill: np.concatenate([a, np.full((new - cap,) + a.shape[1:], fill, a.dtype)])
-            self.slot_l, self.slot_w = grow(self.slot_l, -1), grow(self.slot_w, 0.0)
-            self.n_used, self.decay_n = grow(self.n_used, 0), grow(self.decay_n, 0.0)
+            grow = lambda a: np.concatenate([a, np.zeros(new - cap, a.dtype)])
+            self.start, self.cap = grow(self.start), grow(self.cap)
+            self.n_used, self.decay_n = grow(self.n_used), grow(self.decay_n)
         self.n_posture = max(self.n_posture, n_posture)
+
+    def _compact(self, room: int) -> None:
+        """A new pool holding every row with its room, side by side, and `room` to spare."""
+        n = self.n_posture
+        cap = self.cap[:n].astype(np.int64)
+        start = np.concatenate([[0], np.cumsum(cap)])
+        size = int(start[-1]) + max(int(room), int(start[-1]))
+        src, dst = self._slots(self.start[:n]), self._slots(start[:-1])
+        pool_l, pool_w = np.full(size, -1, np.int32), np.zeros(size)
+        pool_l[dst], pool_w[dst] = self.pool_l[src], self.pool_w[src]
+        self.pool_l, self.pool_w = pool_l, pool_w
+        self.start[:n] = start[:-1]
+        self.top[0] = start[-1]
+
+    def _slots(self, starts: np.ndarray) -> np.ndarray:
+        """Pool positions of every used slot, row by row, for rows starting at `starts`."""
+        n = starts.shape[0]
+        used = self.n_used[:n].astype(np.int64)
+        first = np.repeat(np.cumsum(used) - used, used)
+        return np.repeat(starts, used) + (np.arange(int(used.sum())) - first)
 
     def update(self, trace: tuple[np.ndarray, np.ndarray, np.ndarray],
                location: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
         """Apply Eq. 3 for each step: posture trace (idx, val, n) against location
         activity (idx, val, n), both as returned by ActivityTrace.run."""
-        hebbian_run(*trace, *location, self.slot_l, self.slot_w, self.n_used, self.decay_n,
-                    self.alpha, self.alpha_decay, self.count_trace, self.weight_floor)
+        (tr_idx, tr_val, tr_n), (loc_idx, loc_val, loc_n) = trace, location
+        done, T = 0, tr_n.shape[0]
+        while done < T:
+            done += hebbian_run(tr_idx[done:], tr_val[done:], tr_n[done:], loc_idx[done:], loc_val[done:],
+                                loc_n[done:], self.start, self.cap, self.n_used, self.pool_l, self.pool_w,
+                                self.top, self.decay_n, self.alpha, self.alpha_decay, self.count_trace,
+                                self.weight_floor, self.max_weights)
+            if done < T:
+                self._compact(room=64 * self.max_weights)
         self._csc = None
 
     # -- queries -----------------------------------------------------------------------
@@ -181,15 +235,18 @@ class HebbianMapping:
     def nnz(self) -> int:
         return int(self.n_used[: self.n_posture].sum())
 
+    def rows(self, n_posture: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every weight as (posture node, location node, weight), row by row in slot order."""
+        n = self.n_posture if n_posture is None else n_posture
+        at = self._slots(self.start[:n])
+        p = np.repeat(np.arange(n), self.n_used[:n])
+        return p, self.pool_l[at].astype(np.int64), self.pool_w[at]
+
     def by_location(self, n_location: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The weights column by column (CSC): for location l, posture nodes
         p_idx[indptr[l]:indptr[l + 1]] with weights w[...], strongest first."""
         if self._csc is None or self._csc[0].size != n_location + 1:
-            n = self.n_posture
-            used = np.arange(self.max_weights)[None, :] < self.n_used[:n, None]
-            p = np.broadcast_to(np.arange(n)[:, None], used.shape)[used]
-            l = self.slot_l[:n][used].astype(np.int64)
-            w = self.slot_w[:n][used]
+            p, l, w = self.rows()
             order = np.lexsort((p, -w, l))
             indptr = np.zeros(n_location + 1, np.int64)
             np.cumsum(np.bincount(l, minlength=n_location), out=indptr[1:])
@@ -198,51 +255,86 @@ class HebbianMapping:
 
     def strongest(self, n_posture: int) -> tuple[np.ndarray, np.ndarray]:
         """Each posture node's strongest location node (n_posture,) and whether the node
-        has any weight (where it has none, the location index is 0)."""
-        used = np.arange(self.max_weights)[None, :] < self.n_used[:n_posture, None]
-        k = np.argmax(np.where(used, self.slot_w[:n_posture], -1.0), axis=1)
-        l = self.slot_l[:n_posture][np.arange(n_posture), k]
-        return np.maximum(l, 0), self.n_used[:n_posture] > 0
+        has any weight (where it has none, the location index is 0); ties: the first slot."""
+        p, l, w = self.rows(n_posture)
+        best = np.zeros(n_posture, np.int64)
+        has = self.n_used[:n_posture] > 0
+        if p.size:
+            order = np.lexsort((np.arange(p.size), -w, p))      # per row: strongest, then first slot
+            first = order[np.concatenate([[True], p[order][1:] != p[order][:-1]])]
+            best[p[first]] = l[first]
+        return best, has
 
     def weighted_mean(self, X: np.ndarray, n_posture: int) -> np.ndarray:
         """For each posture node, the weight-averaged row of X (n_location, k) over the
         location nodes it keeps a weight for; NaN for a node without weights."""
-        used = np.arange(self.max_weights)[None, :] < self.n_used[:n_posture, None]
-        w = np.where(used, self.slot_w[:n_posture], 0.0)
-        rows = X[np.maximum(self.slot_l[:n_posture], 0)]
+        # summed over max_weights slots per node, as the fixed-width storage of format 2 did,
+        # so that every number derived from these means stays the same bit for bit
+        p, l, w = self.rows(n_posture)
+        k = np.arange(p.size) - np.repeat(np.cumsum(self.n_used[:n_posture]) - self.n_used[:n_posture],
+                                          self.n_used[:n_posture])
+        slot_w = np.zeros((n_posture, self.max_weights))
+        slot_l = np.zeros((n_posture, self.max_weights), np.int64)
+        slot_w[p, k], slot_l[p, k] = w, l
         with np.errstate(invalid="ignore", divide="ignore"):
-            return (w[:, :, None] * rows).sum(axis=1) / w.sum(axis=1)[:, None]
+            return (slot_w[:, :, None] * X[slot_l]).sum(axis=1) / slot_w.sum(axis=1)[:, None]
 
     def dense(self, n_location: int) -> np.ndarray:
         """The full weight matrix (n_posture, n_location); for small models and tests."""
         W = np.zeros((self.n_posture, n_location))
-        for p in range(self.n_posture):
-            m = self.n_used[p]
-            W[p, self.slot_l[p, :m]] = self.slot_w[p, :m]
+        p, l, w = self.rows()
+        W[p, l] = w
         return W
 
     # -- persistence -------------------------------------------------------------------
     def to_arrays(self) -> dict[str, np.ndarray]:
+        """Compressed sparse rows: posture node p's weights are loc / w[indptr[p]:indptr[p + 1]]."""
         n = self.n_posture
-        return {"slot_l": self.slot_l[:n].copy(), "slot_w": self.slot_w[:n].copy(),
-                "n_used": self.n_used[:n].copy(), "decay_n": self.decay_n[:n].copy()}
+        _, l, w = self.rows()
+        indptr = np.concatenate([[0], np.cumsum(self.n_used[:n], dtype=np.int64)])
+        return {"indptr": indptr, "loc": l.astype(np.int32), "w": w, "decay_n": self.decay_n[:n].copy()}
 
     def set_arrays(self, arrays: dict[str, np.ndarray], n_location: int) -> None:
-        slot_l = np.asarray(arrays["slot_l"]).astype(np.int32)
-        slot_w = np.asarray(arrays["slot_w"], np.float64)
-        n_used = np.asarray(arrays["n_used"]).astype(np.int32)
+        """Load to_arrays' rows, or the fixed-width slots of format versions 1 and 2
+        (slot_l, slot_w: (n, max_weights), n_used)."""
+        if "slot_l" in arrays:
+            slot_l = np.asarray(arrays["slot_l"]).astype(np.int32)
+            slot_w = np.asarray(arrays["slot_w"], np.float64)
+            n_used = np.asarray(arrays["n_used"]).astype(np.int32)
+            n = n_used.shape[0]
+            if slot_l.shape != (n, self.max_weights) or slot_w.shape != slot_l.shape:
+                raise SurereachError("mapping arrays have inconsistent shapes")
+            if np.any(n_used < 0) or np.any(n_used > self.max_weights):
+                raise SurereachError("mapping arrays hold invalid slot counts")
+            used = np.arange(self.max_weights)[None, :] < n_used[:, None]
+            loc, w = slot_l[used], slot_w[used]
+            indptr = np.concatenate([[0], np.cumsum(n_used, dtype=np.int64)])
+        else:
+            indptr = np.asarray(arrays["indptr"]).astype(np.int64)
+            loc = np.asarray(arrays["loc"]).astype(np.int32)
+            w = np.asarray(arrays["w"], np.float64)
+            if indptr.ndim != 1 or indptr.size < 1 or loc.shape != w.shape or loc.ndim != 1:
+                raise SurereachError("mapping arrays have inconsistent shapes")
+            n_used = np.diff(indptr)
+            if indptr[0] != 0 or indptr[-1] != loc.size or np.any(n_used < 0) or np.any(n_used > self.max_weights):
+                raise SurereachError("mapping arrays hold invalid slot counts")
+            n, n_used = indptr.size - 1, n_used.astype(np.int32)
         decay_n = np.asarray(arrays["decay_n"], np.float64)
-        n = n_used.shape[0]
-        if slot_l.shape != (n, self.max_weights) or slot_w.shape != slot_l.shape or decay_n.shape != (n,):
+        if decay_n.shape != (n,):
             raise SurereachError("mapping arrays have inconsistent shapes")
-        used = np.arange(self.max_weights)[None, :] < n_used[:, None]
-        if np.any(n_used < 0) or np.any(n_used > self.max_weights):
-            raise SurereachError("mapping arrays hold invalid slot counts")
-        if np.any((slot_l[used] < 0) | (slot_l[used] >= n_location)):
+        if np.any((loc < 0) | (loc >= n_location)):
             raise SurereachError("mapping weights refer to location nodes that do not exist")
-        w = slot_w[used]
         if not np.all(np.isfinite(w)) or np.any(w < 0) or np.any(w > 1) or not np.all(np.isfinite(decay_n)):
             raise SurereachError("mapping weights must lie in [0, 1]")
         self.ensure_rows(n)
-        self.slot_l[:n], self.slot_w[:n], self.n_used[:n], self.decay_n[:n] = slot_l, slot_w, n_used, decay_n
+        self.n_posture = n
+        self.n_used[:n], self.decay_n[:n] = n_used, decay_n
+        self.cap[:n] = n_used       # rows grow again as learning needs
+        start = np.concatenate([[0], np.cumsum(self.cap[:n], dtype=np.int64)])
+        self.start[:n] = start[:-1]
+        size = int(start[-1]) + 64 * self.max_weights
+        self.pool_l, self.pool_w = np.full(size, -1, np.int32), np.zeros(size)
+        at = self._slots(self.start[:n])
+        self.pool_l[at], self.pool_w[at] = loc, w
+        self.top[0] = start[-1]
         self._csc = None
