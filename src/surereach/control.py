@@ -141,7 +141,8 @@ def _reach(model, start, goal, goal_kind, mode, obstacles, params, seed) -> Traj
     act = np.zeros(su.body.index.nodes.shape[0])
     goal_node, fallback = plan(goal, int(goal_kind), su.planner, su.body.graph, su.body.index, act)
     traj = np.empty((su.params.step_cap + 1, model.arm.n_joints))
-    task = Task(goal, int(goal_kind), goal_node, su.tolerance(goal_kind), act, su.planner.inhibited)
+    task = Task(goal, int(goal_kind), goal_node, su.tolerance(goal_kind), act, float(act.max(initial=0.0)),
+                su.planner.inhibited)
     steps, reason = su.controller.loops.reach_trial(q0, task, su.body, su.cfg, su.state, seeds, su.rects,
                                                     su.params.step_cap, traj)
     postures = traj[: steps + 1].copy()

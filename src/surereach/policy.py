@@ -55,7 +55,8 @@ class ReachPolicy:
             self.reset()
             kind = int(GoalKind.LOCATION)
             plan(target, kind, su.planner, su.body.graph, su.body.index, self._act)
-            self._task = Task(target.copy(), kind, -1, su.params.tolerance, self._act, su.planner.inhibited)
+            self._task = Task(target.copy(), kind, -1, su.params.tolerance, self._act,
+                              float(self._act.max(initial=0.0)), su.planner.inhibited)
             su.controller.loops.start(q, self._pts, self._task, su.body, su.cfg, su.state)
         elif self._prev_q is not None:
             su.controller.loops.moved(q, self._prev_q, self._pts, self._task, su.body, su.cfg, su.state)

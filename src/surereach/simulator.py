@@ -73,6 +73,8 @@ class Task(NamedTuple):
     """Distance to the goal at which it counts as reached (hand space or joint space)."""
     act: np.ndarray
     """The activity propagated over the posture graph for this goal (n_nodes,)."""
+    act_max: float
+    """The highest of that activity (0 if none), found once per plan."""
     inhibited: np.ndarray
     """Posture nodes obstacles inhibit (n_nodes,) bool."""
 
@@ -268,7 +270,7 @@ def run_trials(starts, goals, order, goal_kind, planner, tol, body, cfg, state, 
     act = np.zeros(body.index.nodes.shape[0])
     traj = np.empty((step_cap + 1, nj))
     rng = np.zeros(1, np.uint64)
-    goal_node, fb = -1, False
+    goal_node, fb, act_max = -1, False, 0.0
     for k in range(order.shape[0]):
         t = order[k]
         same = k > 0
@@ -279,8 +281,11 @@ def run_trials(starts, goals, order, goal_kind, planner, tol, body, cfg, state, 
                     break
         if not same:
             goal_node, fb = plan(goals[t], goal_kind, planner, body.graph, body.index, act)
+            act_max = 0.0
+            for p in range(act.shape[0]):
+                act_max = max(act_max, act[p])
         rng[0] = seeds[t]
-        task = Task(goals[t], goal_kind, goal_node, tol, act, planner.inhibited)
+        task = Task(goals[t], goal_kind, goal_node, tol, act, act_max, planner.inhibited)
         steps, reason = reach_trial(starts[t], task, body, cfg, state, rng, rects, step_cap, traj)
         out_path[t], out_straight[t], out_final[t] = trajectory_metrics(traj, steps, goals[t], goal_kind,
                                                                         body.arm.lengths)

@@ -46,6 +46,8 @@ class Slot(IntEnum):
     """1 while an edge is being followed (no decision is taken)."""
     MOVES = 8
     """Movements made in this trial (smoothing starts after the first)."""
+    TOUCHED = 9
+    """Distinct nodes made current in this trial (the first entries of GraphState.touched)."""
 
 
 class GraphConfig(NamedTuple):
@@ -71,12 +73,12 @@ class GraphState(NamedTuple):
     """int64 (len(Slot),), indexed by Slot."""
     visits: np.ndarray
     """How often each posture node became current (n_nodes,) int64."""
+    touched: np.ndarray
+    """The nodes whose visits are not 0 (n_nodes,), so that a trial resets only those."""
     edge_start: np.ndarray
     """The posture where the current edge began (n_joints,)."""
     last: np.ndarray
     """The previous command, for smoothing (n_joints,)."""
-    gmax: np.ndarray
-    """(1,) the highest activity in the network, for the global stop rule."""
 
 
 def config(params, mode: str) -> GraphConfig:
@@ -88,8 +90,8 @@ def config(params, mode: str) -> GraphConfig:
 
 def state(n_nodes: int, n_joints: int) -> GraphState:
     """A fresh state for a network of n_nodes and an arm of n_joints."""
-    return GraphState(np.zeros(len(Slot), np.int64), np.zeros(n_nodes, np.int64), np.zeros(n_joints),
-                      np.zeros(n_joints), np.zeros(1))
+    return GraphState(np.zeros(len(Slot), np.int64), np.zeros(n_nodes, np.int64), np.zeros(n_nodes, np.int64),
+                      np.zeros(n_joints), np.zeros(n_joints))
 
 
 def build(model, params, mode: str, rects=None) -> tuple[GraphConfig, GraphState]:
@@ -102,20 +104,19 @@ def build(model, params, mode: str, rects=None) -> tuple[GraphConfig, GraphState
 def start(q, pts, task, body, cfg, state):
     """Begin a movement from posture q: the current node is the one nearest q."""
     s = state.slots
-    state.visits[:] = 0
+    visits, touched = state.visits, state.touched
+    for k in range(s[Slot.TOUCHED]):
+        visits[touched[k]] = 0
     c, _ = index_nearest(q, body.index)
-    state.visits[c] = 1
+    visits[c] = 1
+    touched[0] = c
     s[:] = 0
+    s[Slot.TOUCHED] = 1
     s[Slot.CUR] = c
     s[Slot.BEST] = -1
     s[Slot.EDGE] = -1
     s[Slot.LEFT] = cfg.extra
     s[Slot.NEW_NODE] = 1
-    gmax = 0.0
-    act = task.act
-    for p in range(act.shape[0]):
-        gmax = max(gmax, act[p])
-    state.gmax[0] = gmax
 
 
 @nb.njit(cache=True, inline="always")
@@ -155,7 +156,7 @@ def command(q, pts, task, body, cfg, state, cmd):
             if cfg.stop_local:
                 at_max = act[c] > 0.0 and ba <= act[c]
             else:
-                at_max = act[c] > 0.0 and act[c] >= state.gmax[0]
+                at_max = act[c] > 0.0 and act[c] >= task.act_max
             if s[Slot.FIRED] or at_max:
                 s[Slot.FIRED] = 1
                 if s[Slot.LEFT] == 0:
@@ -218,6 +219,9 @@ def moved(q, qp, pts, task, body, cfg, state):
         c_new, _ = index_nearest_from(q, body.index, s[Slot.CUR])
         if c_new != s[Slot.CUR]:
             s[Slot.CUR] = c_new
+            if state.visits[c_new] == 0:
+                state.touched[s[Slot.TOUCHED]] = c_new
+                s[Slot.TOUCHED] += 1
             state.visits[c_new] += 1
             s[Slot.NEW_NODE] = 1
 
