@@ -1,6 +1,16 @@
 """How the cost of learning and reaching grows with the networks, and where reaching time goes.
 
     python benchmarks/scaling.py [--quick] [--json scaling.json] [--plot benchmarks/scaling.png]
+    python benchmarks/scaling.py --joints 2 3 4 5 6 7 8 9 10 [--joint-steps 500000] \
+        [--md benchmarks/joints.md] [--plot benchmarks/joints.png] [--json joints.json]
+
+--joints runs only the joints sweep: planar arms of 2 to 10 equal segments summing to 2.4
+(the default arm's length), limits +-2 rad, at matched node density (theta_P = 0.4 *
+sqrt(joints / 3)), each learned in a child process after one that fills the Numba cache:
+learning time per step, peak memory (VmHWM) and node counts; then, on that model, the
+nearest-node query (random postures), and 702-trial evaluations (best of --repeats,
+compilation excluded): the graph controller in each mode at tolerance 0.2 and the straight
+controller at tolerance 0.1, with reached and QoP.
 
 Measures, in one process (child processes where said), compilation excluded, best of
 --repeats runs of each timing:
@@ -379,6 +389,103 @@ print(json.dumps({"import_s": t1 - t0, "first_learn_s": t2 - t1, "total_s": t2 -
 """
 
 
+JOINTS_CHILD = """
+import json, math, sys, time
+def hwm():
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM"):
+            return int(line.split()[1]) / 1024
+import surereach as sr
+n = {joints}
+arm = sr.PlanarArm([2.4 / n] * n, joint_limits=(-2.0, 2.0))
+p = sr.LearningParams(theta_p=0.4 * math.sqrt(n / 3))
+sr.learn(arm, steps=2000, params=p, progress=False)
+base = hwm()
+t = time.perf_counter()
+m = sr.learn(arm, steps={steps}, params=p, seed={seed}, progress=False)
+dt = time.perf_counter() - t
+out = {{"seconds": dt, "peak_rss_mb": hwm(), "rss_before_mb": base, "posture_nodes": m.posture_net.n_nodes,
+       "posture_edges": m.posture_net.n_edges, "hand_nodes": m.location_net.n_nodes}}
+m.save(sys.argv[1])
+print(json.dumps(out))
+"""
+
+
+def joints_point(joints: int, steps: int, repeats: int, seed: int = 0) -> dict:
+    """One arm of the joints sweep (see the module docstring)."""
+    with tempfile.TemporaryDirectory() as d:
+        path = os.path.join(d, "m.npz")
+        code = JOINTS_CHILD.format(joints=joints, steps=steps, seed=seed)
+        subprocess.run([sys.executable, "-c", JOINTS_CHILD.format(joints=joints, steps=1000, seed=seed), path],
+                       capture_output=True, check=True)
+        out = subprocess.run([sys.executable, "-c", code, path], capture_output=True, text=True, check=True)
+        res = json.loads(out.stdout.strip().splitlines()[-1])
+        model = sr.BodyModel.load(path)
+    res.update(joints=joints, steps=steps, theta_p=model.params.theta_p, us_per_learning_step=1e6 * res["seconds"] / steps)
+    net = model.posture_net
+    q = model.arm.random_postures(20_000, np.random.default_rng(1))
+    net.nearest(q[:10])
+    res["nearest_us_per_query"] = 1e6 * best_of(lambda: net.nearest(q), repeats) / len(q)
+    res["evaluation"] = {}
+    for name, p in [(mode, sr.ReachParams()) for mode in sr.MODES] + [
+            ("straight, tolerance 0.1", sr.ReachParams(controller="straight", tolerance=0.1))]:
+        mode = name if name in sr.MODES else "STD"
+        r = sr.evaluate(model, mode, params=p)        # compiles, and builds the cached PlanningGraph
+        res["evaluation"][name] = {"seconds": best_of(lambda: sr.evaluate(model, mode, params=p), repeats),
+                                   "reached": r["reached"], "qop": r["qop"], "mean_steps": r["mean_steps"]}
+    return res
+
+
+def joints_report(points: list[dict], command: str) -> str:
+    names = list(points[0]["evaluation"])
+    lines = [f"{machine().get('cpu', 'x86_64')}, {machine()['cores']} cores; `{command}`", "",
+             "| joints | theta_P | learning steps | posture nodes | learning, s | us per step | peak memory, MB | "
+             "nearest query, us | " + " | ".join(f"{n}: s / reached / QoP" for n in names) + " |",
+             "|---" * (8 + len(names)) + "|"]
+    for r in points:
+        ev = r["evaluation"]
+        lines.append(f"| {r['joints']} | {r['theta_p']:.3f} | {r['steps']:,} | {r['posture_nodes']:,} | "
+                     f"{r['seconds']:.2f} | {r['us_per_learning_step']:.2f} | {r['peak_rss_mb']:.0f} | "
+                     f"{r['nearest_us_per_query']:.2f} | "
+                     + " | ".join(f"{ev[n]['seconds']:.3f} / {ev[n]['reached']:.0f} / {ev[n]['qop']:.2f}" for n in names)
+                     + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_joints(points: list[dict], path: str) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    J = [r["joints"] for r in points]
+    fig, ax = plt.subplots(1, 4, figsize=(19, 4.5))
+    ax[0].plot(J, [r["us_per_learning_step"] for r in points], "o-", color=OI["blue"], label="learning, us per step")
+    ax[0].plot(J, [r["nearest_us_per_query"] for r in points], "s--", color=OI["orange"],
+               label="nearest-node query, us")
+    ax[0].set_xlabel("joints")
+    ax[0].set_ylabel("microseconds")
+    ax[0].legend()
+    ax[0].set_title("learning and nearest-node search")
+    for name, c in zip(points[0]["evaluation"], [OI["blue"], OI["sky"], OI["green"], OI["purple"], OI["vermillion"]]):
+        ax[1].plot(J, [r["evaluation"][name]["seconds"] for r in points], "o-", color=c, label=name)
+        ax[2].plot(J, [r["evaluation"][name]["reached"] for r in points], "o-", color=c, label=name)
+    ax[1].set_yscale("log")
+    ax[1].set_xlabel("joints")
+    ax[1].set_ylabel("702-trial evaluation, s")
+    ax[1].set_title("reaching")
+    ax[1].legend(fontsize=8)
+    ax[2].set_xlabel("joints")
+    ax[2].set_ylabel("reached of 702")
+    ax[2].set_title("reached")
+    ax[3].plot(J, [r["posture_nodes"] for r in points], "^-", color=OI["black"], label="posture nodes")
+    ax[3].plot(J, [r["peak_rss_mb"] for r in points], "s--", color=OI["vermillion"], label="peak memory, MB")
+    ax[3].set_yscale("log")
+    ax[3].set_xlabel("joints")
+    ax[3].set_title(f"size ({points[0]['steps']:,} learning steps)")
+    ax[3].legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
 def warm_cache(repeats: int) -> dict:
     subprocess.run([sys.executable, "-c", WARM_CHILD], capture_output=True, check=True)  # populate
     runs = []
@@ -542,7 +649,26 @@ def main() -> None:
     ap.add_argument("--plot", default=str(HERE / "scaling.png"), help="figure (default benchmarks/scaling.png)")
     ap.add_argument("--reference-steps", type=int, default=3000)
     ap.add_argument("--replot", metavar="JSON", help="only redraw the figure from a results file of --json")
+    ap.add_argument("--joints", type=int, nargs="+", help="only the joints sweep, for these numbers of joints")
+    ap.add_argument("--joint-steps", type=int, default=500_000, help="joints sweep: learning steps (default 500,000)")
+    ap.add_argument("--md", default=None, help="joints sweep: write the table here")
     args = ap.parse_args()
+    if args.joints:
+        rep = args.repeats or 3
+        points = []
+        for n in args.joints:
+            points.append(joints_point(n, args.joint_steps, rep))
+            print(json.dumps(points[-1]), flush=True)
+        command = " ".join(["python"] + sys.argv)
+        text = joints_report(points, command)
+        print(text)
+        if args.md:
+            Path(args.md).write_text("# Scaling with the number of joints\n\n" + text)
+        plot_joints(points, args.plot if args.plot != str(HERE / "scaling.png") else str(HERE / "joints.png"))
+        if args.json:
+            with open(args.json, "w") as f:
+                json.dump({"machine": machine(), "source": source_state(), "points": points}, f, indent=2)
+        return
     if args.replot:
         with open(args.replot) as f:
             plot(json.load(f), args.plot)
