@@ -781,6 +781,9 @@ def test_run_experiment_bad_workers(tmp_path):
     (["table1", "--controller", "nope"], ("controller must be one of", "'nope'")),
     (["obstacles", "--tolerance", "-1"], ("tolerance", "-1")),
     (["calibrate", "--controller", "straight"], ("--controller", "calibration", "other experiments")),
+    (["calibrate", "--lengths", "1", "1", "--alpha", "0.5"], ("--alpha, --lengths", "calibration")),
+    (["table1", "--lengths", "1", "-1"], ("segment lengths must be positive",)),
+    (["large", "--theta-p", "0"], ("theta_p", "0")),
     (["table1", "--runs", "1", "--workers", "0"], ("workers must be a positive integer", "0")),
 ], ids=lambda v: " ".join(v) if isinstance(v, list) else None)
 def test_cli_bad_experiment_settings(tmp_path, capsys, argv, fragments):

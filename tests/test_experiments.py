@@ -252,6 +252,21 @@ def test_cli_experiment_reaching_options_reach_every_run(name):
     assert plain.reach == ReachParams()
 
 
+@pytest.mark.parametrize("name", ["table1", "sweep", "obstacles", "large"])
+def test_cli_experiment_runs_on_any_arm_and_learning_parameters(name):
+    from surereach.cli import _experiment_from_args, build_parser
+    argv = ["experiment", name, "--lengths", *["0.3428"] * 7, "--joint-limit", "2", "--theta-p", "0.61"]
+    experiment = _experiment_from_args(build_parser().parse_args(argv))
+    default = EXPERIMENTS[name]()
+    arm = sr.PlanarArm([0.3428] * 7, joint_limits=(-2, 2))
+    for task in experiment.tasks():
+        assert sr.PlanarArm.from_dict(task.config["arm"]) == arm
+        learning = sr.LearningParams.from_dict(task.config["learning"])
+        # the option replaces one field of the experiment's own defaults (the large run keeps its theta_L)
+        swept = {"alpha": task.config["value"]} if name == "sweep" else {}
+        assert learning == default.learning.replace(theta_p=0.61, **swept)
+
+
 def test_pending_registers_every_configuration(tmp_path):
     store = ResultStore(tmp_path / "r.db")
     todo = pending(Sweep(param="lambda", values=(0.4, 0.6), runs=2, sets=1, steps=8_000), store)

@@ -37,6 +37,23 @@ def _dataclass_from_args(cls, args):
     return cls(**{k: v for k, v in changes.items() if v is not None})
 
 
+ARM_OPTIONS = ("lengths", "joint_limit", "max_step", "noise")
+
+
+def _add_arm_options(p: argparse.ArgumentParser) -> None:
+    from .arm import DEFAULT_JOINT_LIMIT, DEFAULT_LENGTHS, DEFAULT_MAX_STEP, DEFAULT_NOISE
+    g = p.add_argument_group("arm")
+    g.add_argument("--lengths", type=float, nargs="+", default=None,
+                   help=f"segment lengths, base to hand; their number is the number of joints (default "
+                        f"{' '.join(map(str, DEFAULT_LENGTHS))})")
+    g.add_argument("--joint-limit", type=float, default=None,
+                   help=f"every joint limited to +-this (default {DEFAULT_JOINT_LIMIT})")
+    g.add_argument("--max-step", type=float, default=None,
+                   help=f"maximum joint change per step (default {DEFAULT_MAX_STEP})")
+    g.add_argument("--noise", type=float, default=None,
+                   help=f"motor noise standard deviation (default {DEFAULT_NOISE})")
+
+
 def _arm_from_args(args):
     from .arm import PlanarArm
     kw = {}
@@ -70,7 +87,7 @@ def cmd_learn(args) -> int:
     t0 = time.perf_counter()
     if args.resume:
         given = [f for f in dataclasses.fields(LearningParams) if getattr(args, f"LearningParams.{f.name}") is not None]
-        if given or any(getattr(args, a) is not None for a in ("lengths", "joint_limit", "max_step", "noise")) \
+        if given or any(getattr(args, a) is not None for a in ARM_OPTIONS) \
                 or args.seed is not None:
             raise SurereachError("--resume continues the checkpoint with its own arm, parameters and seed: "
                                  "give only --steps (the total), --out and --checkpoint-every")
@@ -253,6 +270,12 @@ def _experiment_from_args(args):
         kw["checkpoints"] = args.checkpoints
     if _reach_options_given(args):
         kw["reach"] = _reach_params(args)
+    if any(getattr(args, a) is not None for a in ARM_OPTIONS):
+        kw["arm"] = _arm_from_args(args)
+    learning = {f.name: getattr(args, f"LearningParams.{f.name}") for f in dataclasses.fields(LearningParams)}
+    learning = {k: v for k, v in learning.items() if v is not None}
+    if learning:  # over the experiment's own learning defaults (the large run's thresholds)
+        kw["learning"] = cls.__dataclass_fields__["learning"].default_factory().replace(**learning)
     return cls(**kw)
 
 
@@ -288,9 +311,12 @@ def _calibration_from_args(args):
     from .experiments.calibrate import Calibration
     if args.param or args.values or args.checkpoints is not None:
         raise SurereachError("--param, --values and --checkpoints do not belong to `surereach experiment calibrate`")
-    if _reach_options_given(args):
-        raise SurereachError(f"{', '.join(_reach_options_given(args))}: the calibration evaluates the paper's "
-                             "reaching parameters; reaching options belong to the other experiments")
+    given = _reach_options_given(args) + [f"--{f.name.replace('_', '-')}" for f in dataclasses.fields(LearningParams)
+                                          if getattr(args, f"LearningParams.{f.name}") is not None]
+    given += [f"--{a.replace('_', '-')}" for a in ARM_OPTIONS if getattr(args, a) is not None]
+    if given:
+        raise SurereachError(f"{', '.join(given)}: the calibration searches the arm and babbling and evaluates the "
+                             "paper's parameters; arm, learning and reaching options belong to the other experiments")
     names = {"trials": "trials", "batch": "batch", "runs": "fit_runs", "sets": "fit_sets", "steps": "steps",
              "seed": "seed", "validate": "validate", "sensitivity": "sensitivity"}
     return Calibration(**{field: getattr(args, a) for a, field in names.items() if getattr(args, a) is not None})
@@ -383,11 +409,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="save OUT's checkpoint (OUT.ckpt.npz) every N steps; removed when learning is done")
     p.add_argument("--resume", metavar="CKPT", help="continue a checkpoint to --steps steps in all")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    g = p.add_argument_group("arm")
-    g.add_argument("--lengths", type=float, nargs="+", default=None, help="segment lengths (default 1.0 0.8 0.6)")
-    g.add_argument("--joint-limit", type=float, default=None, help="every joint limited to +-this (default 3.0)")
-    g.add_argument("--max-step", type=float, default=None, help="maximum joint change per step (default 0.1)")
-    g.add_argument("--noise", type=float, default=None, help="motor noise standard deviation (default 0.005)")
+    _add_arm_options(p)
     _add_dataclass_options(p, LearningParams, "learning parameters (LearningParams)")
     p.set_defaults(func=cmd_learn)
 
@@ -461,6 +483,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sensitivity", type=int, help="calibrate: values per unknown around the best (default 5; 0: none)")
     p.add_argument("--db", default="surereach-results.db", help="SQLite results database (default surereach-results.db)")
     p.add_argument("--out", default="surereach-results", help="directory for tables and figures")
+    _add_arm_options(p)
+    _add_dataclass_options(p, LearningParams, "learning parameters of every run (LearningParams, over the "
+                           "experiment's own; not for calibrate)")
     _add_dataclass_options(p, ReachParams, "reaching parameters of every evaluation (ReachParams; not for "
                            "calibrate), e.g. --controller straight")
     p.add_argument("--workers", type=int, default=None, help="local Dask workers (default: one per core)")
