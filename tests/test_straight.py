@@ -108,7 +108,7 @@ def started(kind=GoalKind.LOCATION, obstacles=(), trial=5):
     goal = m.arm.hand(goal_postures[trial]) if kind == GoalKind.LOCATION else goal_postures[trial]
     act = np.zeros(m.posture_net.n_nodes)
     goal_node, _ = plan(goal, int(kind), su.planner, su.body.graph, su.body.index, act)
-    task = Task(goal, int(kind), goal_node, 0.2, act, su.planner.inhibited)
+    task = Task(goal, int(kind), goal_node, 0.2, act, act.max(initial=0.0), su.planner.inhibited)
     q = starts[trial].copy()
     su.controller.loops.start(q, m.arm.forward(q), task, su.body, su.cfg, su.state)
     return m, su, task, goal
@@ -183,7 +183,7 @@ def drive(m, su, body, q0, goal, seed=0, cap=400):
     """The plant in Python (the true arm) around the controller's kernels (given `body`)."""
     act = np.zeros(m.posture_net.n_nodes)
     goal_node, _ = plan(goal, 0, su.planner, su.body.graph, su.body.index, act)
-    task = Task(goal, 0, goal_node, 0.1, act, su.planner.inhibited)
+    task = Task(goal, 0, goal_node, 0.1, act, act.max(initial=0.0), su.planner.inhibited)
     rng = np.random.default_rng(seed)
     q = q0.copy()
     pts = np.zeros((m.arm.n_joints, 2))
@@ -314,7 +314,8 @@ def test_the_line_is_taken_against_anticipation_only_where_the_route_is_a_long_d
         goal = m.arm.hand(goal_postures[i])
         act = np.zeros(m.posture_net.n_nodes)
         goal_node, _ = plan(goal, int(GoalKind.LOCATION), su.planner, su.body.graph, su.body.index, act)
-        task = Task(goal, int(GoalKind.LOCATION), goal_node, 0.2, act, su.planner.inhibited)
+        task = Task(goal, int(GoalKind.LOCATION), goal_node, 0.2, act, act.max(initial=0.0),
+                    su.planner.inhibited)
         q = starts[i].copy()
         pts = m.arm.forward(q)
         su.controller.loops.start(q, pts, task, su.body, su.cfg, st)
