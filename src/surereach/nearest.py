@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-__all__ = ["NodeIndex", "BoxTree", "index_nearest", "index_nearest_from", "grid_nearest", "tree_nearest", "nearest_many", "cell_of",
+__all__ = ["NodeIndex", "TreeIndex", "BoxTree", "index_nearest", "index_nearest_from", "grid_nearest", "tree_nearest", "nearest_many", "cell_of",
            "grid_push", "grid_remove", "tree_insert", "tree_build", "tree_move", "new_tree", "MAX_GRID_CELLS", "TREE_MIN_DIM",
            "LEAF_SIZE"]
 
@@ -509,9 +509,8 @@ def tree_move(j, nodes, tree):
 
 
 class NodeIndex(NamedTuple):
-    """A network's nodes and the index that finds the nearest of them (grid or box tree),
-    as kernels read them (built by :meth:`TGNG.node_index`; valid until the network
-    learns again)."""
+    """A grid-indexed network's nodes and grid, as kernels read them (built by
+    :meth:`TGNG.node_index`; valid until the network learns again)."""
 
     nodes: np.ndarray
     """Node positions (n_nodes, dim), exactly the network's nodes."""
@@ -527,27 +526,49 @@ class NodeIndex(NamedTuple):
     """Cells per dimension (dim,)."""
     strides: np.ndarray
     """Flat-index strides (dim,)."""
+
+
+class TreeIndex(NamedTuple):
+    """A tree-indexed network's nodes and box tree, as kernels read them. A kernel takes
+    either index type; each is compiled for the one it gets, so a grid-indexed network's
+    kernels never carry the tree's arrays (passing them costs a reference count each)."""
+
+    nodes: np.ndarray
+    """Node positions (n_nodes, dim), exactly the network's nodes."""
     tree: BoxTree
-    """The box tree (capacity 0 where the grid is used)."""
+    """The box tree."""
 
 
-@nb.njit(cache=True)
 def index_nearest(x, index):
-    """Nearest node of a NodeIndex to x: (index, squared distance), exact."""
-    if index.tree.box.shape[0] > 0:
-        return tree_nearest(x, index.nodes, index.tree, -1, np.inf)
-    return grid_nearest(x, index.nodes, index.cell_head, index.node_next, index.lo, index.cell, index.shape,
-                        index.strides, np.inf)
+    """Nearest node of a NodeIndex or TreeIndex to x: (index, squared distance), exact.
+    Inside kernels only (from Python: TGNG.nearest); each index type has its overload below."""
+    raise NotImplementedError("index_nearest runs inside Numba kernels; from Python use TGNG.nearest")
 
 
-@nb.njit(cache=True)
 def index_nearest_from(x, index, hint):
     """index_nearest for a query near node `hint` (the previous nearest of a walk): the box
-    tree starts its search from it; the same exact result."""
-    if index.tree.box.shape[0] > 0:
-        return tree_nearest(x, index.nodes, index.tree, hint, np.inf)
-    return grid_nearest(x, index.nodes, index.cell_head, index.node_next, index.lo, index.cell, index.shape,
-                        index.strides, np.inf)
+    tree starts its search from it; the same exact result. Inside kernels only."""
+    raise NotImplementedError("index_nearest_from runs inside Numba kernels; from Python use TGNG.nearest")
+
+
+def _is_tree_index(index) -> bool:
+    return isinstance(index, nb.types.BaseNamedTuple) and index.instance_class is TreeIndex
+
+
+@nb.extending.overload(index_nearest, inline="always", jit_options={"cache": True})
+def _ov_index_nearest(x, index):
+    if _is_tree_index(index):
+        return lambda x, index: tree_nearest(x, index.nodes, index.tree, -1, np.inf)
+    return lambda x, index: grid_nearest(x, index.nodes, index.cell_head, index.node_next, index.lo, index.cell,
+                                         index.shape, index.strides, np.inf)
+
+
+@nb.extending.overload(index_nearest_from, inline="always", jit_options={"cache": True})
+def _ov_index_nearest_from(x, index, hint):
+    if _is_tree_index(index):
+        return lambda x, index, hint: tree_nearest(x, index.nodes, index.tree, hint, np.inf)
+    return lambda x, index, hint: grid_nearest(x, index.nodes, index.cell_head, index.node_next, index.lo,
+                                               index.cell, index.shape, index.strides, np.inf)
 
 
 @nb.njit(cache=True)

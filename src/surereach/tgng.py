@@ -20,7 +20,7 @@ import numba as nb
 import numpy as np
 
 from .errors import SurereachError
-from .nearest import (MAX_GRID_CELLS, TREE_MIN_DIM, NodeIndex, cell_of, grid_nearest, grid_push, grid_remove,
+from .nearest import (MAX_GRID_CELLS, TREE_MIN_DIM, NodeIndex, TreeIndex, cell_of, grid_nearest, grid_push, grid_remove,
                       grown_tree, nearest_many, new_tree, tree_build, tree_insert, tree_move, tree_nearest)
 from .validation import Interval, check_int
 
@@ -230,10 +230,13 @@ class TGNG:
         self._state[PREV] = -1
 
     # -- queries -----------------------------------------------------------------------
-    def node_index(self) -> NodeIndex:
-        """The nodes and their nearest-node index as kernels read them (views, no copies)."""
+    def node_index(self) -> NodeIndex | TreeIndex:
+        """The nodes and their nearest-node index as kernels read them (views, no copies):
+        the grid's (NodeIndex) or the box tree's (TreeIndex)."""
+        if self._use_tree:
+            return TreeIndex(self._nodes[: self.n_nodes], self._tree)
         return NodeIndex(self._nodes[: self.n_nodes], self._cell_head, self._node_next, self._lo, self._cell,
-                         self._shape, self._strides, self._tree)
+                         self._shape, self._strides)
 
     def nearest(self, X) -> tuple[np.ndarray, np.ndarray]:
         """Nearest node of each query point (..., dim): indices and distances."""
