@@ -21,6 +21,14 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
+
+
+def print_report(text: str, md: str | None, title: str) -> None:
+    """Print a benchmark's Markdown report and, given a path, write it there under `title`."""
+    print(text)
+    if md:
+        Path(md).write_text(f"# {title}\n\n" + text)
 
 
 def machine() -> dict:

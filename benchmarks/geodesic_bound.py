@@ -21,6 +21,7 @@ import numba as nb
 import numpy as np
 
 import surereach as sr
+from bench_core import print_report  # noqa: E402  (benchmarks/ is the script's directory)
 
 
 @nb.njit(cache=True)
@@ -119,10 +120,7 @@ def main() -> None:
         b = np.concatenate([bounds(arm, s, tol, a.grid) for s in a.sets])
         lines.append(f"| {tol} | {b.mean():.3f} | {np.mean(b > 1.05) * 702:.1f} | {np.mean(b > 1.2) * 702:.1f} |")
     text = "\n".join(lines) + f"\n\n({time.perf_counter() - t0:.0f} s)\n"
-    print(text)
-    if a.md:
-        with open(a.md, "w") as f:
-            f.write("# The shortest hand paths the joint limits allow\n\n" + text)
+    print_report(text, a.md, "The shortest hand paths the joint limits allow")
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ import platform
 import numpy as np
 
 import surereach as sr
+from bench_core import print_report  # noqa: E402  (benchmarks/ is the script's directory)
 
 STEPS = (5_000, 10_000, 20_000, 50_000, 100_000)
 SETTINGS = {
@@ -55,10 +56,7 @@ def main() -> None:
                  for n in SETTINGS]
         lines.append(f"| {steps:,} | {nodes[i].mean():,.0f} | " + " | ".join(cells) + " |")
     text = "\n".join(lines) + "\n"
-    print(text)
-    if a.md:
-        with open(a.md, "w") as f:
-            f.write("# Learning curves: the graph and the straight controller\n\n" + text)
+    print_report(text, a.md, "Learning curves: the graph and the straight controller")
     if a.png:
         import matplotlib
         matplotlib.use("Agg")

@@ -267,7 +267,8 @@ def main(argv=None) -> int:
             s = {key: float(np.mean([x[key] for x in runs])) for key in runs[0]}
             s["per_set_reached"] = [x["reached"] for x in runs]
             s["eval_seconds"] = time.perf_counter() - t0
-            results[algo] = {**results[algo], **s} if tol == cfg.tolerances[0] else results[algo]
+            if tol == cfg.tolerances[0]:   # the training tolerance's numbers also at the top level
+                results[algo].update(s)
             results[algo].setdefault("by_tolerance", {})[str(tol)] = s
             print(f"{algo.upper()} ({cfg.timesteps:,} env steps, {info['train_seconds']:.0f} s, "
                   f"{info['train_episodes']} episodes), tolerance {tol}: {s['reached']:.1f}/702 reached, "

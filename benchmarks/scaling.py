@@ -62,7 +62,7 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from bench_core import best_of, machine  # noqa: E402
+from bench_core import best_of, machine, print_report  # noqa: E402
 
 import surereach as sr  # noqa: E402
 from surereach.control import prepare, run_batch  # noqa: E402
@@ -646,7 +646,7 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="3 sweep points, 100,000-step large run, 2 repeats")
     ap.add_argument("--repeats", type=int, default=None, help="runs per timing (best of; default 5, quick 2)")
     ap.add_argument("--json", default=None, help="write all results here")
-    ap.add_argument("--plot", default=str(HERE / "scaling.png"), help="figure (default benchmarks/scaling.png)")
+    ap.add_argument("--plot", default=None, help="figure (default benchmarks/scaling.png; --joints: benchmarks/joints.png)")
     ap.add_argument("--reference-steps", type=int, default=3000)
     ap.add_argument("--replot", metavar="JSON", help="only redraw the figure from a results file of --json")
     ap.add_argument("--joints", type=int, nargs="+", help="only the joints sweep, for these numbers of joints")
@@ -661,15 +661,14 @@ def main() -> None:
             print(json.dumps(points[-1]), flush=True)
         command = " ".join(["python"] + sys.argv)
         text = joints_report(points, command)
-        print(text)
-        if args.md:
-            Path(args.md).write_text("# Scaling with the number of joints\n\n" + text)
-        plot_joints(points, args.plot if args.plot != str(HERE / "scaling.png") else str(HERE / "joints.png"))
+        print_report(text, args.md, "Scaling with the number of joints")
+        plot_joints(points, args.plot or str(HERE / "joints.png"))
         if args.json:
             with open(args.json, "w") as f:
                 json.dump({"machine": machine(), "source": source_state(), "points": points}, f, indent=2)
         return
     if args.replot:
+        args.plot = args.plot or str(HERE / "scaling.png")
         with open(args.replot) as f:
             plot(json.load(f), args.plot)
         print(f"wrote {args.plot}")
@@ -731,6 +730,7 @@ def main() -> None:
           f"{w['first_learn_s']:.2f} s = {w['total_s']:.2f} s (process wall time with interpreter start "
           f"{w['process_wall_s']:.2f} s)")
 
+    args.plot = args.plot or str(HERE / "scaling.png")
     plot(res, args.plot)
     print(f"wrote {args.plot}")
     if args.json:

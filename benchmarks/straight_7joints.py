@@ -20,6 +20,7 @@ import numpy as np
 
 import surereach as sr
 from surereach.arm import DEFAULT_LENGTHS
+from bench_core import print_report  # noqa: E402  (benchmarks/ is the script's directory)
 
 SETTINGS = {
     "straight (hinge slopes, the default)": dict(controller="straight"),
@@ -62,10 +63,7 @@ def main() -> None:
     lines += ["", "Evaluation times include Numba compilation on the first seed (the controllers' loops "
               "are compiled for the 7-joint arrays once per process)."]
     text = "\n".join(lines) + "\n"
-    print(text)
-    if a.md:
-        with open(a.md, "w") as f:
-            f.write("# The straight controller on seven joints\n\n" + text)
+    print_report(text, a.md, "The straight controller on seven joints")
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ import numpy as np
 
 import surereach as sr
 from surereach.evaluation import FIG3_OBSTACLES
+from bench_core import print_report  # noqa: E402  (benchmarks/ is the script's directory)
 
 def true_kinematics_reach(arm, starts, targets, tol, rng, hand_step=0.05, damping=0.05,
                           step_cap=2000, patience=100):
@@ -176,10 +177,7 @@ def main() -> None:
     lines += [f"| {name}, policy network in the Gymnasium loop | {np.mean(t):.1f} (mean) |"
               for name, t in rl_timing.items()]
     text = "\n".join(lines) + "\n"
-    print(text)
-    if a.md:
-        with open(a.md, "w") as f:
-            f.write("# The straight controller beside the graph controller\n\n" + text)
+    print_report(text, a.md, "The straight controller beside the graph controller")
     if a.json:
         with open(a.json, "w") as f:
             json.dump({"rows": out, "timing": timing, "seeds": a.seeds, "sets": a.sets, "steps": a.steps}, f, indent=1)
