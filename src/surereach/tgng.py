@@ -20,7 +20,7 @@ import numba as nb
 import numpy as np
 
 from .errors import SurereachError
-from .nearest import (MAX_GRID_CELLS, TREE_MIN_DIM, NodeIndex, TreeIndex, cell_of, grid_nearest, grid_push, grid_remove,
+from .nearest import (LEAF_SIZE, MAX_GRID_CELLS, TREE_MIN_DIM, NodeIndex, TreeIndex, cell_of, grid_nearest, grid_push, grid_remove,
                       grown_tree, nearest_many, new_tree, tree_build, tree_insert, tree_move, tree_nearest)
 from .validation import Interval, check_int
 
@@ -170,8 +170,10 @@ class TGNG:
 
     @staticmethod
     def _tree_capacity(cap_n: int) -> int:
-        # leaves split past LEAF_SIZE nodes, so they rarely hold fewer than a quarter of it
-        return max(64, cap_n // 2)
+        # a split leaves about LEAF_SIZE / 2 nodes or more per leaf, two tree nodes per split:
+        # some 4 tree nodes per LEAF_SIZE network nodes (a leaf keeps LEAF_SIZE coordinates, so
+        # room far beyond that is memory for nothing); the tree grows when it needs more
+        return max(64, 8 * cap_n // LEAF_SIZE)
 
     @staticmethod
     def _grown(a: np.ndarray, size: int, fill) -> np.ndarray:
