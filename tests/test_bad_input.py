@@ -189,6 +189,7 @@ def test_unknown_parameter_field_from_dict(cls):
     (["learn", "--babble-redraw", "0"], ("babble_redraw", "got 0")),
     (["learn", "--steps", "-5"], ("steps", "-5")),
     (["learn", "--seed", "-1"], ("seed", "-1")),
+    (["learn", "--threads", "0"], ("threads", "got 0")),
 ], ids=lambda v: " ".join(v) if isinstance(v, list) else None)
 def test_cli_learn_bad_parameters(tmp_path, capsys, argv, fragments):
     out = tmp_path / "m.npz"

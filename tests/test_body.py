@@ -59,7 +59,8 @@ def test_learning_equals_step_by_step_reference(lengths, changes, steps):
     arm = PlanarArm(lengths)
     params = LearningParams(**changes)
     model = BodyModel(arm, params, seed=11)
-    model.learn_more(1000).learn_more(steps - 1000)       # chunked, against one interleaved run
+    # chunked, against one interleaved run; stages in threads, then one after the other
+    model.learn_more(1000, threads=2).learn_more(steps - 1000, threads=1)
     r = ref.reference_learn(arm, params, 11, steps)
     assert model.posture_net.n_nodes > 100 and model.location_net.n_nodes > 20
     assert_matches_reference(model, r)
@@ -88,6 +89,32 @@ def test_learning_in_chunks_equals_learning_at_once(params):
     for n in (1, 12_999, 0, 13_000):
         pieces.learn_more(n)
     assert_models_equal(long, pieces)
+
+
+@pytest.mark.parametrize("arm,params", [
+    (PlanarArm(), LearningParams(location_activity="trace")),
+    (PlanarArm((0.5,) * 5, joint_limits=[(-2.0, 2.0)] * 5), LearningParams(theta_p=0.5, decay_count="updates")),
+], ids=["3joints", "5joints"])
+def test_any_number_of_threads_gives_the_same_model(arm, params):
+    one = BodyModel(arm, params, seed=5).learn_more(26_000, threads=1)
+    for threads in (2, 7):
+        assert_models_equal(one, BodyModel(arm, params, seed=5).learn_more(26_000, threads=threads))
+
+
+def test_a_failing_stage_stops_learning_with_its_error(monkeypatch):
+    model = BodyModel(seed=0).learn_more(100)
+    net = model.location_nets["wrist"]
+
+    def broken(X, motor=None):
+        raise SurereachError("wrist broke")
+
+    monkeypatch.setattr(net, "partial_fit", broken)
+    with pytest.raises(SurereachError, match="wrist broke"):
+        model.learn_more(100, threads=2)
+    assert model.steps == 100
+    for bad in (0, -1, 1.5, "2"):
+        with pytest.raises(SurereachError, match="threads"):
+            model.learn_more(10, threads=bad)
 
 
 def test_progress_callback_sees_every_step():

@@ -5,7 +5,10 @@ babbling (postures and commands), forward kinematics, the posture TGNG, the post
 trace, then for each location space (elbow, wrist, hand for 3 joints) its TGNG and
 its Hebbian mapping. Each stage depends only on earlier stages of the same steps, so
 this equals interleaving them step by step, and chunking changes nothing: learning
-50k + 50k steps gives the model 100k steps gives, bit for bit.
+50k + 50k steps gives the model 100k steps gives, bit for bit. The kernels release the
+GIL, so the posture stages and each location space's TGNG run in threads at once (each
+touches its own network only; a mapping's stage waits for the posture trace and its
+space's winners): any number of threads gives the same model, bit for bit.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import os
 import tempfile
 import zipfile
 import zlib
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Callable
 
@@ -100,15 +104,22 @@ class BodyModel:
         return self.mappings["hand"]
 
     def learn_more(self, steps: int, progress: bool | Callable[[int], None] = False,
-                   checkpoint=None, checkpoint_every: int | None = None) -> "BodyModel":
+                   checkpoint=None, checkpoint_every: int | None = None,
+                   threads: int | None = None) -> "BodyModel":
         """Continue learning for `steps` more babbling steps, exactly where it stopped.
 
         progress: True for a progress bar, or a callable receiving the steps done per chunk.
         checkpoint, checkpoint_every: save the model (atomically) to `checkpoint` whenever
         the total number of learning steps reaches a multiple of `checkpoint_every`; a
         model loaded from it continues bit-identically (:meth:`load`, then learn_more).
+        threads: how many learning stages may run at once (default: the CPUs this process
+        may use, at most one per network); the model is the same for any number.
         """
         steps = check_int("steps", steps)
+        if threads is None:
+            threads = min(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1,
+                          1 + len(self.location_nets))
+        threads = check_int("threads", threads, 1)
         if checkpoint is not None:
             check_int("checkpoint_every", checkpoint_every, 1, "a positive number of steps")
             directory = Path(checkpoint).parent if str(Path(checkpoint).parent) else Path(".")
@@ -119,12 +130,13 @@ class BodyModel:
             from tqdm.auto import tqdm
             bar = tqdm(total=steps, unit="step", unit_scale=True, desc="learning", leave=False)
         end = self.steps + steps
+        pool = ThreadPoolExecutor(threads, thread_name_prefix="surereach-learn") if threads > 1 and steps else None
         try:
             while self.steps < end:
                 n = min(CHUNK, end - self.steps)
                 if checkpoint is not None:
                     n = min(n, checkpoint_every - self.steps % checkpoint_every)
-                self._learn_chunk(n)
+                self._learn_chunk(n, pool)
                 if checkpoint is not None and self.steps % checkpoint_every == 0:
                     self.save(checkpoint)
                 if bar is not None:
@@ -132,6 +144,8 @@ class BodyModel:
                 elif callable(progress):
                     progress(n)
         finally:
+            if pool is not None:
+                pool.shutdown()
             if bar is not None:
                 bar.close()
         return self
@@ -167,24 +181,45 @@ class BodyModel:
         x[~lm.known[c]] = np.nan
         return x.reshape(q.shape[:-1] + (self.arm.n_joints, 2))
 
-    def _learn_chunk(self, n: int) -> None:
+    def _learn_chunk(self, n: int, pool: ThreadPoolExecutor | None = None) -> None:
         self._planning = None
         self._local = None
         postures, commands = self._babbler.run(n)
         points = self.arm.forward(postures)
-        wp = self.posture_net.partial_fit(postures, commands)
-        trace = self._trace.run(wp)
-        n_p = self.posture_net.n_nodes
-        self.forward.update(wp, postures, points, commands)
-        for s, name in enumerate(self.arm.point_names):
+
+        def location(s, name):
             wl = self.location_nets[name].partial_fit(points[:, s], commands)
             if self.params.location_activity == "winner":
-                loc = (wl.astype(np.int64)[:, None], np.ones((n, 1)), np.ones(n, np.int64))
-            else:
-                loc = self._location_traces[name].run(wl)
+                return wl.astype(np.int64)[:, None], np.ones((n, 1)), np.ones(n, np.int64)
+            return self._location_traces[name].run(wl)
+
+        def mapping(name, trace, loc):
             m = self.mappings[name]
-            m.ensure_rows(n_p)
+            m.ensure_rows(self.posture_net.n_nodes)
             m.update(trace, loc)
+
+        names = self.arm.point_names
+        if pool is None:
+            wp = self.posture_net.partial_fit(postures, commands)
+            trace = self._trace.run(wp)
+            self.forward.update(wp, postures, points, commands)
+            for s, name in enumerate(names):
+                mapping(name, trace, location(s, name))
+        else:
+            # The posture TGNG first (the longest stage), the location TGNGs beside it, then
+            # the forward model and the mappings; wait for every stage, also when one fails.
+            fit = pool.submit(self.posture_net.partial_fit, postures, commands)
+            futures: list[Future] = [fit] + [pool.submit(location, s, name) for s, name in enumerate(names)]
+            try:
+                wp = fit.result()
+                futures.append(pool.submit(self.forward.update, wp, postures, points, commands))
+                trace = self._trace.run(wp)
+                futures += [pool.submit(mapping, name, trace, futures[1 + s].result()) for s, name in enumerate(names)]
+            finally:
+                for f in futures:
+                    f.exception()
+            for f in futures:
+                f.result()
         self.steps += n
 
     # -- reaching (Sec. 2.2; control.py, simulator.py and controllers/) -------------------
@@ -378,7 +413,8 @@ class BodyModel:
 
 
 def learn(arm: PlanarArm | None = None, steps: int = 100_000, params: LearningParams | None = None,
-          seed: int = 0, progress: bool = True) -> BodyModel:
-    """Learn a body model from scratch by `steps` steps of random motor babbling (Sec. 3)."""
+          seed: int = 0, progress: bool = True, threads: int | None = None) -> BodyModel:
+    """Learn a body model from scratch by `steps` steps of random motor babbling (Sec. 3);
+    threads as in :meth:`BodyModel.learn_more`."""
     steps = check_int("steps", steps)
-    return BodyModel(arm, params, seed).learn_more(steps, progress=progress)
+    return BodyModel(arm, params, seed).learn_more(steps, progress=progress, threads=threads)

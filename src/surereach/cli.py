@@ -90,7 +90,7 @@ def cmd_learn(args) -> int:
         if given or any(getattr(args, a) is not None for a in ARM_OPTIONS) \
                 or args.seed is not None:
             raise SurereachError("--resume continues the checkpoint with its own arm, parameters and seed: "
-                                 "give only --steps (the total), --out and --checkpoint-every")
+                                 "give only --steps (the total), --out, --checkpoint-every and --threads")
         model = BodyModel.load(args.resume)
         if model.steps > args.steps:
             raise SurereachError(f"the checkpoint {args.resume} has learned {model.steps:,} steps, more than "
@@ -103,7 +103,7 @@ def cmd_learn(args) -> int:
         ckpt = out.with_name(out.name[: -len(".npz")] if out.name.endswith(".npz") else out.name)
         ckpt = ckpt.with_name(ckpt.name + ".ckpt.npz")
     model.learn_more(args.steps - model.steps, progress=not args.quiet, checkpoint=ckpt,
-                     checkpoint_every=args.checkpoint_every)
+                     checkpoint_every=args.checkpoint_every, threads=args.threads)
     dt = time.perf_counter() - t0
     path = model.save(out)
     if ckpt is not None and ckpt.exists():
@@ -409,6 +409,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="save OUT's checkpoint (OUT.ckpt.npz) every N steps; removed when learning is done")
     p.add_argument("--resume", metavar="CKPT", help="continue a checkpoint to --steps steps in all")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--threads", type=int, default=None, metavar="N",
+                   help="learning stages run at once (default: the CPUs available; the model is the same)")
     _add_arm_options(p)
     _add_dataclass_options(p, LearningParams, "learning parameters (LearningParams)")
     p.set_defaults(func=cmd_learn)

@@ -63,7 +63,7 @@ def hinge_jacobians(mean_x: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(jac.reshape(n, m, P))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def forward_update(winners, postures, points, commands, count, mean_q, c_qq, mean_x, c_xq, q_lo, q_hi, step):
     """Add each step's (posture, points) to its winner's statistics, in place.
 

@@ -27,7 +27,7 @@ from .errors import SurereachError
 __all__ = ["ActivityTrace", "HebbianMapping"]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def trace_run(winners, lam, cutoff, idx, val, n_active, out_idx, out_val, out_n):
     """Eq. 4 for a sequence of winners; the active set (idx, val, n_active[0]) is updated
     in place and its state after each step written to out_idx/out_val/out_n."""
@@ -56,38 +56,39 @@ def trace_run(winners, lam, cutoff, idx, val, n_active, out_idx, out_val, out_n)
         out_n[t] = k2
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def hebbian_run(tr_idx, tr_val, tr_n, loc_idx, loc_val, loc_n, start, cap, n_used, pool_l, pool_w, top,
-                decay_n, alpha, decay, count_trace, floor, max_weights):
+                decay_n, alpha, decay, count_trace, floor, max_weights, resume):
     """Eq. 3 for a sequence of steps: posture trace (tr_*) against location activity (loc_*).
 
     Posture node p's weights are slots start[p] .. start[p] + n_used[p] - 1 of the pool
     (pool_l: location node, pool_w: weight), with room for cap[p]; a row that may outgrow
     its room moves to the pool's end (top[0]) with twice the room, up to max_weights.
-    Returns the steps applied: fewer than given when the pool is full (the caller makes
-    room and resumes; a step is applied whole or not at all).
+    Returns the steps applied: fewer than given when the pool is full, with the trace
+    entries of the unfinished step already applied in resume[0] (the caller makes room
+    and resumes there; each posture node's row changes alone, so this equals one run).
     """
+    k0 = resume[0]
     for t in range(tr_n.shape[0]):
-        for k in range(tr_n[t]):
+        for k in range(k0, tr_n[t]):
             p = tr_idx[t, k]
-            need = min(n_used[p] + loc_n[t], max_weights)
+            m = n_used[p]
+            need = min(m + loc_n[t], max_weights)
             if need > cap[p]:
                 new = min(max(need, 2 * cap[p], 4), max_weights)
                 b = top[0]
                 if b + new > pool_l.shape[0]:
+                    resume[0] = k
                     return t
-                for s in range(n_used[p]):
+                for s in range(m):
                     pool_l[b + s] = pool_l[start[p] + s]
                     pool_w[b + s] = pool_w[start[p] + s]
                 start[p] = b
                 cap[p] = new
                 top[0] = b + new
-        for k in range(tr_n[t]):
-            p = tr_idx[t, k]
             a = tr_val[t, k]
             g = alpha * decay ** decay_n[p] * a
             b = start[p]
-            m = n_used[p]
             for s in range(b, b + m):
                 target = 0.0
                 for j in range(loc_n[t]):
@@ -129,6 +130,8 @@ def hebbian_run(tr_idx, tr_val, tr_n, loc_idx, loc_val, loc_n, start, cap, n_use
                     s += 1
             n_used[p] = m
             decay_n[p] += a if count_trace else 1.0
+        k0 = 0
+    resume[0] = 0
     return tr_n.shape[0]
 
 
@@ -221,11 +224,12 @@ class HebbianMapping:
         activity (idx, val, n), both as returned by ActivityTrace.run."""
         (tr_idx, tr_val, tr_n), (loc_idx, loc_val, loc_n) = trace, location
         done, T = 0, tr_n.shape[0]
+        resume = np.zeros(1, np.int64)
         while done < T:
             done += hebbian_run(tr_idx[done:], tr_val[done:], tr_n[done:], loc_idx[done:], loc_val[done:],
                                 loc_n[done:], self.start, self.cap, self.n_used, self.pool_l, self.pool_w,
                                 self.top, self.decay_n, self.alpha, self.alpha_decay, self.count_trace,
-                                self.weight_floor, self.max_weights)
+                                self.weight_floor, self.max_weights, resume)
             if done < T:
                 self._compact(room=64 * self.max_weights)
         self._csc = None

@@ -41,7 +41,7 @@ def find_edge(v, w, dst, out_head, out_next):
     return -1
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def tgng_fit(X, M, nodes, src, dst, code, count, out_head, out_next,
              cell_head, node_next, node_cell, state, lo, cell, shape, strides, tree,
              theta, eps, winners):

@@ -163,9 +163,9 @@ def evaluate_setting(spec: dict) -> dict:
     reach = ReachParams.from_dict(protocol["reach"])
     runs = []
     for seed in protocol["seeds"]:
-        model = BodyModel(arm, learning, seed=seed).learn_more(protocol["steps"])
+        model = BodyModel(arm, learning, seed=seed).learn_more(protocol["steps"], threads=1)
         std = evaluate(model, "STD", sets=protocol["sets"], seed=protocol["set_seed"], params=reach)
-        fine = BodyModel(arm, learning.replace(theta_p=0.3), seed=seed).learn_more(protocol["steps"])
+        fine = BodyModel(arm, learning.replace(theta_p=0.3), seed=seed).learn_more(protocol["steps"], threads=1)
         runs.append({"seed": seed, "posture_nodes": model.posture_net.n_nodes,
                      "posture_nodes_0.3": fine.posture_net.n_nodes, "hand_nodes": model.location_net.n_nodes,
                      "std": {k: std[k] for k in TABLE1_METRICS + ("fallbacks",)}, "reasons": std["reasons"]})
