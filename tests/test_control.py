@@ -301,6 +301,41 @@ def test_single_reach_equals_trial_0_of_the_batch(mode, obstacles):
     assert b["final_distance"][0] == pytest.approx(np.linalg.norm(t.postures[-1] - goal_postures[0]), rel=1e-9)
 
 
+@pytest.mark.parametrize("mode, kw", [("STD", {}), ("1ACT", {}), ("ALLACT", {}), ("NNEM", {}),
+                                      ("STD", {"approach_steps": 30, "motor": "node"}),
+                                      ("STD", {"controller": "straight", "tolerance": 0.1})],
+                         ids=["STD", "1ACT", "ALLACT", "NNEM", "approach", "straight"])
+@pytest.mark.parametrize("obstacles", [(), FIG3_OBSTACLES], ids=["free", "obstacles"])
+def test_any_number_of_threads_gives_the_same_trials(mode, kw, obstacles):
+    model = model_20k()
+    params = sr.ReachParams(**kw)
+    starts, goal_postures = sr.start_goal_set(model.arm, 2, obstacles=obstacles)
+    starts, goal_postures = starts[:260], goal_postures[:260]
+    for kind, goals in (("location", model.arm.hand(goal_postures)), ("posture", goal_postures)):
+        one = run_batch(model, starts, goals, kind, mode, obstacles, params, seed=3, threads=1)
+        assert len(set(map(tuple, goals))) == 10 and np.any(one["reason"] == 0)
+        for threads in (2, 5):
+            other = run_batch(model, starts, goals, kind, mode, obstacles, params, seed=3, threads=threads)
+            for key in one:
+                np.testing.assert_array_equal(one[key], other[key], err_msg=f"{kind} {key} threads={threads}")
+        with sr.threads(2):
+            assert_same = run_batch(model, starts, goals, kind, mode, obstacles, params, seed=3)
+        np.testing.assert_array_equal(one["path"], assert_same["path"])
+
+
+def test_trials_are_split_only_where_the_goal_changes():
+    from surereach.control import _goal_parts
+    goals = np.repeat(np.arange(5.0), [3, 1, 4, 1, 1])[:, None] * np.ones((1, 2))
+    order = np.arange(10)
+    assert [p.tolist() for p in _goal_parts(order, goals, 2)] == [[0, 1, 2, 3], [4, 5, 6, 7, 8, 9]]
+    parts = _goal_parts(order, goals, 4)
+    assert np.array_equal(np.concatenate(parts), order) and 2 <= len(parts) <= 4
+    for p in parts:
+        assert p[0] == 0 or np.any(goals[p[0]] != goals[p[0] - 1])
+    assert [p.tolist() for p in _goal_parts(order[:3], goals[:3], 2)] == [[0, 1, 2]]
+    assert len(_goal_parts(order, goals, 1)) == 1
+
+
 @pytest.mark.parametrize("goal_kind", ["location", "posture"])
 def test_noise_free_batch_equals_single_reaches_trial_by_trial(goal_kind):
     """Without motor noise the seed does not matter, so every trial of a batch must equal

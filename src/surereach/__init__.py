@@ -16,10 +16,11 @@ from .simulator import REASONS  # noqa: E402
 from .evaluation import PAPER_TABLE1, evaluate, evaluate_all, start_goal_set  # noqa: E402
 from .errors import SurereachError  # noqa: E402
 from .params import MODES, LearningParams, ReachParams  # noqa: E402
+from .parallel import threads  # noqa: E402
 from .tgng import TGNG  # noqa: E402
 
 __version__ = "0.2.0"
 
 __all__ = ["BodyModel", "LearningParams", "MODES", "Obstacle", "PAPER_TABLE1", "PlanarArm", "REASONS",
            "ReachParams", "SurereachError", "TGNG", "Trajectory", "evaluate", "evaluate_all", "learn",
-           "start_goal_set", "__version__"]
+           "start_goal_set", "threads", "__version__"]

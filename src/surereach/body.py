@@ -30,6 +30,7 @@ from .babbling import Babbler
 from .errors import SurereachError
 from .forward import ForwardModel
 from .mapping import ActivityTrace, HebbianMapping
+from .parallel import resolve_threads
 from .params import LearningParams
 from .tgng import TGNG
 from .validation import check_int
@@ -112,14 +113,11 @@ class BodyModel:
         checkpoint, checkpoint_every: save the model (atomically) to `checkpoint` whenever
         the total number of learning steps reaches a multiple of `checkpoint_every`; a
         model loaded from it continues bit-identically (:meth:`load`, then learn_more).
-        threads: how many learning stages may run at once (default: the CPUs this process
-        may use, at most one per network); the model is the same for any number.
+        threads: how many learning stages may run at once (default: see
+        :mod:`surereach.parallel`); the model is the same for any number.
         """
         steps = check_int("steps", steps)
-        if threads is None:
-            threads = min(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1,
-                          1 + len(self.location_nets))
-        threads = check_int("threads", threads, 1)
+        threads = resolve_threads(threads, 1 + len(self.location_nets))
         if checkpoint is not None:
             check_int("checkpoint_every", checkpoint_every, 1, "a positive number of steps")
             directory = Path(checkpoint).parent if str(Path(checkpoint).parent) else Path(".")

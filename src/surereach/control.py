@@ -20,6 +20,7 @@ evaluates a batch of trials with no Python per step or per trial.
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -27,6 +28,7 @@ import numpy as np
 from . import controllers
 from .arm import arm_hits, obstacles_array
 from .errors import SurereachError
+from .parallel import resolve_threads
 from .params import ReachParams, check_mode
 from .planning import MODE_CODES, GoalKind, Planner, obstacle_inhibition, plan
 from .simulator import REASONS, Body, Reason, Task, trajectory_metrics
@@ -119,6 +121,28 @@ def prepare(model, mode: str = "STD", obstacles=(), params: ReachParams | None =
     return Setup(mode, params, rects, ctrl, planner, Body(g.arrays, index, model.arm.spec()), cfg, state)
 
 
+def _goal_parts(order: np.ndarray, goals: np.ndarray, n: int) -> list[np.ndarray]:
+    """`order` (trials grouped by goal) cut into at most n pieces of about equal length,
+    only where the goal changes (each goal is planned once)."""
+    if n <= 1:
+        return [order]
+    g = goals[order]
+    starts = np.flatnonzero(np.any(g[1:] != g[:-1], axis=1)) + 1
+    if starts.size == 0:
+        return [order]
+    cuts = starts[np.abs(starts[None, :] - (np.arange(1, n) * len(order) / n)[:, None]).argmin(axis=1)]
+    return np.split(order, np.unique(cuts))
+
+
+def _copied(state):
+    """A copy of a controller state (a NamedTuple of arrays and NamedTuples)."""
+    if isinstance(state, np.ndarray):
+        return state.copy()
+    if isinstance(state, tuple) and hasattr(state, "_fields"):
+        return type(state)(*(_copied(x) for x in state))
+    return state
+
+
 def _check_start(model, start, rects):
     q = model.arm.check_postures(start, "start posture")
     if q.ndim != 1:
@@ -170,9 +194,12 @@ def reach_posture(model, start_posture, goal_posture, mode: str = "STD", obstacl
 
 
 def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode: str = "STD",
-              obstacles=(), params=None, seed: int = 0) -> dict[str, np.ndarray]:
+              obstacles=(), params=None, seed: int = 0, threads: int | None = None) -> dict[str, np.ndarray]:
     """Many trials at once (no Python per trial): per-trial steps, reason codes, path
-    lengths, straight-line distances, QoP, fallback flags and final goal distances."""
+    lengths, straight-line distances, QoP, fallback flags and final goal distances.
+
+    threads: groups of trials with the same goal run in threads at once (default: see
+    :mod:`surereach.parallel`); every trial's outcome is the same for any number."""
     kinds = {k.label: k for k in GoalKind}
     kind = kinds[Options(tuple(kinds)).check("goal_kind", goal_kind)]
     arm = model.arm
@@ -203,9 +230,21 @@ def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode
            "straight": np.zeros(T), "fallback": np.zeros(T, np.bool_), "final_distance": np.zeros(T)}
     # trials grouped by goal (stable, so the order within a goal is kept): one plan per goal
     order = np.lexsort(goals.T[::-1]).astype(np.int64)
-    su.controller.loops.run_trials(starts, goals, order, int(kind), su.planner, su.tolerance(kind), su.body, su.cfg,
-                                   su.state, seeds, rects, su.params.step_cap, out["steps"], out["reason"],
-                                   out["path"], out["straight"], out["fallback"], out["final_distance"])
+    parts = _goal_parts(order, goals, resolve_threads(threads, T))
+
+    def run(part, state):
+        su.controller.loops.run_trials(starts, goals, part, int(kind), su.planner, su.tolerance(kind), su.body,
+                                       su.cfg, state, seeds, rects, su.params.step_cap, out["steps"], out["reason"],
+                                       out["path"], out["straight"], out["fallback"], out["final_distance"])
+
+    if len(parts) == 1:
+        run(order, su.state)
+    else:
+        # each thread its own copy of the fresh controller state (a trial starts from it)
+        states = [su.state] + [_copied(su.state) for _ in parts[1:]]
+        with ThreadPoolExecutor(len(parts), thread_name_prefix="surereach-reach") as pool:
+            for f in [pool.submit(run, part, st) for part, st in zip(parts, states)]:
+                f.result()
     with np.errstate(divide="ignore", invalid="ignore"):
         out["qop"] = np.where(out["straight"] > 0, out["path"] / out["straight"], np.nan)
     return out

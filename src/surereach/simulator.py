@@ -259,7 +259,7 @@ def trajectory_metrics(traj, steps, goal, goal_kind, lengths):
     return path, straight, math.sqrt(d2)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def run_trials(starts, goals, order, goal_kind, planner, tol, body, cfg, state, seeds, rects, step_cap,
                out_steps, out_reason, out_path, out_straight, out_fallback, out_final):
     """A batch of trials; per trial: steps, reason, path length, straight-line distance,
@@ -321,6 +321,7 @@ def loops(cached: bool) -> Loops:
         for name in _LOOP_NAMES:
             f = globals()[name].py_func
             # the copies call each other: reach_trial in run_trials is the uncached one
-            scope[name] = nb.njit(types.FunctionType(f.__code__, scope, f.__name__, f.__defaults__, f.__closure__))
+            scope[name] = nb.njit(types.FunctionType(f.__code__, scope, f.__name__, f.__defaults__, f.__closure__),
+                                  nogil=True)
         _UNCACHED.append(Loops(*(scope[name] for name in _LOOP_NAMES)))
     return _UNCACHED[0]

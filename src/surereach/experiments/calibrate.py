@@ -45,6 +45,7 @@ from ..arm import PlanarArm
 from ..body import BodyModel
 from ..errors import SurereachError
 from ..evaluation import PAPER_TABLE1, TABLE1_METRICS, evaluate
+from ..parallel import threads
 from ..params import LearningParams, ReachParams
 from ..validation import check_int
 from .config import Table1, config_hash
@@ -155,7 +156,13 @@ def constraints(nodes: dict) -> dict[str, float]:
 
 def evaluate_setting(spec: dict) -> dict:
     """Evaluate one setting on the fitting seeds: node counts at theta_P 0.4 and 0.3, the
-    STD row on `sets` trial sets per run, the objective and the constraints."""
+    STD row on `sets` trial sets per run, the objective and the constraints. In one
+    thread, as the runner's tasks (one worker process per CPU)."""
+    with threads(1):
+        return _evaluate_setting(spec)
+
+
+def _evaluate_setting(spec: dict) -> dict:
     t0 = time.perf_counter()
     params, protocol = spec["params"], spec["protocol"]
     arm = setting_arm(params)
@@ -163,9 +170,9 @@ def evaluate_setting(spec: dict) -> dict:
     reach = ReachParams.from_dict(protocol["reach"])
     runs = []
     for seed in protocol["seeds"]:
-        model = BodyModel(arm, learning, seed=seed).learn_more(protocol["steps"], threads=1)
+        model = BodyModel(arm, learning, seed=seed).learn_more(protocol["steps"])
         std = evaluate(model, "STD", sets=protocol["sets"], seed=protocol["set_seed"], params=reach)
-        fine = BodyModel(arm, learning.replace(theta_p=0.3), seed=seed).learn_more(protocol["steps"], threads=1)
+        fine = BodyModel(arm, learning.replace(theta_p=0.3), seed=seed).learn_more(protocol["steps"])
         runs.append({"seed": seed, "posture_nodes": model.posture_net.n_nodes,
                      "posture_nodes_0.3": fine.posture_net.n_nodes, "hand_nodes": model.location_net.n_nodes,
                      "std": {k: std[k] for k in TABLE1_METRICS + ("fallbacks",)}, "reasons": std["reasons"]})

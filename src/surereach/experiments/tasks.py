@@ -13,6 +13,7 @@ import numpy as np
 from ..arm import PlanarArm
 from ..body import BodyModel
 from ..evaluation import evaluate
+from ..parallel import threads
 from ..params import LearningParams, ReachParams
 
 __all__ = ["run_task"]
@@ -30,8 +31,13 @@ def _sizes(model) -> dict:
 
 
 def run_task(spec: dict) -> dict:
-    """Run one RunSpec (as a dict) and return its metrics. Learning runs in one thread:
-    the runner already keeps one worker process per CPU busy."""
+    """Run one RunSpec (as a dict) and return its metrics. It runs in one thread: the
+    runner keeps one worker process per CPU busy."""
+    with threads(1):
+        return _run_task(spec)
+
+
+def _run_task(spec: dict) -> dict:
     t0 = time.perf_counter()
     config, seed = spec["config"], int(spec["seed"])
     arm = PlanarArm.from_dict(config["arm"])
@@ -44,13 +50,13 @@ def run_task(spec: dict) -> dict:
         marks = np.linspace(0, config["steps"], config["checkpoints"] + 1).astype(int)[1:]
         out["checkpoints"] = []
         for m in marks:
-            model.learn_more(int(m) - model.steps, threads=1)
+            model.learn_more(int(m) - model.steps)
             out["checkpoints"].append({"steps": model.steps, **_sizes(model),
                                        "location": _evaluate(model, config, "STD"),
                                        "location_tolerance_0.1": _evaluate(model, config, "STD", params=tight),
                                        "posture": _evaluate(model, config, "STD", goal="posture")})
     else:
-        model.learn_more(config["steps"], threads=1)
+        model.learn_more(config["steps"])
         out.update(_sizes(model))
         out["modes"] = {m: _evaluate(model, config, m) for m in config["modes"]}
         if kind == "obstacles":
