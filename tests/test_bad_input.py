@@ -95,17 +95,20 @@ def cli_error(capsys, argv, *fragments) -> str:
 
 
 def cli_usage_error(capsys, argv, *fragments) -> str:
-    """An argparse refusal: SystemExit(2), the bad value named, no traceback."""
+    """An argparse refusal: SystemExit(2), one line on stderr naming the bad value and
+    pointing to the command's --help, no usage text, no traceback."""
     with pytest.raises(SystemExit) as info:
         main([str(a) for a in argv])
     err = capsys.readouterr().err
     assert info.value.code == 2
     assert "Traceback" not in err
-    last = err.strip().splitlines()[-1]
-    assert "error:" in last
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    line = lines[0]
+    assert line.startswith(f"surereach {argv[0]}: error: ") and line.endswith(f"(see surereach {argv[0]} --help)"), line
     for f in fragments:
-        assert f in last, (f, last)
-    return last
+        assert f in line, (f, line)
+    return line
 
 
 def test_the_error_type_is_a_value_error():
@@ -457,9 +460,13 @@ def test_cli_evaluate_bad_obstacles(model_file, capsys, argv, fragments):
     (["reach", "MODEL", "--start", *S, "--target", "1"], ("--target", "2 arguments")),
     (["reach", "MODEL", "--start", *S, "--target", *T, "--obstacle", "0", "0", "1"], ("--obstacle", "4 arguments")),
     (["learn", "--max-weights", "2.5"], ("--max-weights", "'2.5'")),
+    (["learn", "--steps", "abc"], ("--steps", "'abc'")),
+    (["learn", "--no-such-option"], ("--no-such-option",)),
+    (["reach", "MODEL", "--start", *S, "--target", *T, "--mode", "BEST"], ("--mode", "'BEST'")),
+    (["evaluate", "MODEL", "--goal", "elbow"], ("--goal", "'elbow'")),
     (["experiment", "sweep", "--param", "gamma"], ("--param", "'gamma'")),
 ], ids=["reach mode", "evaluate mode", "evaluate goal kind", "start text", "target 1 number", "obstacle 3 numbers",
-        "max-weights float", "sweep param"])
+        "max-weights float", "steps text", "unknown option", "reach mode BEST", "evaluate goal elbow", "sweep param"])
 def test_cli_usage_errors(model_file, tmp_path, monkeypatch, capsys, argv, fragments):
     monkeypatch.chdir(tmp_path)
     cli_usage_error(capsys, [model_file if a == "MODEL" else a for a in argv], *fragments)

@@ -255,12 +255,16 @@ def saved(tmp_path, small_model):
     return small_model.save(tmp_path / "model.npz")
 
 
-def rewrite(path, out, meta_changes=None, array_changes=None):
+def rewrite(path, out, meta_changes=None, array_changes=None, checksum=False):
+    """A copy of a model file with changes; checksum=True: with the checksum of the
+    changed contents (a file consistent in itself, so the checks after it speak)."""
     with np.load(path, allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files}
     meta = json.loads(str(arrays.pop("__meta__")))
     meta.update(meta_changes or {})
     arrays.update(array_changes or {})
+    if checksum:
+        meta["checksum"] = BodyModel._checksum(arrays, meta)
     np.savez(out, __meta__=np.array(json.dumps(meta)), **arrays)
     return out
 
@@ -326,13 +330,27 @@ def test_load_incomplete_metadata(tmp_path, saved):
         BodyModel.load(p)
 
 
+@pytest.mark.parametrize("field, value", [("lengths", [1.01, 0.42, 0.36]), ("lengths", [1.06, 0.42, 0.31]),
+                                          ("joint_limits", [[-2.9, 2.9], [-2.9, 2.9], [-2.0, 2.0]])],
+                         ids=["last segment longer", "first segment longer", "a joint's range smaller"])
+def test_load_metadata_of_another_arm_with_as_many_joints(tmp_path, saved, small_model, field, value):
+    arm = small_model.arm.to_dict()
+    assert len(arm[field]) == len(value) and arm[field] != value
+    p = rewrite(saved, tmp_path / "other_arm.npz", meta_changes={"arm": {**arm, field: value}}, checksum=True)
+    with pytest.raises(SurereachError, match="another arm"):
+        BodyModel.load(p)
+    # the true arm's file still loads
+    same = rewrite(saved, tmp_path / "same_arm.npz", meta_changes={"arm": arm}, checksum=True)
+    assert BodyModel.load(same).fingerprint() == small_model.fingerprint()
+
+
 @pytest.mark.parametrize("change", [{"arm": {"lengths": [1.0, 1.0], "joint_limits": [[-3, 3]] * 2,
                                              "max_step": [0.1] * 2, "noise": 0.005}},
                                     {"params": {"theta_p": 0.4, "max_weights": 10}}])
 def test_load_metadata_that_disagrees_with_the_arrays(tmp_path, saved, change):
-    # the checksum covers the arrays only, so this file passes it; the shapes must not
-    p = rewrite(saved, tmp_path / "mismatch.npz", meta_changes=change)
-    with pytest.raises(SurereachError):
+    # a file consistent in itself (its checksum matches) whose shapes do not fit its metadata
+    p = rewrite(saved, tmp_path / "mismatch.npz", meta_changes=change, checksum=True)
+    with pytest.raises(SurereachError, match="inconsistent"):
         BodyModel.load(p)
 
 

@@ -65,7 +65,9 @@ def test_no_command_is_a_usage_error(capsys):
     with pytest.raises(SystemExit) as e:
         main([])
     assert e.value.code == 2
-    assert "usage" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err.splitlines() == ["surereach: error: the following arguments are required: COMMAND "
+                                "(see surereach --help)"]
 
 
 def test_learn_writes_the_model_the_api_learns(tmp_path, capsys):

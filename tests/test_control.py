@@ -310,7 +310,8 @@ def test_any_number_of_threads_gives_the_same_trials(mode, kw, obstacles):
     model = model_20k()
     params = sr.ReachParams(**kw)
     starts, goal_postures = sr.start_goal_set(model.arm, 2, obstacles=obstacles)
-    starts, goal_postures = starts[:260], goal_postures[:260]
+    _, goal_id = np.unique(goal_postures, axis=0, return_inverse=True)
+    starts, goal_postures = starts[goal_id.ravel() < 10], goal_postures[goal_id.ravel() < 10]
     for kind, goals in (("location", model.arm.hand(goal_postures)), ("posture", goal_postures)):
         one = run_batch(model, starts, goals, kind, mode, obstacles, params, seed=3, threads=1)
         assert len(set(map(tuple, goals))) == 10 and np.any(one["reason"] == 0)

@@ -377,6 +377,7 @@ class BodyModel:
             model = cls(PlanarArm.from_dict(meta["arm"]), LearningParams.from_dict(meta["params"]),
                         seed=meta["seed"])
             model._set_arrays(arrays, meta["version"])
+            model._check_arm()
             model.steps = check_int("steps", meta["steps"])
         except SurereachError as exc:
             raise SurereachError(f"{path} is inconsistent: {exc}") from exc
@@ -385,6 +386,33 @@ class BodyModel:
         except (TypeError, ValueError, AttributeError) as exc:
             raise SurereachError(f"{path} is inconsistent: {exc}") from exc
         return model
+
+    def _check_arm(self) -> None:
+        """Refuse learned statistics that another arm produced (the metadata's arm is the
+        one the networks are rebuilt for): every sampled joint angle must lie within its
+        limits, and each posture node's mean arm points must be what this arm's forward
+        kinematics gives at the node's mean posture, up to the curvature bound
+        |mean f(q) - f(mean q)| <= sum over segments i up to the point of l_i Var(a_i) / 2
+        (a_i the absolute angle of segment i; |u''| = 1 for u(a) = (cos a, sin a))."""
+        f, n = self.forward, self.forward.n_nodes
+        if n == 0 or not np.any(f.count[:n] > 0):
+            return
+        lo, hi = self.arm.joint_limits[:, 0], self.arm.joint_limits[:, 1]
+        if np.any(f.q_lo < lo) or np.any(f.q_hi > hi):
+            raise SurereachError("its learned postures lie outside the joint limits its metadata gives: "
+                                 "the arrays were learned with another arm")
+        known = f.count[:n] > 0
+        count = f.count[:n][known]
+        cov = f.c_qq[:n][known] / count[:, None, None]
+        nj = self.arm.n_joints
+        S = np.tril(np.ones((nj, nj)))                       # a = S q: absolute segment angles
+        var_a = np.maximum(np.einsum("ki,nij,kj->nk", S, cov, S), 0.0)
+        bound = 0.5 * np.cumsum(self.arm.lengths * var_a, axis=1)
+        pts = self.arm.forward(f.mean_q[:n][known])
+        err = np.linalg.norm(pts - f.mean_x[:n][known].reshape(-1, nj, 2), axis=2)
+        if np.any(err > bound + 1e-9 * (1.0 + self.arm.reach)):
+            raise SurereachError("its learned arm points do not follow from its metadata's arm (segment lengths): "
+                                 "the arrays were learned with another arm")
 
     def _set_arrays(self, arrays: dict[str, np.ndarray], version: int = FORMAT_VERSION) -> None:
         self._planning = None

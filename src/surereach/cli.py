@@ -395,8 +395,15 @@ def cmd_figure(args) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, answering a mistake with one line (and where to read more), not the usage text."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="surereach", description="A planar arm that learns its body model from scratch and reaches with it.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -524,12 +531,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="learning-curve: also evaluate the 702 trials every N steps (default 0: never)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_figure)
+    parser.commands = sub.choices
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:       # said by the command's own parser, so that the hint names its --help
+        parser.commands[args.command].error("unrecognized arguments: " + " ".join(extra))
     try:
         return args.func(args)
     except SurereachError as exc:

@@ -329,7 +329,8 @@ class TGNG:
             raise SurereachError("network edge counts must be positive")
         net = cls(dim, theta, eps, bounds, motor_dim, capacity=max(n, 16))
         if n and (np.any(nodes < net._lo) or np.any(nodes > net._lo + net._shape * net._cell)):
-            raise SurereachError("network nodes lie outside the network's bounds")
+            raise SurereachError("network nodes lie outside the network's bounds (its arm's joint limits or reach): "
+                                 "the arrays were learned with another arm")
         net._alloc(max(2 * n, 16), max(2 * e, 64))
         net._nodes[:n] = nodes
         net._src[:e], net._dst[:e], net._code[:e], net._count[:e] = src, dst, code, count
