@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import stat
 import subprocess
 import sys
 import zipfile
@@ -267,6 +269,16 @@ def rewrite(path, out, meta_changes=None, array_changes=None, checksum=False):
         meta["checksum"] = BodyModel._checksum(arrays, meta)
     np.savez(out, __meta__=np.array(json.dumps(meta)), **arrays)
     return out
+
+
+@pytest.mark.parametrize("umask, mode", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
+def test_saved_files_follow_the_umask(tmp_path, small_model, umask, mode):
+    old = os.umask(umask)
+    try:
+        path = small_model.save(tmp_path / "m.npz")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(path.stat().st_mode) == mode
 
 
 def test_load_missing_file(tmp_path):

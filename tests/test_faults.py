@@ -67,6 +67,30 @@ def test_resume_refuses_new_parameters_and_too_few_steps(tmp_path, capsys):
     assert not (tmp_path / "m.npz").exists()
 
 
+def test_resume_continues_to_the_checkpoints_total_and_removes_it(tmp_path, capsys):
+    from surereach.cli import main
+    ckpt, out = tmp_path / "m.ckpt.npz", tmp_path / "m.npz"
+
+    def interrupt(n, seen=[]):
+        seen.append(n)
+        if sum(seen) >= 3_000:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        sr.BodyModel(seed=0).learn_more(5_000, checkpoint=ckpt, checkpoint_every=1_000, progress=interrupt)
+    partial = sr.BodyModel.load(ckpt)
+    assert (partial.steps, partial.learning_to) == (3_000, 5_000)
+    assert main(["learn", "--resume", str(ckpt), "--out", str(out), "--quiet"]) == 0
+    assert not ckpt.exists()
+    assert sr.BodyModel.load(out).fingerprint() == sr.learn(steps=5_000, progress=False).fingerprint()
+    assert sr.BodyModel.load(out).learning_to is None
+    # a model file that is no checkpoint says nothing of a total: --steps is needed
+    capsys.readouterr()
+    assert main(["learn", "--resume", str(out), "--out", str(tmp_path / "more.npz"), "--quiet"]) == 2
+    assert "give --steps" in capsys.readouterr().err
+    assert out.exists()
+
+
 def _rows(db):
     with sqlite3.connect(db) as con:
         return con.execute("SELECT config_hash, seed, result FROM runs ORDER BY config_hash, seed").fetchall()

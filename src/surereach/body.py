@@ -78,6 +78,8 @@ class BodyModel:
         self.params = params if params is not None else LearningParams()
         self.seed = check_int("seed", seed)
         self.steps = 0
+        self.learning_to: int | None = None
+        """For a model loaded from a checkpoint: the total steps its learning was to reach."""
         p, nj = self.params, self.arm.n_joints
         self.posture_net = TGNG(nj, p.theta_p, p.eps_p, self.arm.joint_limits, nj)
         r = self.arm.reach
@@ -136,7 +138,7 @@ class BodyModel:
                     n = min(n, checkpoint_every - self.steps % checkpoint_every)
                 self._learn_chunk(n, pool)
                 if checkpoint is not None and self.steps % checkpoint_every == 0:
-                    self.save(checkpoint)
+                    self.save(checkpoint, learning_to=end)
                 if bar is not None:
                     bar.update(n)
                 elif callable(progress):
@@ -311,13 +313,18 @@ class BodyModel:
         return {"format": FORMAT_NAME, "version": FORMAT_VERSION, "steps": self.steps, "seed": self.seed,
                 "arm": self.arm.to_dict(), "params": self.params.to_dict()}
 
-    def save(self, path) -> Path:
-        """Write the model to a versioned .npz (atomically: temporary file, fsync, rename)."""
+    def save(self, path, learning_to: int | None = None) -> Path:
+        """Write the model to a versioned .npz (atomically: temporary file, fsync, rename),
+        readable by the user as their umask allows. learning_to: for a checkpoint, the total
+        steps the learning is to reach (`learning_to` of the loaded model; `surereach learn
+        --resume` continues to it)."""
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_name(path.name + ".npz")
         arrays = self._arrays()
         meta = self._meta()
+        if learning_to is not None:
+            meta["learning_to"] = check_int("learning_to", learning_to, self.steps)
         meta["checksum"] = self._checksum(arrays, meta)
         directory = path.parent if str(path.parent) else Path(".")
         if not directory.is_dir():
@@ -329,6 +336,9 @@ class BodyModel:
         except OSError as exc:
             raise SurereachError(f"cannot write {path}: {exc.strerror}") from exc
         try:
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)        # mkstemp makes it 0600
             with os.fdopen(fd, "wb") as f:
                 np.savez(f, __meta__=np.array(json.dumps(meta)), **arrays)
                 f.flush()
@@ -379,6 +389,8 @@ class BodyModel:
             model._set_arrays(arrays, meta["version"])
             model._check_arm()
             model.steps = check_int("steps", meta["steps"])
+            if meta.get("learning_to") is not None:
+                model.learning_to = check_int("learning_to", meta["learning_to"], model.steps)
         except SurereachError as exc:
             raise SurereachError(f"{path} is inconsistent: {exc}") from exc
         except KeyError as exc:

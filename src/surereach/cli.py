@@ -92,12 +92,19 @@ def cmd_learn(args) -> int:
             raise SurereachError("--resume continues the checkpoint with its own arm, parameters and seed: "
                                  "give only --steps (the total), --out, --checkpoint-every and --threads")
         model = BodyModel.load(args.resume)
+        if args.steps is None:
+            if model.learning_to is None:
+                raise SurereachError(f"{args.resume} does not say how many steps its learning was to reach "
+                                     "(it is not a checkpoint of surereach learn): give --steps, the total")
+            args.steps = model.learning_to
         if model.steps > args.steps:
             raise SurereachError(f"the checkpoint {args.resume} has learned {model.steps:,} steps, more than "
                                  f"--steps {args.steps:,} (the total to reach)")
     else:
         model = BodyModel(_arm_from_args(args), _dataclass_from_args(LearningParams, args),
                           seed=args.seed if args.seed is not None else 0)
+        if args.steps is None:
+            args.steps = 100_000
     ckpt = None
     if args.checkpoint_every:
         ckpt = out.with_name(out.name[: -len(".npz")] if out.name.endswith(".npz") else out.name)
@@ -106,8 +113,10 @@ def cmd_learn(args) -> int:
                      checkpoint_every=args.checkpoint_every, threads=args.threads)
     dt = time.perf_counter() - t0
     path = model.save(out)
-    if ckpt is not None and ckpt.exists():
-        ckpt.unlink()  # the finished model holds everything the checkpoint did
+    # the finished model holds everything a checkpoint did, the one resumed from too
+    for done in {ckpt, Path(args.resume) if args.resume else None} - {None}:
+        if done.exists() and done.resolve() != path.resolve():
+            done.unlink()
     s = model.summary()["networks"]
     print(f"learned {model.steps:,} steps in {dt:.2f} s: {s['posture']['nodes']} posture nodes, "
           f"{s['location:hand']['nodes']} hand location nodes -> {path}")
@@ -409,12 +418,15 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("learn", help="learn a body model by motor babbling and save it")
-    p.add_argument("--steps", type=int, default=100_000, help="babbling steps (default 100000)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="babbling steps in all (default 100000; with --resume, the total the checkpoint was "
+                        "started for)")
     p.add_argument("--seed", type=int, default=None, help="random seed (default 0)")
     p.add_argument("--out", default="model.npz", help="model file to write (default model.npz)")
     p.add_argument("--checkpoint-every", type=int, default=None, metavar="N",
                    help="save OUT's checkpoint (OUT.ckpt.npz) every N steps; removed when learning is done")
-    p.add_argument("--resume", metavar="CKPT", help="continue a checkpoint to --steps steps in all")
+    p.add_argument("--resume", metavar="CKPT", help="continue a checkpoint to --steps steps in all; "
+                                                    "removed when learning is done")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--threads", type=int, default=None, metavar="N",
                    help="learning stages run at once (default: the CPUs available; the model is the same)")
