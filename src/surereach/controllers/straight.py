@@ -79,7 +79,7 @@ import numpy as np
 
 from ..arm import arm_hits
 from ..forward import LocalModels, local_predict
-from ..nearest import index_nearest
+from ..nearest import index_nearest, index_nearest_from
 from ..planning import MODE_CODES, GoalKind, Planner, activate_location, heap_pop, heap_push, predicted_hits
 from ..simulator import CONTINUE, Reason, at_goal
 
@@ -448,7 +448,7 @@ def _blocked(q, cmd, c, routed, rects, models, nxt, pts, inhibited, index):
         return False          # without obstacles no node is inhibited
     for j in range(q.shape[0]):
         nxt[j] = q[j] + cmd[j]
-    n, _ = index_nearest(nxt, index)
+    n, _ = index_nearest_from(nxt, index, c)
     if routed and inhibited[n] and not inhibited[c]:
         return True
     for p in range(pts.shape[0]):
@@ -552,7 +552,7 @@ def line_is_free(q, task, cfg, state, body):
     hr = models.mean_x.shape[1] - 2
     location = task.goal_kind == GoalKind.LOCATION
     mark = np.inf
-    c, _ = index_nearest(qs, body.index)
+    c, _ = index_nearest_from(qs, body.index, state.slots[StraightSlot.CUR])
     last_c = -1
     r = -1
     for t in range(ROLLOUT_STEPS):
@@ -646,7 +646,7 @@ def moved(q, qp, pts, task, body, cfg, state):
     """The new current node; a stall of the line (too little progress over the window)
     hands the movement to the route."""
     s = state.slots
-    c, _ = index_nearest(q, body.index)
+    c, _ = index_nearest_from(q, body.index, s[StraightSlot.CUR])      # the arm moved a step from there
     s[StraightSlot.CUR] = c
     w = state.window
     k = s[StraightSlot.SEEN]
@@ -675,10 +675,16 @@ def drop_seeds(q, launch, task, body, cfg, state):
     few nodes there to show the way), unless they are all that is left, and the distance
     field is planned again without them, so the route leads to the rest of the manifold.
     The field then no longer belongs to the goal alone: the next trial plans its own."""
+    if task.goal_kind != GoalKind.LOCATION:
+        return                 # a posture goal seeds no manifold (see distance_field)
     nodes = body.index.nodes
+    # the seeded nodes are among the goal's location node's mapping column: scan only those
+    planner = cfg.planner
+    l, _ = index_nearest(task.goal, planner.hand_index)
+    col = planner.cols.posture[planner.cols.indptr[l]:planner.cols.indptr[l + 1]]
     near = 0
     rest = 0
-    for p in range(nodes.shape[0]):
+    for p in col:
         if state.seeded[p]:
             if _drops(p, q, launch, nodes, cfg.drop_radius):
                 near += 1
@@ -686,7 +692,7 @@ def drop_seeds(q, launch, task, body, cfg, state):
                 rest += 1
     if near == 0 or rest == 0:
         return
-    for p in range(nodes.shape[0]):
+    for p in col:
         if state.seeded[p] and _drops(p, q, launch, nodes, cfg.drop_radius):
             state.dropped[p] = True
     s = state.slots
