@@ -20,6 +20,7 @@ from .parallel import threads  # noqa: E402
 from .tgng import TGNG  # noqa: E402
 
 __version__ = "0.2.0"
+"""The package version."""
 
 __all__ = ["BodyModel", "LearningParams", "MODES", "Obstacle", "PAPER_TABLE1", "PlanarArm", "REASONS",
            "ReachParams", "SurereachError", "TGNG", "Trajectory", "evaluate", "evaluate_all", "learn",

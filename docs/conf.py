@@ -1,0 +1,30 @@
+"""Sphinx configuration of the surereach documentation (build: python -m sphinx -W -b html docs docs/_build/html)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent / "_ext"))
+
+import surereach  # noqa: E402
+
+project = "surereach"
+author = "the surereach developers"
+release = version = surereach.__version__
+extensions = ["sphinx.ext.autodoc", "sphinx.ext.mathjax", "numpydoc", "myst_parser", "surereach_docs"]
+source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
+exclude_patterns = ["_build", "_ext", "**/.ipynb_checkpoints"]
+myst_enable_extensions = ["dollarmath", "colon_fence"]
+myst_heading_anchors = 3
+autodoc_member_order = "bysource"
+autodoc_typehints = "none"
+numpydoc_show_class_members = False
+numpydoc_xref_param_type = False
+html_theme = "pydata_sphinx_theme"
+html_title = f"surereach {release}"
+html_theme_options = {"navigation_with_keys": False, "show_toc_level": 2}
+html_static_path: list[str] = []
+# the site works offline: MathJax from the package is not shipped, so formulas are plain
+# LaTeX in the page when there is no network (the text around them says what they mean)
+suppress_warnings = ["myst.header"]
