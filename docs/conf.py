@@ -12,11 +12,15 @@ import surereach  # noqa: E402
 project = "surereach"
 author = "the surereach developers"
 release = version = surereach.__version__
-extensions = ["sphinx.ext.autodoc", "sphinx.ext.mathjax", "numpydoc", "myst_parser", "surereach_docs"]
-source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
+extensions = ["sphinx.ext.autodoc", "sphinx.ext.mathjax", "numpydoc", "myst_nb", "surereach_docs"]
 exclude_patterns = ["_build", "_ext", "**/.ipynb_checkpoints"]
 myst_enable_extensions = ["dollarmath", "colon_fence"]
 myst_heading_anchors = 3
+# the tutorials run at every build, top to bottom; an error in one fails the build
+nb_execution_mode = "force"
+nb_execution_raise_on_error = True
+nb_execution_timeout = 120
+nb_merge_streams = True
 autodoc_member_order = "bysource"
 autodoc_typehints = "none"
 numpydoc_show_class_members = False

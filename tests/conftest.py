@@ -59,3 +59,9 @@ def model_20k():
     """A body model of the default arm after 20,000 babbling steps (seed 0)."""
     from surereach import learn
     return learn(steps=20_000, seed=0, progress=False)
+
+
+def pytest_collection_modifyitems(config, items):
+    """The documentation site's build runs last: its notebooks then find the kernels the other
+    tests compiled in Numba's cache instead of compiling them again."""
+    items.sort(key=lambda item: item.nodeid.startswith("tests/test_site.py"))

@@ -50,6 +50,24 @@ def test_every_public_name_is_in_the_reference_with_its_docstring(site):
         assert words in api.replace("“", '"').replace("”", '"'), (name, words)
 
 
+def test_every_tutorial_ran_top_to_bottom_with_its_outputs(site):
+    """The build executes each notebook (an error fails it); the execution table says each
+    ran, and the rendered pages carry their outputs (figures, values)."""
+    table = text_of(site / "tutorials" / "index.html")
+    notebooks = sorted(p.stem for p in (ROOT / "docs" / "tutorials").glob("*.ipynb"))
+    assert len(notebooks) == 4
+    times = {}
+    for name in notebooks:
+        m = re.search(rf"tutorials/{re.escape(name)} .*? force (\d+\.\d+) ✅", table)
+        assert m, f"{name} not executed: {table}"
+        times[name] = float(m.group(1))
+        page = (site / "tutorials" / f"{name}.html").read_text()
+        assert "cell_output" in page, name
+    for name in ("learn-and-inspect", "reaching"):
+        assert "<img" in (site / "tutorials" / f"{name}.html").read_text(), name
+    print("tutorial run times, s:", times)        # reported (pytest -s), not asserted: timing is a benchmark's
+
+
 def test_the_cli_page_is_every_command_s_help(site):
     cli = text_of(site / "cli.html")
     for command in ("learn", "reach", "evaluate", "demo", "experiment", "figure", "report"):
