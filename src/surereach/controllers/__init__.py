@@ -15,7 +15,7 @@ q is the sensed posture, pts the sensed arm points (hand last), task a simulator
 (goal, plan), body a simulator.Body (posture graph, nearest-node index, arm). The
 state is whatever the builder made (a NamedTuple of arrays, or of NamedTuples of them);
 kernels change it in place, and a batch run in threads gives each thread a copy of it, so
-a trial must not depend on what an earlier trial left there (the config is shared and
+what an earlier trial left there may save work but must not change a trial (the config is shared and
 read only). A new controller is a module here plus one `register` line at the end (or a call to
 :func:`register` from outside the package).
 """
