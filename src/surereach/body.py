@@ -417,8 +417,8 @@ class BodyModel:
         count = f.count[:n][known]
         cov = f.c_qq[:n][known] / count[:, None, None]
         nj = self.arm.n_joints
-        S = np.tril(np.ones((nj, nj)))                       # a = S q: absolute segment angles
-        var_a = np.maximum(np.einsum("ki,nij,kj->nk", S, cov, S), 0.0)
+        # a_k = q_0 + ... + q_k: Var(a_k) sums the covariance's top-left (k+1) x (k+1) block
+        var_a = np.maximum(np.diagonal(cov.cumsum(axis=1).cumsum(axis=2), axis1=1, axis2=2), 0.0)
         bound = 0.5 * np.cumsum(self.arm.lengths * var_a, axis=1)
         pts = self.arm.forward(f.mean_q[:n][known])
         err = np.linalg.norm(pts - f.mean_x[:n][known].reshape(-1, nj, 2), axis=2)
