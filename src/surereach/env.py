@@ -188,6 +188,8 @@ class PlanarReachEnv(Env):
                              "the obstacles cover almost every posture; make them smaller")
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """A new episode: a random start posture and target (options "start", "target" and
+        "obstacles" fix them); returns (observation, info)."""
         super().reset(seed=seed)
         options = {} if options is None else options
         if not isinstance(options, dict):
@@ -223,6 +225,8 @@ class PlanarReachEnv(Env):
         return self._obs(), self._info(self._hand_distance())
 
     def step(self, action):
+        """Move by `action` (joint-angle changes as fractions of the maximum step, in [-1, 1]);
+        returns (observation, reward, terminated, truncated, info)."""
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape != (self.arm.n_joints,):
             raise SurereachError(f"action must have {self.arm.n_joints} components, got shape {np.shape(action)}")
@@ -251,6 +255,7 @@ class PlanarReachEnv(Env):
 
     # -- rendering --------------------------------------------------------------------------
     def render(self):
+        """The arm and the target as an RGB array (render_mode "rgb_array"), else None."""
         if self.render_mode is None:
             return None
         return self._render_rgb()
@@ -297,6 +302,7 @@ class PlanarReachEnv(Env):
         return np.ascontiguousarray(rgba[..., :3])
 
     def close(self) -> None:
+        """Release the rendering figure."""
         self._fig = None
 
 
