@@ -320,8 +320,8 @@ def test_any_number_of_threads_gives_the_same_trials(mode, kw, obstacles):
             for key in one:
                 np.testing.assert_array_equal(one[key], other[key], err_msg=f"{kind} {key} threads={threads}")
         with sr.threads(2):
-            assert_same = run_batch(model, starts, goals, kind, mode, obstacles, params, seed=3)
-        np.testing.assert_array_equal(one["path"], assert_same["path"])
+            in_block = run_batch(model, starts, goals, kind, mode, obstacles, params, seed=3)
+        np.testing.assert_array_equal(one["path"], in_block["path"])
 
 
 def test_trials_are_split_only_where_the_goal_changes():
