@@ -325,16 +325,21 @@ def test_any_number_of_threads_gives_the_same_trials(mode, kw, obstacles):
 
 
 def test_trials_are_split_only_where_the_goal_changes():
-    from surereach.control import _goal_parts
+    from surereach.control import _goal_pieces
     goals = np.repeat(np.arange(5.0), [3, 1, 4, 1, 1])[:, None] * np.ones((1, 2))
     order = np.arange(10)
-    assert [p.tolist() for p in _goal_parts(order, goals, 2)] == [[0, 1, 2, 3], [4, 5, 6, 7, 8, 9]]
-    parts = _goal_parts(order, goals, 4)
-    assert np.array_equal(np.concatenate(parts), order) and 2 <= len(parts) <= 4
-    for p in parts:
-        assert p[0] == 0 or np.any(goals[p[0]] != goals[p[0] - 1])
-    assert [p.tolist() for p in _goal_parts(order[:3], goals[:3], 2)] == [[0, 1, 2]]
-    assert len(_goal_parts(order, goals, 1)) == 1
+    # 10 trials, 1 thread: a piece needs 10 / 16 trials, so every goal is its own piece, longest first
+    assert [p.tolist() for p in _goal_pieces(order, goals, 1)] == [[4, 5, 6, 7], [0, 1, 2], [3], [8], [9]]
+    # many small goals are joined, in order, into pieces of at least 32 / (16 * 2) = 1 ... 2 trials
+    goals = np.repeat(np.arange(32.0), 1)[:, None] * np.ones((1, 2))
+    order = np.arange(32)
+    pieces = _goal_pieces(order, goals, 2)
+    assert sorted(np.concatenate(pieces).tolist()) == order.tolist() and all(len(p) == 1 for p in pieces)
+    order = np.arange(64)
+    goals = np.repeat(np.arange(64.0), 1)[:, None] * np.ones((1, 2))
+    pieces = _goal_pieces(order, goals, 2)
+    assert [p.tolist() for p in pieces] == [[2 * k, 2 * k + 1] for k in range(32)]
+    assert _goal_pieces(order[:0], goals[:0], 2)[0].size == 0
 
 
 @pytest.mark.parametrize("goal_kind", ["location", "posture"])

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from queue import Empty, SimpleQueue
 
 import numpy as np
 
@@ -121,17 +122,20 @@ def prepare(model, mode: str = "STD", obstacles=(), params: ReachParams | None =
     return Setup(mode, params, rects, ctrl, planner, Body(g.arrays, index, model.arm.spec()), cfg, state)
 
 
-def _goal_parts(order: np.ndarray, goals: np.ndarray, n: int) -> list[np.ndarray]:
-    """`order` (trials grouped by goal) cut into at most n pieces of about equal length,
-    only where the goal changes (each goal is planned once)."""
-    if n <= 1:
-        return [order]
+def _goal_pieces(order: np.ndarray, goals: np.ndarray, n: int) -> list[np.ndarray]:
+    """`order` (trials grouped by goal) cut only where the goal changes (each goal is
+    planned once) into pieces for n threads to share, longest first: a goal alone, or
+    consecutive goals of few trials joined until a piece has about 1/16 of the trials
+    per thread (a piece costs a call from Python)."""
     g = goals[order]
     starts = np.flatnonzero(np.any(g[1:] != g[:-1], axis=1)) + 1
-    if starts.size == 0:
-        return [order]
-    cuts = starts[np.abs(starts[None, :] - (np.arange(1, n) * len(order) / n)[:, None]).argmin(axis=1)]
-    return np.split(order, np.unique(cuts))
+    least = len(order) / (16 * n)
+    pieces, begin = [], 0
+    for end in [*starts.tolist(), len(order)]:
+        if end - begin >= least or end == len(order):
+            pieces.append(order[begin:end])
+            begin = end
+    return sorted(pieces, key=len, reverse=True)
 
 
 def _copied(state):
@@ -165,12 +169,13 @@ def _reach(model, start, goal, goal_kind, mode, obstacles, params, seed) -> Traj
     act = np.zeros(su.body.index.nodes.shape[0])
     goal_node, fallback = plan(goal, int(goal_kind), su.planner, su.body.graph, su.body.index, act)
     traj = np.empty((su.params.step_cap + 1, model.arm.n_joints))
+    hands = np.empty((su.params.step_cap + 1, 2))
     task = Task(goal, int(goal_kind), goal_node, su.tolerance(goal_kind), act, float(act.max(initial=0.0)),
                 su.planner.inhibited)
     steps, reason = su.controller.loops.reach_trial(q0, task, su.body, su.cfg, su.state, seeds, su.rects,
-                                                    su.params.step_cap, traj)
+                                                    su.params.step_cap, traj, hands)
     postures = traj[: steps + 1].copy()
-    path, straight, _ = trajectory_metrics(postures, steps, goal, int(goal_kind), su.body.arm.lengths)
+    path, straight, _ = trajectory_metrics(postures, hands, steps, goal, int(goal_kind))
     return Trajectory(postures, model.arm.hand(postures), reason == Reason.REACHED, REASONS[reason], int(steps),
                       path, path / straight if straight > 0 else float("nan"), np.array(goal),
                       GoalKind(goal_kind).label, su.mode, su.rects, bool(fallback))
@@ -230,20 +235,36 @@ def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode
            "straight": np.zeros(T), "fallback": np.zeros(T, np.bool_), "final_distance": np.zeros(T)}
     # trials grouped by goal (stable, so the order within a goal is kept): one plan per goal
     order = np.lexsort(goals.T[::-1]).astype(np.int64)
-    parts = _goal_parts(order, goals, resolve_threads(threads, T))
+    n = resolve_threads(threads, T)
+    pieces = _goal_pieces(order, goals, n)
+    n = min(n, len(pieces))
 
     def run(part, state):
         su.controller.loops.run_trials(starts, goals, part, int(kind), su.planner, su.tolerance(kind), su.body,
                                        su.cfg, state, seeds, rects, su.params.step_cap, out["steps"], out["reason"],
                                        out["path"], out["straight"], out["fallback"], out["final_distance"])
 
-    if len(parts) == 1:
+    if n == 1:
         run(order, su.state)
     else:
-        # each thread its own copy of the fresh controller state (a trial starts from it)
-        states = [su.state] + [_copied(su.state) for _ in parts[1:]]
-        with ThreadPoolExecutor(len(parts), thread_name_prefix="surereach-reach") as pool:
-            for f in [pool.submit(run, part, st) for part, st in zip(parts, states)]:
+        # Goals differ widely in cost (a goal whose trials run to the step cap costs as
+        # much as many others), so each thread takes the next piece when done with one;
+        # each has its own copy of the fresh controller state (a trial starts from it).
+        queue = SimpleQueue()
+        for part in pieces:
+            queue.put(part)
+
+        def worker(state):
+            while True:
+                try:
+                    part = queue.get_nowait()
+                except Empty:
+                    return
+                run(part, state)
+
+        states = [su.state] + [_copied(su.state) for _ in range(n - 1)]
+        with ThreadPoolExecutor(n, thread_name_prefix="surereach-reach") as pool:
+            for f in [pool.submit(worker, st) for st in states]:
                 f.result()
     with np.errstate(divide="ignore", invalid="ignore"):
         out["qop"] = np.where(out["straight"] > 0, out["path"] / out["straight"], np.nan)

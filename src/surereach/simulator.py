@@ -193,9 +193,9 @@ def plant_move(q, qp, cmd, noise, arm, rects, pts):
 
 
 @nb.njit(cache=True)
-def reach_trial(q0, task, body, cfg, state, rng_state, rects, step_cap, traj):
-    """One reaching trial from posture q0 in the simulator; postures into traj[0..steps].
-    Returns (steps, reason code)."""
+def reach_trial(q0, task, body, cfg, state, rng_state, rects, step_cap, traj, hands):
+    """One reaching trial from posture q0 in the simulator; postures into traj[0..steps],
+    hand positions into hands[0..steps]. Returns (steps, reason code)."""
     arm = body.arm
     nj = q0.shape[0]
     q = q0.copy()
@@ -206,6 +206,7 @@ def reach_trial(q0, task, body, cfg, state, rng_state, rects, step_cap, traj):
     forward_one(q, arm.lengths, pts)
     for j in range(nj):
         traj[0, j] = q[j]
+    hands[0, 0], hands[0, 1] = pts[nj - 1, 0], pts[nj - 1, 1]
     controller_start(q, pts, task, body, cfg, state)
     steps = 0
     while True:
@@ -220,6 +221,7 @@ def reach_trial(q0, task, body, cfg, state, rng_state, rects, step_cap, traj):
         steps += 1
         for j in range(nj):
             traj[steps, j] = q[j]
+        hands[steps, 0], hands[steps, 1] = pts[nj - 1, 0], pts[nj - 1, 1]
         if task.goal_kind == GoalKind.LOCATION and at_goal(q, pts, task, -1):
             return steps, Reason.REACHED
         if steps >= step_cap:
@@ -228,21 +230,19 @@ def reach_trial(q0, task, body, cfg, state, rng_state, rects, step_cap, traj):
 
 
 @nb.njit(cache=True)
-def trajectory_metrics(traj, steps, goal, goal_kind, lengths):
+def trajectory_metrics(traj, hands, steps, goal, goal_kind):
     """(path length, straight-line distance from start to goal, final distance to the
-    goal) of traj[0..steps]: in hand space for a location goal, joint space for a
-    posture goal. Quality of path is path / straight."""
+    goal) of a trial's postures traj[0..steps] and hand positions hands[0..steps]: in hand
+    space for a location goal, joint space for a posture goal. Quality of path is path /
+    straight."""
     nj = traj.shape[1]
     path = 0.0
     if goal_kind == GoalKind.LOCATION:
-        pts = np.empty((nj, 2))
-        forward_one(traj[0], lengths, pts)
-        px, py = pts[nj - 1, 0], pts[nj - 1, 1]
+        px, py = hands[0, 0], hands[0, 1]
         straight = math.hypot(px - goal[0], py - goal[1])
         for s in range(1, steps + 1):
-            forward_one(traj[s], lengths, pts)
-            path += math.hypot(pts[nj - 1, 0] - px, pts[nj - 1, 1] - py)
-            px, py = pts[nj - 1, 0], pts[nj - 1, 1]
+            path += math.hypot(hands[s, 0] - px, hands[s, 1] - py)
+            px, py = hands[s, 0], hands[s, 1]
         return path, straight, math.hypot(px - goal[0], py - goal[1])
     d2 = 0.0
     for j in range(nj):
@@ -269,6 +269,7 @@ def run_trials(starts, goals, order, goal_kind, planner, tol, body, cfg, state, 
     nj = starts.shape[1]
     act = np.zeros(body.index.nodes.shape[0])
     traj = np.empty((step_cap + 1, nj))
+    hands = np.empty((step_cap + 1, 2))
     rng = np.zeros(1, np.uint64)
     goal_node, fb, act_max = -1, False, 0.0
     for k in range(order.shape[0]):
@@ -286,9 +287,8 @@ def run_trials(starts, goals, order, goal_kind, planner, tol, body, cfg, state, 
                 act_max = max(act_max, act[p])
         rng[0] = seeds[t]
         task = Task(goals[t], goal_kind, goal_node, tol, act, act_max, planner.inhibited)
-        steps, reason = reach_trial(starts[t], task, body, cfg, state, rng, rects, step_cap, traj)
-        out_path[t], out_straight[t], out_final[t] = trajectory_metrics(traj, steps, goals[t], goal_kind,
-                                                                        body.arm.lengths)
+        steps, reason = reach_trial(starts[t], task, body, cfg, state, rng, rects, step_cap, traj, hands)
+        out_path[t], out_straight[t], out_final[t] = trajectory_metrics(traj, hands, steps, goals[t], goal_kind)
         out_steps[t] = steps
         out_reason[t] = reason
         out_fallback[t] = fb
