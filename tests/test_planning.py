@@ -14,7 +14,8 @@ from hypothesis import strategies as st
 import surereach as sr
 from surereach.arm import arm_hits, obstacles_array
 from surereach.evaluation import FIG3_OBSTACLES
-from surereach.planning import MODE_CODES, PlanningGraph, activate_location, obstacle_inhibition, propagate
+from surereach.planning import (MODE_CODES, PlanningGraph, activate_location, heap_pop, heap_push, obstacle_inhibition,
+                                propagate)
 from surereach.validation import check_target
 
 # --------------------------------------------------------------------------------------
@@ -182,6 +183,29 @@ def test_propagated_activity_is_below_external_activity(g, data, gamma, u):
     np.testing.assert_array_equal(act[is_src & ~inhibited], a_ext[is_src & ~inhibited])
     assert np.all(act[inhibited] == 0)
     np.testing.assert_allclose(act, propagate_twin(a_ext, inhibited, edges, gamma), rtol=1e-12, atol=0)
+
+
+@given(ops=st.lists(st.one_of(st.none(), st.integers(0, 6).map(float), st.floats(-1e3, 1e3)), max_size=300))
+def test_heap_pops_the_largest_key_pushed_so_far(ops):
+    """Pushes (a key) and pops (None) in any order against a sorted list: each pop gives
+    the largest key still held, with a value pushed with that key (ties in any order)."""
+    keys, vals = np.empty(len(ops) + 1), np.empty(len(ops) + 1, np.int64)
+    size, held = 0, []
+    for t, op in enumerate(ops):
+        if op is not None:
+            size = heap_push(keys, vals, size, op, t)
+            held.append((op, t))
+        elif held:
+            key, val, size = heap_pop(keys, vals, size)
+            top = max(k for k, _ in held)
+            assert key == top and (key, val) in held
+            held.remove((key, val))
+        assert size == len(held)
+    while held:
+        key, val, size = heap_pop(keys, vals, size)
+        assert key == max(k for k, _ in held)
+        held.remove((key, val))
+    assert size == 0
 
 
 def test_propagate_chain_is_geometric_and_respects_direction():

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numba as nb
 import numpy as np
 import pytest
 from hypothesis import given
@@ -12,7 +13,7 @@ from hypothesis import strategies as st
 import reference as ref
 from surereach import TGNG, PlanarArm, SurereachError
 from surereach.babbling import Babbler
-from surereach.nearest import LEAF_SIZE, TREE_MIN_DIM
+from surereach.nearest import LEAF_SIZE, TREE_MIN_DIM, index_nearest_walk, new_walk
 
 
 def babbling_data(n_joints=3, steps=3000, seed=0):
@@ -242,6 +243,55 @@ def test_nearest_equals_brute_force(case):
         j, d2 = ref.nearest(N, q)
         assert i == j
         assert d == math.sqrt(d2)
+
+
+@nb.njit(cache=False)
+def _walk_queries(X, index, walk, h=-1):
+    out = np.empty(X.shape[0], np.int64)
+    d2 = np.empty(X.shape[0])
+    for t in range(X.shape[0]):
+        h, d2[t] = index_nearest_walk(X[t], index, h, walk)
+        out[t] = h
+    return out, d2
+
+
+@given(point_sets(), st.floats(0.01, 2.0), st.floats(0.005, 1.5))
+def test_walk_nearest_equals_brute_force(case, skin, step):
+    """Along a walk (steps of about `step` theta, some jumps), the walk list's answers are
+    the brute-force scan's, ties to the lower index, for any skin."""
+    dim, theta, bounds, N, rng = case
+    net = TGNG.from_arrays({"nodes": N, "src": np.zeros(0, int), "dst": np.zeros(0, int),
+                            "code": np.zeros((0, 1)), "count": np.zeros(0, int), "prev": np.array(-1)},
+                           dim, theta, 0.1, bounds, 1)
+    lo, hi = bounds[:, 0], bounds[:, 1]
+    moves = rng.normal(0, step * theta / math.sqrt(dim), (80, dim))
+    Q = np.clip(lo + rng.uniform(0, 1, dim) * (hi - lo) + np.cumsum(moves, axis=0), lo - 1, hi + 1)
+    Q[rng.integers(0, 80, 8)] = rng.uniform(lo, hi, (8, dim))        # jumps: the hint far from the query
+    Q[rng.integers(0, 80, 4)] = N[rng.integers(0, len(N), 4)]       # onto nodes (ties among duplicates)
+    idx, d2 = _walk_queries(Q, net.node_index(), new_walk(dim, skin * theta))
+    for q, i, d in zip(Q, idx, d2):
+        j, dj = ref.nearest(N, q)
+        assert i == j and d == dj
+
+
+def test_walk_list_answers_most_steps_of_a_7_joint_walk():
+    """The list is what makes a walk cheap: along a slow walk most queries must be answered
+    from it (a list is held, and its anchor stays: it was not remade), each exactly."""
+    rng = np.random.default_rng(4)
+    N = rng.uniform(-2, 2, (3000, 7))
+    net = TGNG.from_arrays({"nodes": N, "src": np.zeros(0, int), "dst": np.zeros(0, int),
+                            "code": np.zeros((0, 1)), "count": np.zeros(0, int), "prev": np.array(-1)},
+                           7, 0.6, 0.1, [(-2, 2)] * 7, 1)
+    walk = new_walk(7, 0.3)
+    Q = np.cumsum(rng.normal(0, 0.02, (400, 7)), axis=0)
+    from_list, h = 0, -1
+    for q in Q:
+        before = walk.anchor.copy()
+        i, _ = _walk_queries(q[None], net.node_index(), walk, h)
+        from_list += walk.meta[2] > 0 and np.array_equal(before, walk.anchor)
+        h = i[0]
+        assert h == ref.nearest(N, q)[0]
+    assert from_list > 3 * len(Q) // 4
 
 
 def check_box_tree(net):

@@ -167,7 +167,8 @@ def _reach(model, start, goal, goal_kind, mode, obstacles, params, seed) -> Traj
     su = prepare(model, mode, obstacles, params)
     q0 = _check_start(model, start, su.rects)
     act = np.zeros(su.body.index.nodes.shape[0])
-    goal_node, fallback = plan(goal, int(goal_kind), su.planner, su.body.graph, su.body.index, act)
+    goal_node, fallback = plan(goal, int(goal_kind), su.planner, su.body.graph, su.body.index, act,
+                                su.controller.reads_activity)
     traj = np.empty((su.params.step_cap + 1, model.arm.n_joints))
     hands = np.empty((su.params.step_cap + 1, 2))
     task = Task(goal, int(goal_kind), goal_node, su.tolerance(goal_kind), act, float(act.max(initial=0.0)),
@@ -240,7 +241,8 @@ def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode
     n = min(n, len(pieces))
 
     def run(part, state):
-        su.controller.loops.run_trials(starts, goals, part, int(kind), su.planner, su.tolerance(kind), su.body,
+        su.controller.loops.run_trials(starts, goals, part, int(kind), su.planner, su.controller.reads_activity,
+                                       su.tolerance(kind), su.body,
                                        su.cfg, state, seeds, rects, su.params.step_cap, out["steps"], out["reason"],
                                        out["path"], out["straight"], out["fallback"], out["final_distance"])
 

@@ -15,6 +15,10 @@ the result equals a brute-force scan bit for bit.
   shrink, so they always hold their nodes), and a query descends nearer box first and
   skips every box farther than the best node so far. Babbling is a walk: the previous
   winner, passed as a hint, bounds the search from its first step.
+- A reaching walk that searches after every step (NNEM, the straight controller) keeps a
+  `Walk` list of the nodes around it on the box tree (a Verlet list): while its best node
+  is nearer than what the list covers, no other node can be nearer, and a step costs a
+  few distances; otherwise the list is made anew around the arm.
 """
 
 from __future__ import annotations
@@ -25,9 +29,10 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-__all__ = ["NodeIndex", "TreeIndex", "BoxTree", "index_nearest", "index_nearest_from", "grid_nearest", "tree_nearest", "nearest_many", "cell_of",
+__all__ = ["NodeIndex", "TreeIndex", "BoxTree", "Walk", "index_nearest", "index_nearest_from", "index_nearest_walk",
+           "grid_nearest", "tree_nearest", "tree_within", "walk_nearest", "new_walk", "nearest_many", "cell_of",
            "grid_push", "grid_remove", "tree_insert", "tree_build", "tree_move", "new_tree", "MAX_GRID_CELLS", "TREE_MIN_DIM",
-           "LEAF_SIZE"]
+           "LEAF_SIZE", "WALK_CAPACITY", "WALK_SKIN"]
 
 MAX_GRID_CELLS = 1 << 21
 """Most cells a network's grid may have (coarser cells beyond)."""
@@ -37,6 +42,13 @@ TREE_MIN_DIM = 4
 
 LEAF_SIZE = 32
 """Nodes a box tree leaf holds before it splits."""
+
+WALK_CAPACITY = 256
+"""Most nodes a Walk lists (a fuller neighbourhood is not listed: the tree answers)."""
+
+WALK_SKIN = 0.5
+"""A walk list reaches this many theta (the network's insertion distance) beyond the
+nearest node: the fastest of 0.3 - 1.3 theta for walks of 7-joint reaching (measured)."""
 
 
 
@@ -508,6 +520,118 @@ def tree_move(j, nodes, tree):
         t = tree.parent[t]
 
 
+@nb.njit(cache=True)
+def tree_within(x, r2, tree, out):
+    """The network nodes within sqrt(r2) of x (squared distance <= r2) into out; returns
+    how many there are (those beyond len(out) are counted, not written)."""
+    box, child, count, ids, pts = tree.box, tree.child, tree.count, tree.ids, tree.pts
+    stack = np.empty(2 * tree.size[1] + 2, np.int64)
+    stack[0] = 0
+    sp = 1
+    n = 0
+    while sp > 0:
+        sp -= 1
+        t = stack[sp]
+        if _box_lb2(x, box, t) > r2:
+            continue
+        c = child[t]
+        if c >= 0:
+            stack[sp] = c
+            stack[sp + 1] = c + 1
+            sp += 2
+            continue
+        for k in range(count[t]):
+            d2 = 0.0
+            for i in range(x.shape[0]):
+                g = pts[t, k, i] - x[i]
+                d2 += g * g
+            if d2 <= r2:
+                if n < out.shape[0]:
+                    out[n] = ids[t, k]
+                n += 1
+    return n
+
+
+class Walk(NamedTuple):
+    """A walk's list of the nodes near where it was (a Verlet list): every node within
+    `radius` of `anchor`. While the best of them at a new point x is nearer than
+    radius - |x - anchor|, no unlisted node can be nearer, so the walk's next nearest node
+    costs a few distances instead of a tree search (see walk_nearest)."""
+
+    ids: np.ndarray
+    """The listed nodes (WALK_CAPACITY,) int64."""
+    anchor: np.ndarray
+    """Where the list was made (dim,)."""
+    meta: np.ndarray
+    """(radius, skin, listed count) (3,): skin is how much farther than the nearest node
+    the list reaches when it is made."""
+
+
+def new_walk(dim: int, skin: float) -> Walk:
+    """An empty walk list (nothing listed) for `dim`-dimensional nodes."""
+    if not skin > 0.0:
+        raise ValueError(f"a walk list's skin must be positive, got {skin}")
+    return Walk(np.zeros(WALK_CAPACITY, np.int64), np.zeros(dim), np.array([0.0, float(skin), 0.0]))
+
+
+@nb.njit(cache=True)
+def walk_nearest(x, nodes, tree, hint, walk):
+    """Nearest node to x (exact: as tree_nearest) for a walk whose previous nearest node
+    was `hint` (-1: none; the list is then remade)."""
+    ids, anchor, meta = walk.ids, walk.anchor, walk.meta
+    d = x.shape[0]
+    n = int(meta[2])
+    if n > 0:
+        m2 = 0.0
+        for i in range(d):
+            g = x[i] - anchor[i]
+            m2 += g * g
+        lim = meta[0] - math.sqrt(m2)
+        if lim > 0.0:
+            best = -1
+            best_d2 = np.inf
+            for k in range(n):
+                j = ids[k]
+                d2 = 0.0
+                for i in range(d):
+                    g = nodes[j, i] - x[i]
+                    d2 += g * g
+                if d2 < best_d2 or (d2 == best_d2 and j < best):
+                    best = j
+                    best_d2 = d2
+            # every unlisted node is farther than lim from x (margin: rounding of the distances)
+            if best_d2 < lim * lim * (1.0 - 1e-9):
+                return best, best_d2
+    meta[2] = 0.0
+    if hint < 0:
+        return tree_nearest(x, nodes, tree, -1, np.inf)
+    # a new list around x reaching skin beyond the hint, so it holds x's nearest node
+    h2 = 0.0
+    for i in range(d):
+        g = nodes[hint, i] - x[i]
+        h2 += g * g
+    r = math.sqrt(h2) + meta[1]
+    n = tree_within(x, r * r, tree, ids)
+    if n == 0 or n > ids.shape[0]:
+        return tree_nearest(x, nodes, tree, hint, np.inf)
+    best = -1
+    best_d2 = np.inf
+    for k in range(n):
+        j = ids[k]
+        d2 = 0.0
+        for i in range(d):
+            g = nodes[j, i] - x[i]
+            d2 += g * g
+        if d2 < best_d2 or (d2 == best_d2 and j < best):
+            best = j
+            best_d2 = d2
+    for i in range(d):
+        anchor[i] = x[i]
+    meta[0] = r
+    meta[2] = float(n)
+    return best, best_d2
+
+
 class NodeIndex(NamedTuple):
     """A grid-indexed network's nodes and grid, as kernels read them (built by
     :meth:`TGNG.node_index`; valid until the network learns again)."""
@@ -551,6 +675,13 @@ def index_nearest_from(x, index, hint):
     raise NotImplementedError("index_nearest_from runs inside Numba kernels; from Python use TGNG.nearest")
 
 
+def index_nearest_walk(x, index, hint, walk):
+    """index_nearest for a walk's every step (`hint` its previous nearest node, `walk` its
+    Walk list): the same exact result; the box tree answers from the walk's list while it
+    can (walk_nearest), the grid as index_nearest. Inside kernels only."""
+    raise NotImplementedError("index_nearest_walk runs inside Numba kernels; from Python use TGNG.nearest")
+
+
 def _is_tree_index(index) -> bool:
     return isinstance(index, nb.types.BaseNamedTuple) and index.instance_class is TreeIndex
 
@@ -569,6 +700,14 @@ def _ov_index_nearest_from(x, index, hint):
         return lambda x, index, hint: tree_nearest(x, index.nodes, index.tree, hint, np.inf)
     return lambda x, index, hint: grid_nearest(x, index.nodes, index.cell_head, index.node_next, index.lo,
                                                index.cell, index.shape, index.strides, np.inf)
+
+
+@nb.extending.overload(index_nearest_walk, inline="always", jit_options={"cache": True})
+def _ov_index_nearest_walk(x, index, hint, walk):
+    if _is_tree_index(index):
+        return lambda x, index, hint, walk: walk_nearest(x, index.nodes, index.tree, hint, walk)
+    return lambda x, index, hint, walk: grid_nearest(x, index.nodes, index.cell_head, index.node_next, index.lo,
+                                                     index.cell, index.shape, index.strides, np.inf)
 
 
 @nb.njit(cache=True)

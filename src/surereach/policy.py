@@ -54,7 +54,7 @@ class ReachPolicy:
         if self._task is None or not np.array_equal(target, self._task.goal):
             self.reset()
             kind = int(GoalKind.LOCATION)
-            plan(target, kind, su.planner, su.body.graph, su.body.index, self._act)
+            plan(target, kind, su.planner, su.body.graph, su.body.index, self._act, su.controller.reads_activity)
             self._task = Task(target.copy(), kind, -1, su.params.tolerance, self._act,
                               float(self._act.max(initial=0.0)), su.planner.inhibited)
             su.controller.loops.start(q, self._pts, self._task, su.body, su.cfg, su.state)

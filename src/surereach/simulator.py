@@ -260,12 +260,12 @@ def trajectory_metrics(traj, hands, steps, goal, goal_kind):
 
 
 @nb.njit(cache=True, nogil=True)
-def run_trials(starts, goals, order, goal_kind, planner, tol, body, cfg, state, seeds, rects, step_cap,
+def run_trials(starts, goals, order, goal_kind, planner, spread, tol, body, cfg, state, seeds, rects, step_cap,
                out_steps, out_reason, out_path, out_straight, out_fallback, out_final):
     """A batch of trials; per trial: steps, reason, path length, straight-line distance,
     fallback, and the final distance to the goal (see trajectory_metrics). Trials run in
     `order`; consecutive trials with the same goal share one plan (the plan depends on
-    the goal alone)."""
+    the goal alone; `spread`: whether it propagates activity, see planning.plan)."""
     nj = starts.shape[1]
     act = np.zeros(body.index.nodes.shape[0])
     traj = np.empty((step_cap + 1, nj))
@@ -281,7 +281,7 @@ def run_trials(starts, goals, order, goal_kind, planner, tol, body, cfg, state, 
                     same = False
                     break
         if not same:
-            goal_node, fb = plan(goals[t], goal_kind, planner, body.graph, body.index, act)
+            goal_node, fb = plan(goals[t], goal_kind, planner, body.graph, body.index, act, spread)
             act_max = 0.0
             for p in range(act.shape[0]):
                 act_max = max(act_max, act[p])

@@ -45,6 +45,9 @@ class Controller:
     moved: Any
     summary: str = ""
     """One line saying what it does."""
+    reads_activity: bool = True
+    """Whether its kernels read task.act and task.act_max, the activity propagated over the
+    posture graph; if not, the loops skip the propagation (task.act is then all 0)."""
 
     @property
     def loops(self) -> simulator.Loops:

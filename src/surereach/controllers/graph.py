@@ -20,7 +20,7 @@ import numba as nb
 import numpy as np
 
 from ..simulator import CONTINUE, Reason, at_goal
-from ..nearest import index_nearest, index_nearest_from
+from ..nearest import WALK_SKIN, Walk, index_nearest, index_nearest_from, index_nearest_walk, new_walk
 
 __all__ = ["Slot", "GraphConfig", "GraphState", "build", "start", "command", "moved", "CONTROLLER"]
 
@@ -79,6 +79,8 @@ class GraphState(NamedTuple):
     """The posture where the current edge began (n_joints,)."""
     last: np.ndarray
     """The previous command, for smoothing (n_joints,)."""
+    walk: Walk
+    """NNEM's list of the posture nodes near the arm, for its search after every movement."""
 
 
 def config(params, mode: str) -> GraphConfig:
@@ -88,16 +90,17 @@ def config(params, mode: str) -> GraphConfig:
                        params.max_edge_steps, params.inhibition, params.smoothing)
 
 
-def state(n_nodes: int, n_joints: int) -> GraphState:
-    """A fresh state for a network of n_nodes and an arm of n_joints."""
+def state(n_nodes: int, n_joints: int, theta: float) -> GraphState:
+    """A fresh state for a network of n_nodes (inserted at least theta apart) and an arm
+    of n_joints."""
     return GraphState(np.zeros(len(Slot), np.int64), np.zeros(n_nodes, np.int64), np.zeros(n_nodes, np.int64),
-                      np.zeros(n_joints), np.zeros(n_joints))
+                      np.zeros(n_joints), np.zeros(n_joints), new_walk(n_joints, WALK_SKIN * theta))
 
 
 def build(model, params, mode: str, rects=None) -> tuple[GraphConfig, GraphState]:
     """Config and initial state for a model, ReachParams and mode (obstacles act through
     the inhibited nodes of the task)."""
-    return config(params, mode), state(model.posture_net.n_nodes, model.arm.n_joints)
+    return config(params, mode), state(model.posture_net.n_nodes, model.arm.n_joints, model.params.theta_p)
 
 
 @nb.njit(cache=True, inline="always")
@@ -108,6 +111,7 @@ def start(q, pts, task, body, cfg, state):
     for k in range(s[Slot.TOUCHED]):
         visits[touched[k]] = 0
     c, _ = index_nearest(q, body.index)
+    state.walk.meta[2] = 0.0
     visits[c] = 1
     touched[0] = c
     s[:] = 0
@@ -216,7 +220,10 @@ def moved(q, qp, pts, task, body, cfg, state):
            or prog2 < 1e-14 or (cfg.motor_node and rest2 <= 0.01 * d2_edge))
     if end:
         s[Slot.IN_EDGE] = 0
-        c_new, _ = index_nearest_from(q, body.index, s[Slot.CUR])
+        if cfg.nnem:
+            c_new, _ = index_nearest_walk(q, body.index, s[Slot.CUR], state.walk)
+        else:
+            c_new, _ = index_nearest_from(q, body.index, s[Slot.CUR])
         if c_new != s[Slot.CUR]:
             s[Slot.CUR] = c_new
             if state.visits[c_new] == 0:

@@ -79,7 +79,7 @@ import numpy as np
 
 from ..arm import arm_hits
 from ..forward import LocalModels, local_predict
-from ..nearest import index_nearest, index_nearest_from
+from ..nearest import WALK_SKIN, Walk, index_nearest, index_nearest_from, index_nearest_walk, new_walk
 from ..planning import MODE_CODES, GoalKind, Planner, activate_location, heap_pop, heap_push, predicted_hits
 from ..simulator import CONTINUE, Reason, at_goal
 
@@ -165,6 +165,10 @@ class StraightConfig(NamedTuple):
     hinge_at_q: bool
     """With hinge slopes (ReachParams.slopes): the line's Jacobian from the hinges where the
     forward model puts them at the current posture, turning the sensed hand."""
+    in_cost: np.ndarray
+    """(2, n_in_edges) each in-edge's cost for the distance field, by GoalKind: the length
+    of its predicted hand movement (location goals) or of its posture movement (posture
+    goals); computed once, so planning reads them in order instead of two nodes' rows."""
 
 
 class StraightState(NamedTuple):
@@ -201,6 +205,8 @@ class StraightState(NamedTuple):
     stalled (see `drop_seeds`)."""
     jh: np.ndarray
     """(2, n_joints) scratch: the hand's Jacobian."""
+    walk: Walk
+    """The posture nodes near the arm, for the search of the current node after every step."""
 
 
 def build(model, params, mode: str, rects=None):
@@ -223,13 +229,14 @@ def build(model, params, mode: str, rects=None):
                                  np.ascontiguousarray(node_grown)) if len(rects) else np.zeros(n, np.bool_))
     planner = Planner(MODE_CODES[mode], params.tau, params.xi, params.gamma, inhibited,
                       model.location_net.node_index(), g.cols["hand"])
-    cfg = StraightConfig(lm, np.ascontiguousarray(points[:, -2:]), planner, grown,
-                         DROP_RADIUS * model.params.theta_p, params.slopes == "hinge")
+    node_hand = np.ascontiguousarray(points[:, -2:])
+    cfg = StraightConfig(lm, node_hand, planner, grown, DROP_RADIUS * model.params.theta_p, params.slopes == "hinge",
+                         in_edge_costs(g.arrays.in_indptr, g.arrays.in_src, node_hand, nodes))
     state = StraightState(np.zeros(len(StraightSlot), np.int64), np.full(n, np.inf), np.zeros(max(nj, 2)),
                           np.full(1, -1, np.int64), np.zeros(STALL_WINDOW), np.zeros((2, nj)), np.ones(nj, np.bool_),
                           np.zeros((nj, 2)), np.zeros(nj), np.zeros(2), np.zeros(nj), np.zeros(nj), np.zeros(1),
                           np.zeros(n, np.bool_), np.zeros(n, np.bool_),
-                          np.zeros((2, nj)))
+                          np.zeros((2, nj)), new_walk(nj, WALK_SKIN * model.params.theta_p))
     return cfg, state
 
 
@@ -245,6 +252,17 @@ def _edge_cost(u, v, kind, node_hand, nodes):
         for i in range(nodes.shape[1]):
             d2 += (nodes[u, i] - nodes[v, i]) ** 2
     return math.sqrt(d2)
+
+
+@nb.njit(cache=True)
+def in_edge_costs(in_indptr, in_src, node_hand, nodes):
+    """StraightConfig.in_cost: _edge_cost of every in-edge, for both goal kinds."""
+    out = np.empty((2, in_src.shape[0]))
+    for s in range(in_indptr.shape[0] - 1):
+        for k in range(in_indptr[s], in_indptr[s + 1]):
+            out[GoalKind.LOCATION, k] = _edge_cost(in_src[k], s, GoalKind.LOCATION, node_hand, nodes)
+            out[GoalKind.POSTURE, k] = _edge_cost(in_src[k], s, GoalKind.POSTURE, node_hand, nodes)
+    return out
 
 
 @nb.njit(cache=True)
@@ -285,6 +303,7 @@ def distance_field(task, cfg, nodes, in_indptr, in_src, dist, seeded, dropped):
             d2 += (nodes[g, i] - goal[i]) ** 2
         dist[g] = math.sqrt(d2)
         size = heap_push(keys, vals, size, -dist[g], g)
+    cost = cfg.in_cost[kind]
     # a min-heap by negated keys on planning's max-heap
     while size > 0:
         key, s, size = heap_pop(keys, vals, size)
@@ -295,7 +314,7 @@ def distance_field(task, cfg, nodes, in_indptr, in_src, dist, seeded, dropped):
             p = in_src[k]
             if inhibited[p]:
                 continue
-            nd = d + _edge_cost(p, s, kind, cfg.node_hand, nodes)
+            nd = d + cost[k]
             if nd < dist[p]:
                 dist[p] = nd
                 size = heap_push(keys, vals, size, -nd, p)
@@ -354,6 +373,7 @@ def start(q, pts, task, body, cfg, state):
         state.goal_kind[0] = task.goal_kind
         s[StraightSlot.PLANNED] = 1
     c, _ = index_nearest(q, body.index)
+    state.walk.meta[2] = 0.0
     s[StraightSlot.CUR] = c
     s[StraightSlot.STALLS] = 0
     s[StraightSlot.SEEN] = 0
@@ -646,7 +666,7 @@ def moved(q, qp, pts, task, body, cfg, state):
     """The new current node; a stall of the line (too little progress over the window)
     hands the movement to the route."""
     s = state.slots
-    c, _ = index_nearest_from(q, body.index, s[StraightSlot.CUR])      # the arm moved a step from there
+    c, _ = index_nearest_walk(q, body.index, s[StraightSlot.CUR], state.walk)   # the arm moved a step
     s[StraightSlot.CUR] = c
     w = state.window
     k = s[StraightSlot.SEEN]
@@ -716,7 +736,7 @@ def _controller():
     from . import Controller
     return Controller("straight", StraightConfig, build, start, command, moved,
                       "the hand straight to the target from the learned forward model; the graph's route "
-                      "where the line stalls or meets an obstacle")
+                      "where the line stalls or meets an obstacle", reads_activity=False)
 
 
 CONTROLLER = _controller()
