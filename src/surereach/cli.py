@@ -404,6 +404,14 @@ def cmd_figure(args) -> int:
     return 0
 
 
+def cmd_explore(args) -> int:
+    from .explore import serve
+    if args.model is not None:
+        _load(args.model)             # a bad file is refused before the server starts
+    serve(args.model, host=args.host, port=args.port, open_browser=not args.no_browser, learn_to=args.steps)
+    return 0
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, answering a mistake with one line (and where to read more), not the usage text."""
 
@@ -543,6 +551,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="learning-curve: also evaluate the 702 trials every N steps (default 0: never)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_figure)
+
+    p = sub.add_parser("explore", help="the model live in the browser: set targets, draw obstacles, reach, learn",
+                       description="Starts a local web server and opens its page: click a target, draw "
+                       "obstacles, drag the arm's start posture, choose mode, controller and ReachParams, "
+                       "watch the goal manifold, the propagated activity and the reach; learn live and save "
+                       "the model. Needs the web extra: pip install 'surereach[explore]'.")
+    p.add_argument("model", nargs="?", help="model file to explore (default: learn one from scratch on the page)")
+    p.add_argument("--port", type=int, default=8765, help="port to serve on (default 8765)")
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
+    p.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    p.add_argument("--steps", type=int, default=100_000,
+                   help="without a model: learning steps to run live (default 100,000)")
+    p.set_defaults(func=cmd_explore)
     parser.commands = sub.choices
     return parser
 

@@ -1,0 +1,426 @@
+"""``surereach explore``: the model live in the browser.
+
+A small local web server (Starlette on uvicorn, the ``surereach[explore]`` extra) and one
+page shipped with the package (``explore_static/``: HTML, JavaScript and CSS, nothing
+fetched from elsewhere). Every number the page shows is computed here, by the library:
+the page sends what the user did (a target, obstacles, a start posture, the mode and
+ReachParams) as JSON and draws what comes back (arm points, the goal manifold, the
+propagated activity, the inhibited nodes, the hand location network, learning progress).
+
+Requests are validated with the library's own checks; a bad one gets a 4xx answer with
+the library's one-line message and the server goes on serving. Work per request is
+bounded (MAX_STEP_CAP, MAX_BATCH, MAX_BODY). Learning runs in a background thread in
+chunks of LEARN_CHUNK steps; reaching requests run between chunks, never on a model that
+is half-way through one.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .body import BodyModel
+from .control import reach, run_batch
+from .controllers import names as controller_names
+from .errors import SurereachError
+from .params import MODES, ReachParams, check_mode
+from .planning import plan
+from .validation import check_int, check_target
+
+__all__ = ["Explorer", "create_app", "serve", "MAX_STEP_CAP", "MAX_BATCH", "MAX_BODY", "MAX_DRAWN", "LEARN_CHUNK"]
+
+MAX_STEP_CAP = 5000
+"""Most steps one reaching trial may take on the server."""
+MAX_BATCH = 2000
+"""Most trials one batch request may run."""
+MAX_BODY = 1 << 20
+"""Largest request body, in bytes."""
+MAX_DRAWN = 4000
+"""Most posture nodes sent for drawing (a spread-out sample of a larger network)."""
+MAX_GHOSTS = 60
+"""Most goal-manifold postures sent as ghost arms (the strongest weights first)."""
+LEARN_CHUNK = 2000
+"""Learning steps between two looks at the model (and between two redraws)."""
+STATIC = "explore_static"
+
+
+class BadRequest(SurereachError):
+    """A request the server refuses (answered with this status and message)."""
+
+    def __init__(self, message: str, status: int = 400) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+class _RWLock:
+    """Many readers (reaching requests) or one writer (a learning chunk)."""
+
+    def __init__(self) -> None:
+        self._cond = threading.Condition()
+        self._readers = 0
+        self._writing = False
+
+    def read(self):
+        return _Held(self, False)
+
+    def write(self):
+        return _Held(self, True)
+
+
+class _Held:
+    def __init__(self, lock: _RWLock, write: bool) -> None:
+        self.lock, self.write = lock, write
+
+    def __enter__(self):
+        c = self.lock._cond
+        with c:
+            if self.write:
+                c.wait_for(lambda: not self.lock._writing and self.lock._readers == 0)
+                self.lock._writing = True
+            else:
+                c.wait_for(lambda: not self.lock._writing)
+                self.lock._readers += 1
+
+    def __exit__(self, *exc):
+        c = self.lock._cond
+        with c:
+            if self.write:
+                self.lock._writing = False
+            else:
+                self.lock._readers -= 1
+            c.notify_all()
+
+
+def _field(body: dict, name: str, default=None, required: bool = False):
+    if name not in body:
+        if required:
+            raise BadRequest(f"missing field {name!r}")
+        return default
+    return body[name]
+
+
+def _array(name: str, value, shape_tail: tuple[int, ...], max_rows: int | None = None) -> np.ndarray:
+    """A finite float array of shape shape_tail or (rows, *shape_tail)."""
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise BadRequest(f"{name} must be numbers, got {json.dumps(value)[:60]}") from None
+    if a.shape != shape_tail and (a.ndim != len(shape_tail) + 1 or a.shape[1:] != shape_tail):
+        want = "x".join(map(str, shape_tail))
+        raise BadRequest(f"{name} must have shape ({want}) or (n, {want}), got {a.shape}")
+    if max_rows is not None and a.ndim > len(shape_tail) and a.shape[0] > max_rows:
+        raise BadRequest(f"{name}: at most {max_rows} rows per request, got {a.shape[0]}")
+    if not np.all(np.isfinite(a)):
+        raise BadRequest(f"{name} must be finite numbers")
+    return a
+
+
+class Explorer:
+    """The server's state: one model, learning in the background on request.
+
+    model: a learned BodyModel, or None to learn one from scratch (`learn_to` steps,
+    started at once). save_dir: where "save" writes model files.
+    """
+
+    def __init__(self, model: BodyModel | None = None, learn_to: int = 100_000, save_dir=".") -> None:
+        self.lock = _RWLock()
+        self.model = model if model is not None else BodyModel()
+        self.learn_to = check_int("learn_to", learn_to, 0)
+        self.save_dir = Path(save_dir)
+        self.rate = 0.0
+        self.version = 0
+        self.error: str | None = None
+        self._running = threading.Event()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._learn_loop, name="surereach-explore-learn", daemon=True)
+        self._thread.start()
+        if model is None and self.learn_to > 0:
+            self._running.set()
+
+    # -- learning ---------------------------------------------------------------------
+    def _learn_loop(self) -> None:
+        while not self._stop.is_set():
+            if not self._running.wait(0.1):
+                continue
+            n = min(LEARN_CHUNK, self.learn_to - self.model.steps)
+            if n <= 0:
+                self._running.clear()
+                continue
+            t = time.perf_counter()
+            try:
+                with self.lock.write():
+                    self.model.learn_more(n, threads=1)
+                    self.version += 1
+            except Exception as e:  # a failing chunk stops learning and says why; serving goes on
+                self.error = f"learning stopped: {e}"
+                self._running.clear()
+                continue
+            self.rate = n / max(time.perf_counter() - t, 1e-9)
+
+    def learn(self, action: str, steps=None) -> dict:
+        """Start (optionally to a new total of `steps`), pause or continue learning."""
+        if action not in ("start", "pause"):
+            raise BadRequest(f"learn action must be 'start' or 'pause', got {action!r}")
+        if action == "pause":
+            self._running.clear()
+        else:
+            if steps is not None:
+                self.learn_to = check_int("steps", steps, 0)
+            if self.learn_to <= self.model.steps:
+                self.learn_to = self.model.steps + 100_000
+            self.error = None
+            self._running.set()
+        return self.state()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._running.clear()
+        self._thread.join(timeout=5)
+
+    # -- what the page reads ----------------------------------------------------------
+    def state(self) -> dict:
+        m = self.model
+        return {"steps": m.steps, "learn_to": self.learn_to, "learning": self._running.is_set(),
+                "rate": round(self.rate), "version": self.version, "error": self.error,
+                "posture_nodes": m.posture_net.n_nodes, "hand_nodes": m.location_net.n_nodes,
+                "arm": {"lengths": m.arm.lengths.tolist(), "limits": m.arm.joint_limits.tolist(),
+                        "reach": float(m.arm.reach), "n_joints": m.arm.n_joints},
+                "modes": list(MODES), "controllers": list(controller_names()),
+                "reach_params": ReachParams().to_dict(), "max_step_cap": MAX_STEP_CAP}
+
+    def _drawn(self) -> np.ndarray:
+        n = self.model.posture_net.n_nodes
+        if n <= MAX_DRAWN:
+            return np.arange(n)
+        return np.linspace(0, n - 1, MAX_DRAWN).astype(np.int64)
+
+    def networks(self) -> dict:
+        """The hand location network (nodes, edges) and the drawn posture nodes' hands."""
+        with self.lock.read():
+            m = self.model
+            hand = m.location_net
+            drawn = self._drawn()
+            hands = m.arm.hand(m.posture_net.nodes[drawn]) if drawn.size else np.zeros((0, 2))
+            return {"version": self.version, "steps": m.steps, "hand_nodes": np.round(hand.nodes, 4).tolist(),
+                    "hand_edges": hand.edges.tolist(), "posture_hands": np.round(hands, 4).tolist()}
+
+    def arm_points(self, body: dict) -> dict:
+        m = self.model
+        try:
+            q = m.arm.check_postures(_array("posture", _field(body, "posture", required=True), (m.arm.n_joints,)))
+        except SurereachError as e:
+            raise BadRequest(str(e)) from None
+        pts = m.arm.forward(q)
+        return {"points": np.round(pts, 5).tolist()}
+
+    # -- reaching ---------------------------------------------------------------------
+    def _params(self, body: dict) -> tuple[str, ReachParams, np.ndarray]:
+        mode = check_mode(_field(body, "mode", "STD"))
+        raw = _field(body, "params", {})
+        if not isinstance(raw, dict):
+            raise BadRequest("params must be an object of ReachParams fields")
+        params = ReachParams.from_dict(raw)
+        if params.step_cap > MAX_STEP_CAP:
+            raise BadRequest(f"step_cap must be at most {MAX_STEP_CAP} here, got {params.step_cap}")
+        obstacles = _field(body, "obstacles", [])
+        if not isinstance(obstacles, list):
+            raise BadRequest("obstacles must be a list of rectangles [x0, y0, x1, y1]")
+        rects = _array("obstacles", obstacles, (4,), 50).reshape(-1, 4) if obstacles else np.zeros((0, 4))
+        return mode, params, rects
+
+    def _plan_view(self, target, mode, params, rects) -> dict:
+        """The goal manifold (ghost arms with their activation), the propagated activity
+        and the inhibited nodes, of the drawn posture nodes."""
+        from .control import prepare
+        from .plots import goal_activation
+        m = self.model
+        g = goal_activation(m, target, mode, params, rects)
+        su = prepare(m, mode, rects, params)
+        act = np.zeros(m.posture_net.n_nodes)
+        plan(np.asarray(target, np.float64), 0, su.planner, su.body.graph, su.body.index, act)
+        drawn = self._drawn()
+        ghosts = g["nodes"][:MAX_GHOSTS]
+        pts = m.arm.forward(m.posture_net.nodes[ghosts]) if ghosts.size else np.zeros((0, m.arm.n_joints, 2))
+        top = float(act.max(initial=0.0)) or 1.0
+        return {"ghosts": [{"points": np.round(p, 4).tolist(), "activation": round(float(g["a_ext"][i]), 4)}
+                           for p, i in zip(pts, ghosts)],
+                "goal_nodes": int(g["nodes"].size), "fallback": g["fallback"],
+                "location_node": np.round(m.location_net.nodes[g["location_node"]], 4).tolist(),
+                "activity": np.round(act[drawn] / top, 3).tolist(),
+                "inhibited": np.flatnonzero(g["inhibited"][drawn]).tolist()}
+
+    def plan(self, body: dict) -> dict:
+        mode, params, rects = self._params(body)
+        with self.lock.read():
+            target = check_target(self.model.arm.reach, _array("target", _field(body, "target", required=True), (2,)))
+            return self._plan_view(target, mode, params, rects)
+
+    def reach(self, body: dict) -> dict:
+        mode, params, rects = self._params(body)
+        seed = check_int("seed", _field(body, "seed", 0))
+        with self.lock.read():
+            m = self.model
+            if m.posture_net.n_nodes == 0:
+                raise BadRequest("the model has no nodes yet: let it learn first", 409)
+            start = _array("start", _field(body, "start", required=True), (m.arm.n_joints,))
+            target = check_target(m.arm.reach, _array("target", _field(body, "target", required=True), (2,)))
+            t = reach(m, start, target, mode, rects, params, seed)
+            out = {"points": np.round(m.arm.forward(t.postures), 5).tolist(), "success": t.success,
+                   "reason": t.reason, "steps": t.steps,
+                   "qop": None if not math.isfinite(t.qop) else round(t.qop, 4),
+                   "path_length": round(t.path_length, 4), "fallback": t.fallback}
+            if _field(body, "with_plan", True):
+                out["plan"] = self._plan_view(target, mode, params, rects)
+            return out
+
+    def reach_batch(self, body: dict) -> dict:
+        mode, params, rects = self._params(body)
+        seed = check_int("seed", _field(body, "seed", 0))
+        with self.lock.read():
+            m = self.model
+            if m.posture_net.n_nodes == 0:
+                raise BadRequest("the model has no nodes yet: let it learn first", 409)
+            starts = _array("starts", _field(body, "starts", required=True), (m.arm.n_joints,), MAX_BATCH)
+            targets = _array("targets", _field(body, "targets", required=True), (2,), MAX_BATCH)
+            r = run_batch(m, starts.reshape(-1, m.arm.n_joints), targets.reshape(-1, 2), "location", mode, rects,
+                          params, seed=seed, threads=1)
+        ok = r["reason"] == 0
+        return {"trials": int(ok.size), "reached": int(ok.sum()),
+                "qop": float(np.mean(r["qop"][ok])) if ok.any() else None,
+                "steps": r["steps"].tolist(), "reason": r["reason"].tolist()}
+
+    def save(self, body: dict) -> dict:
+        name = _field(body, "filename", "surereach-explore.npz")
+        if not isinstance(name, str) or not name.endswith(".npz") or Path(name).name != name or name.startswith("."):
+            raise BadRequest(f"filename must be a plain file name ending in .npz, got {json.dumps(name)[:60]}")
+        with self.lock.read():
+            path = self.model.save(self.save_dir / name)
+        return {"path": str(path), "steps": self.model.steps}
+
+
+# -- the web application ---------------------------------------------------------------
+
+def create_app(explorer: Explorer):
+    """The Starlette application serving `explorer`."""
+    from starlette.applications import Starlette
+    from starlette.requests import Request
+    from starlette.responses import FileResponse, JSONResponse, Response
+    from starlette.routing import Mount, Route
+    from starlette.staticfiles import StaticFiles
+
+    static = resources.files("surereach") / STATIC
+
+    async def read_json(request: Request) -> dict:
+        # read to the end even when too large (kept: MAX_BODY bytes), so that the client,
+        # still sending, gets the answer rather than a reset connection
+        chunks, size = [], 0
+        async for chunk in request.stream():
+            size += len(chunk)
+            if size <= MAX_BODY:
+                chunks.append(chunk)
+        if size > MAX_BODY:
+            raise BadRequest(f"request body larger than {MAX_BODY} bytes", 413)
+        raw = b"".join(chunks)
+        try:
+            body = json.loads(raw or b"{}", parse_constant=lambda c: _reject_constant(c))
+        except (ValueError, UnicodeDecodeError) as e:
+            raise BadRequest(f"request body is not JSON: {e}") from None
+        if not isinstance(body, dict):
+            raise BadRequest("request body must be a JSON object")
+        return body
+
+    def answer(fn, *args):
+        try:
+            return JSONResponse(fn(*args))
+        except BadRequest as e:
+            return JSONResponse({"error": str(e)}, status_code=e.status)
+        except SurereachError as e:
+            return JSONResponse({"error": str(e)}, status_code=400)
+        except Exception as e:       # a bug of ours: said in one line, and the server goes on
+            return JSONResponse({"error": f"internal error: {type(e).__name__}: {e}"}, status_code=500)
+
+    def post(fn):
+        async def endpoint(request: Request) -> Response:
+            try:
+                body = await read_json(request)
+            except BadRequest as e:
+                return JSONResponse({"error": str(e)}, status_code=e.status)
+            # the model work runs in a worker thread, so one request never holds up the others
+            from starlette.concurrency import run_in_threadpool
+            return await run_in_threadpool(answer, fn, body)
+        return endpoint
+
+    def get(fn):
+        async def endpoint(request: Request) -> Response:
+            from starlette.concurrency import run_in_threadpool
+            return await run_in_threadpool(answer, fn)
+        return endpoint
+
+    async def index(request: Request) -> Response:
+        return FileResponse(str(static / "index.html"))
+
+    async def learn(request: Request) -> Response:
+        try:
+            body = await read_json(request)
+        except BadRequest as e:
+            return JSONResponse({"error": str(e)}, status_code=e.status)
+        return answer(lambda b: explorer.learn(_field(b, "action", "start"), _field(b, "steps")), body)
+
+    async def not_found(request: Request, exc) -> Response:
+        status = getattr(exc, "status_code", 404)
+        return JSONResponse({"error": f"{request.method} {request.url.path}: {getattr(exc, 'detail', 'not found')}"},
+                            status_code=status)
+
+    routes = [Route("/", index), Route("/api/state", get(explorer.state)), Route("/api/networks", get(explorer.networks)),
+              Route("/api/arm", post(explorer.arm_points), methods=["POST"]),
+              Route("/api/plan", post(explorer.plan), methods=["POST"]),
+              Route("/api/reach", post(explorer.reach), methods=["POST"]),
+              Route("/api/reach_batch", post(explorer.reach_batch), methods=["POST"]),
+              Route("/api/learn", learn, methods=["POST"]),
+              Route("/api/save", post(explorer.save), methods=["POST"]),
+              Mount("/static", StaticFiles(directory=str(static)), name="static")]
+    return Starlette(routes=routes, exception_handlers={404: not_found, 405: not_found})
+
+
+def _reject_constant(name: str):
+    raise ValueError(f"{name} is not a number this server accepts")
+
+
+def serve(model_path=None, host: str = "127.0.0.1", port: int = 8765, open_browser: bool = True,
+          learn_to: int = 100_000, ready=None) -> None:
+    """Run the explorer until Ctrl-C (port 0: any free port). `ready(url)` is called once
+    the server listens."""
+    try:
+        import uvicorn
+    except ImportError:
+        raise SurereachError("surereach explore needs the web server extra: pip install 'surereach[explore]'") from None
+    model = BodyModel.load(model_path) if model_path is not None else None
+    explorer = Explorer(model, learn_to)
+    config = uvicorn.Config(create_app(explorer), host=host, port=check_int("port", port, 0), log_level="warning")
+    server = uvicorn.Server(config)
+
+    def announce():
+        while not server.started:
+            if server.should_exit:
+                return
+            time.sleep(0.05)
+        bound = server.servers[0].sockets[0].getsockname()[1]        # port 0: the one the system chose
+        url = f"http://{host}:{bound}/"
+        print(f"surereach explore: serving on {url} (Ctrl-C stops)", flush=True)
+        if ready is not None:
+            ready(url)
+        if open_browser:
+            import webbrowser
+            webbrowser.open(url)
+
+    threading.Thread(target=announce, daemon=True).start()
+    try:
+        server.run()
+    finally:
+        explorer.close()

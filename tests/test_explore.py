@@ -1,0 +1,268 @@
+"""explore.py: the explorer's server (a real uvicorn server on loopback, spoken to over
+HTTP) and its page in a real browser (headless Chromium, driven by Playwright)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import threading
+import time
+import urllib.error
+import urllib.request
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+import surereach as sr
+from surereach.control import reach, run_batch
+
+pytest.importorskip("starlette", reason="the explorer needs the explore extra (pip install -e '.[test]')")
+uvicorn = pytest.importorskip("uvicorn", reason="the explorer needs the explore extra (pip install -e '.[test]')")
+
+from surereach.explore import MAX_STEP_CAP, Explorer, create_app  # noqa: E402
+
+
+class Server:
+    """An explorer served on a free loopback port in a thread."""
+
+    def __init__(self, explorer: Explorer) -> None:
+        self.explorer = explorer
+        self.server = uvicorn.Server(uvicorn.Config(create_app(explorer), host="127.0.0.1", port=0,
+                                                    log_level="error"))
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+        self.thread.start()
+        deadline = time.time() + 30
+        while not self.server.started:
+            assert time.time() < deadline, "server did not start"
+            time.sleep(0.02)
+        self.url = f"http://127.0.0.1:{self.server.servers[0].sockets[0].getsockname()[1]}"
+
+    def call(self, path, body=None, raw: bytes | None = None, method=None):
+        data = raw if raw is not None else (None if body is None else json.dumps(body).encode())
+        req = urllib.request.Request(self.url + path, data=data, method=method,
+                                     headers={"Content-Type": "application/json"})
+        try:
+            with urllib.request.urlopen(req, timeout=600) as r:
+                return r.status, json.loads(r.read())
+        except urllib.error.HTTPError as e:
+            return e.code, json.loads(e.read())
+
+    def close(self):
+        self.server.should_exit = True
+        self.thread.join(timeout=10)
+        self.explorer.close()
+
+
+@pytest.fixture(scope="module")
+def model():
+    return sr.learn(steps=6000, seed=3, progress=False)
+
+
+@pytest.fixture(scope="module")
+def server(model, tmp_path_factory):
+    s = Server(Explorer(model, save_dir=tmp_path_factory.mktemp("saved")))
+    yield s
+    s.close()
+
+
+START = [0.3, 0.5, 0.5]
+TARGET = [0.4, 1.2]
+
+
+def test_state_and_networks_describe_the_model(server, model):
+    status, s = server.call("/api/state")
+    assert status == 200 and s["steps"] == model.steps and s["posture_nodes"] == model.posture_net.n_nodes
+    assert s["arm"]["n_joints"] == 3 and s["modes"] == list(sr.MODES) and "straight" in s["controllers"]
+    status, n = server.call("/api/networks")
+    assert status == 200
+    np.testing.assert_allclose(n["hand_nodes"], model.location_net.nodes, atol=1e-4)
+    np.testing.assert_allclose(n["posture_hands"], model.arm.hand(model.posture_net.nodes), atol=1e-4)
+    status, a = server.call("/api/arm", {"posture": START})
+    np.testing.assert_allclose(a["points"], model.arm.forward(np.array(START)), atol=1e-5)
+
+
+@pytest.mark.parametrize("mode,controller", [("STD", "graph"), ("NNEM", "graph"), ("STD", "straight")])
+def test_reach_is_the_librarys(server, model, mode, controller):
+    body = {"start": START, "target": TARGET, "mode": mode, "params": {"controller": controller, "tolerance": 0.1},
+            "obstacles": [[0.6, 0.3, 0.9, 0.6]], "seed": 4}
+    status, r = server.call("/api/reach", body)
+    assert status == 200
+    t = reach(model, START, TARGET, mode, [(0.6, 0.3, 0.9, 0.6)], sr.ReachParams(controller=controller, tolerance=0.1),
+              seed=4)
+    assert (r["reason"], r["steps"], r["success"]) == (t.reason, t.steps, t.success)
+    np.testing.assert_allclose(np.array(r["points"])[:, -1], t.hands, atol=1e-5)
+    plan = r["plan"]
+    assert plan["goal_nodes"] > 0 and len(plan["ghosts"]) <= plan["goal_nodes"]
+    assert len(plan["activity"]) == model.posture_net.n_nodes and max(plan["activity"]) == 1.0
+    assert plan["inhibited"], "the obstacle must inhibit some posture nodes"
+
+
+def test_reach_batch_is_run_batch(server, model):
+    starts, goals = sr.evaluation.start_goal_set(model.arm, seed=2)
+    starts, targets = starts[:60], model.arm.hand(goals[:60])
+    status, r = server.call("/api/reach_batch", {"starts": starts.tolist(), "targets": targets.tolist(),
+                                                 "mode": "ALLACT", "seed": 1})
+    assert status == 200
+    ref = run_batch(model, starts, targets, "location", "ALLACT", seed=1)
+    assert r["steps"] == ref["steps"].tolist() and r["reason"] == ref["reason"].tolist()
+    assert r["reached"] == int((ref["reason"] == 0).sum())
+
+
+BAD = [
+    ("/api/reach", b"{not json", 400, "not JSON"),
+    ("/api/reach", b'{"start": [NaN, 0, 0], "target": [0.4, 1.2]}', 400, "NaN"),
+    ("/api/reach", b"[1, 2, 3]", 400, "JSON object"),
+    ("/api/reach", {"start": [0.3, 0.5], "target": TARGET}, 400, "shape"),
+    ("/api/reach", {"start": START, "target": [0.4]}, 400, "shape"),
+    ("/api/reach", {"start": START, "target": [40.0, 1.0]}, 400, "outside the workspace"),
+    ("/api/reach", {"start": START, "target": ["a", 1.0]}, 400, "numbers"),
+    ("/api/reach", {"start": START}, 400, "missing field 'target'"),
+    ("/api/reach", {"start": [9.0, 0.0, 0.0], "target": TARGET}, 400, "limit"),
+    ("/api/reach", {"start": START, "target": TARGET, "mode": "BEST"}, 400, "mode"),
+    ("/api/reach", {"start": START, "target": TARGET, "params": {"step_cap": 10 ** 9}}, 400, "step_cap"),
+    ("/api/reach", {"start": START, "target": TARGET, "params": {"step_cap": MAX_STEP_CAP + 1}}, 400, "at most"),
+    ("/api/reach", {"start": START, "target": TARGET, "params": {"speed": 2}}, 400, "unknown ReachParams"),
+    ("/api/reach", {"start": START, "target": TARGET, "params": {"tau": -1}}, 400, "tau"),
+    ("/api/reach", {"start": START, "target": TARGET, "params": [1]}, 400, "params must be"),
+    ("/api/reach", {"start": START, "target": TARGET, "obstacles": [[0, 0, 1]]}, 400, "obstacles"),
+    ("/api/reach", {"start": START, "target": TARGET, "seed": -3}, 400, "seed"),
+    ("/api/reach", b"x" * (2 << 20), 413, "larger"),
+    ("/api/reach_batch", {"starts": [START] * 2001, "targets": [TARGET] * 2001}, 400, "at most 2000"),
+    ("/api/plan", b'{"target": [1e400, 0]}', 400, "finite"),
+    ("/api/arm", {"posture": "up"}, 400, "numbers"),
+    ("/api/learn", {"action": "dance"}, 400, "learn action"),
+    ("/api/save", {"filename": "../evil.npz"}, 400, "plain file name"),
+    ("/api/save", {"filename": "model.pkl"}, 400, "plain file name"),
+    ("/api/nothing", {}, 404, "not found"),
+]
+
+
+@pytest.mark.parametrize("path,body,status,words", BAD, ids=[f"{p} {w}" for p, _, _, w in BAD])
+def test_malformed_requests_get_a_4xx_with_one_line_and_the_server_goes_on(server, path, body, status, words):
+    raw = body if isinstance(body, bytes) else json.dumps(body).encode()
+    got, answer = server.call(path, raw=raw)
+    assert got == status, answer
+    assert words.lower() in answer["error"].lower() and "\n" not in answer["error"]
+    assert server.call("/api/state")[0] == 200
+
+
+def test_wrong_method_is_405(server):
+    status, answer = server.call("/api/reach", method="GET")
+    assert status == 405 and "GET /api/reach" in answer["error"]
+
+
+def test_concurrent_clients_all_get_their_answers(server, model):
+    bodies = [{"start": START, "target": [0.2 + 0.05 * k, 1.0], "seed": k, "with_plan": False} for k in range(16)]
+    with ThreadPoolExecutor(8) as pool:
+        answers = list(pool.map(lambda b: server.call("/api/reach", b), bodies))
+    for b, (status, r) in zip(bodies, answers):
+        assert status == 200
+        assert r["steps"] == reach(model, START, b["target"], seed=b["seed"]).steps
+
+
+def test_save_writes_a_model_file_that_loads(server, model):
+    status, r = server.call("/api/save", {"filename": "explored.npz"})
+    assert status == 200
+    loaded = sr.BodyModel.load(r["path"])
+    assert loaded.fingerprint() == model.fingerprint()
+
+
+def test_learning_runs_live_pauses_and_stays_bit_identical():
+    """No model: the explorer learns from scratch in chunks; paused, it stops; the model it
+    learns equals learning in one go (chunking does not change it)."""
+    s = Server(Explorer(None, learn_to=6000))
+    try:
+        deadline = time.time() + 120
+        while s.call("/api/state")[1]["steps"] < 6000:
+            assert time.time() < deadline, "learning did not finish"
+            time.sleep(0.1)
+        state = s.call("/api/state")[1]
+        assert not state["learning"] and state["posture_nodes"] > 0
+        assert s.explorer.model.fingerprint() == sr.learn(steps=6000, progress=False).fingerprint()
+        s.call("/api/learn", {"action": "start", "steps": 10_000_000})
+        time.sleep(0.3)
+        s.call("/api/learn", {"action": "pause"})
+        time.sleep(0.3)
+        paused = s.call("/api/state")[1]["steps"]
+        time.sleep(0.5)
+        assert s.call("/api/state")[1]["steps"] == paused and paused > 6000
+    finally:
+        s.close()
+
+
+# -- the page in a browser ---------------------------------------------------------------
+
+def chromium_path() -> str | None:
+    """The system's Chromium; installed with apt where this process may (CI's fresh machine)."""
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        if shutil.which(name):
+            return shutil.which(name)
+    if shutil.which("apt-get") and hasattr(os, "geteuid") and os.geteuid() == 0:
+        subprocess.run(["apt-get", "install", "-y", "-q", "chromium"], capture_output=True, timeout=900,
+                       env={**os.environ, "DEBIAN_FRONTEND": "noninteractive"})
+        return shutil.which("chromium")
+    return None
+
+
+@pytest.fixture(scope="module")
+def browser():
+    sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is part of the test extra")
+    path = chromium_path()
+    if path is None:
+        pytest.skip("no Chromium on this machine and no way to install it (apt-get as root)")
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=path, args=["--no-sandbox"])
+        yield b
+        b.close()
+
+
+def _canvas_xy(page, world):
+    """Page coordinates of a workspace point (the page maps [-1.05 reach, 1.05 reach]^2 onto the canvas)."""
+    box = page.locator("#workspace").bounding_box()
+    reach_ = page.evaluate("view.state.arm.reach")
+    s = box["width"] / (2.1 * reach_)
+    return box["x"] + box["width"] / 2 + world[0] * s, box["y"] + box["height"] / 2 - world[1] * s
+
+
+def test_page_reaches_for_a_clicked_target_and_an_obstacle_changes_the_path(server, model, browser, capsys):
+    page = browser.new_page(viewport={"width": 1100, "height": 800})
+    page.goto(server.url + "/")
+    page.wait_for_function("document.body.dataset.firstPaintMs !== undefined", timeout=30_000)
+    first_paint = float(page.evaluate("document.body.dataset.firstPaintMs"))
+    page.mouse.click(*_canvas_xy(page, TARGET))
+    page.wait_for_function("view.plan !== null", timeout=30_000)
+    np.testing.assert_allclose(page.evaluate("view.target"), TARGET, atol=0.02)
+    page.click("#reach")
+    page.wait_for_function("document.body.dataset.anim === 'done'", timeout=60_000)
+    latency = float(page.evaluate("document.body.dataset.reachLatencyMs"))
+    sent = page.evaluate("view.target")
+    start = page.evaluate("view.start")
+    t = reach(model, start, sent, "STD", seed=0)
+    outcome = page.inner_text("#outcome")
+    assert outcome.startswith(f"{t.reason}: {t.steps} steps")
+    assert page.evaluate("view.frame") == t.steps
+    free = np.array(page.evaluate("view.reach.points"))[:, -1]
+    np.testing.assert_allclose(free, t.hands, atol=1e-4)
+
+    # an obstacle across the middle of that path, drawn with the mouse
+    mid = free[len(free) // 2]
+    page.check("input[name=tool][value=obstacle]")
+    page.mouse.move(*_canvas_xy(page, mid - 0.08))
+    page.mouse.down()
+    page.mouse.move(*_canvas_xy(page, mid + 0.08), steps=5)
+    page.mouse.up()
+    assert len(page.evaluate("view.obstacles")) == 1
+    page.click("#reach")
+    page.wait_for_function("document.body.dataset.anim === 'done'", timeout=60_000)
+    rect = np.array(page.evaluate("view.obstacles.map(normRect)[0]"))
+    t2 = reach(model, start, sent, "STD", [tuple(rect)], seed=0)
+    blocked = np.array(page.evaluate("view.reach.points"))[:, -1]
+    np.testing.assert_allclose(blocked, t2.hands, atol=1e-4)
+    assert blocked.shape != free.shape or not np.allclose(blocked, free), "the obstacle did not change the path"
+    with capsys.disabled():
+        print(f"\nexplorer page: first paint {first_paint:.0f} ms after navigation, reach answered and animation "
+              f"started {latency:.0f} ms after pressing Reach")
+    page.close()
