@@ -266,3 +266,50 @@ def test_page_reaches_for_a_clicked_target_and_an_obstacle_changes_the_path(serv
         print(f"\nexplorer page: first paint {first_paint:.0f} ms after navigation, reach answered and animation "
               f"started {latency:.0f} ms after pressing Reach")
     page.close()
+
+
+def test_the_page_fetches_nothing_from_elsewhere():
+    """Works offline: no file of the page names another host."""
+    from importlib import resources
+    static = resources.files("surereach") / "explore_static"
+    names = sorted(p.name for p in static.iterdir())
+    assert names == ["explore.css", "explore.js", "index.html"]
+    for p in static.iterdir():
+        text = p.read_text()
+        assert "http://" not in text and "https://" not in text and "//cdn" not in text, p.name
+
+
+def test_cli_serves_the_page_and_stops_cleanly_on_ctrl_c(model, tmp_path):
+    import signal
+    import sys
+    path = model.save(tmp_path / "m.npz")
+    proc = subprocess.Popen([sys.executable, "-m", "surereach", "explore", str(path), "--no-browser", "--port", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        assert "serving on http://127.0.0.1:" in line, line + proc.stderr.read()
+        url = line.split("serving on ")[1].split()[0]
+        with urllib.request.urlopen(url, timeout=30) as r:
+            assert r.status == 200 and b'id="workspace"' in r.read()
+        with urllib.request.urlopen(url + "api/state", timeout=30) as r:
+            assert json.loads(r.read())["steps"] == model.steps
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err
+
+
+def test_cli_refuses_a_bad_model_file_before_serving(tmp_path):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a model")
+    r = subprocess.run([sys_executable(), "-m", "surereach", "explore", str(bad), "--no-browser"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and r.stderr.startswith("surereach: error:") and len(r.stderr.splitlines()) == 1
+
+
+def sys_executable():
+    import sys
+    return sys.executable

@@ -422,5 +422,8 @@ def serve(model_path=None, host: str = "127.0.0.1", port: int = 8765, open_brows
     threading.Thread(target=announce, daemon=True).start()
     try:
         server.run()
+    except KeyboardInterrupt:       # uvicorn shut down cleanly and passes Ctrl-C on: the normal way to stop
+        pass
     finally:
         explorer.close()
+    print("surereach explore: stopped", flush=True)
