@@ -340,6 +340,9 @@ def test_trials_are_split_only_where_the_goal_changes():
     pieces = _goal_pieces(order, goals, 2)
     assert [p.tolist() for p in pieces] == [[2 * k, 2 * k + 1] for k in range(32)]
     assert _goal_pieces(order[:0], goals[:0], 2)[0].size == 0
+    # one piece per thread (small networks): pieces of at least half the trials for 2 threads
+    pieces = _goal_pieces(order, goals, 2, per_thread=1)
+    assert [len(p) for p in pieces] == [32, 32]
 
 
 @pytest.mark.parametrize("goal_kind", ["location", "posture"])

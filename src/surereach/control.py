@@ -122,14 +122,20 @@ def prepare(model, mode: str = "STD", obstacles=(), params: ReachParams | None =
     return Setup(mode, params, rects, ctrl, planner, Body(g.arrays, index, model.arm.spec()), cfg, state)
 
 
-def _goal_pieces(order: np.ndarray, goals: np.ndarray, n: int) -> list[np.ndarray]:
+SHARED_PIECES_FROM = 10_000
+"""Posture nodes from which a threaded batch is cut into many pieces the threads share
+(below, one piece per thread: a piece costs ~0.4 ms of calling from Python, more than the
+balance gains when trials are cheap; measured on 3 and 7 joints)."""
+
+
+def _goal_pieces(order: np.ndarray, goals: np.ndarray, n: int, per_thread: int = 16) -> list[np.ndarray]:
     """`order` (trials grouped by goal) cut only where the goal changes (each goal is
     planned once) into pieces for n threads to share, longest first: a goal alone, or
-    consecutive goals of few trials joined until a piece has about 1/16 of the trials
-    per thread (a piece costs a call from Python)."""
+    consecutive goals joined until a piece has about 1 / per_thread of the trials per
+    thread."""
     g = goals[order]
     starts = np.flatnonzero(np.any(g[1:] != g[:-1], axis=1)) + 1
-    least = len(order) / (16 * n)
+    least = len(order) / (per_thread * n)
     pieces, begin = [], 0
     for end in [*starts.tolist(), len(order)]:
         if end - begin >= least or end == len(order):
@@ -237,7 +243,7 @@ def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode
     # trials grouped by goal (stable, so the order within a goal is kept): one plan per goal
     order = np.lexsort(goals.T[::-1]).astype(np.int64)
     n = resolve_threads(threads, T)
-    pieces = _goal_pieces(order, goals, n)
+    pieces = _goal_pieces(order, goals, n, 16 if model.posture_net.n_nodes >= SHARED_PIECES_FROM else 1)
     n = min(n, len(pieces))
 
     def run(part, state):
