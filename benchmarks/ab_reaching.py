@@ -5,7 +5,7 @@ against two source trees to compare them on the same model and the same machine 
     for tree in OLD NEW OLD NEW; do PYTHONPATH=$tree/src python benchmarks/ab_reaching.py m7.npz; done
 """
 import json, sys, time
-import numpy as np, surereach as sr
+import surereach as sr
 m = sr.BodyModel.load(sys.argv[1])
 S, GP = sr.evaluation.start_goal_set(m.arm, seed=0); G = m.arm.hand(GP)
 out = {}

@@ -262,6 +262,22 @@ def test_page_reaches_for_a_clicked_target_and_an_obstacle_changes_the_path(serv
     blocked = np.array(page.evaluate("view.reach.points"))[:, -1]
     np.testing.assert_allclose(blocked, t2.hands, atol=1e-4)
     assert blocked.shape != free.shape or not np.allclose(blocked, free), "the obstacle did not change the path"
+    # the start posture: drag the hand (the last joint) to turn the last joint
+    before = page.evaluate("view.start")
+    hand = page.evaluate("view.startPoints")[-1]
+    elbow = page.evaluate("view.startPoints")[-2]
+    turned = np.array(elbow) + np.array([[0.0, -1.0], [1.0, 0.0]]) @ (np.array(hand) - np.array(elbow))
+    page.check("input[name=tool][value=start]")
+    page.mouse.move(*_canvas_xy(page, hand))
+    page.mouse.down()
+    page.mouse.move(*_canvas_xy(page, turned), steps=4)
+    page.mouse.up()
+    page.wait_for_function(f"Math.abs(view.start[{len(before) - 1}] - {before[-1]}) > 0.5", timeout=30_000)
+    after = page.evaluate("view.start")
+    assert after[:-1] == before[:-1]
+    page.wait_for_timeout(300)
+    np.testing.assert_allclose(page.evaluate("view.startPoints"), model.arm.forward(np.array(page.evaluate("view.start"))),
+                               atol=1e-4)
     with capsys.disabled():
         print(f"\nexplorer page: first paint {first_paint:.0f} ms after navigation, reach answered and animation "
               f"started {latency:.0f} ms after pressing Reach")

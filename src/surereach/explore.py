@@ -261,13 +261,16 @@ class Explorer:
             target = check_target(self.model.arm.reach, _array("target", _field(body, "target", required=True), (2,)))
             return self._plan_view(target, mode, params, rects)
 
+    def _learned(self) -> BodyModel:
+        if self.model.posture_net.n_nodes == 0:
+            raise BadRequest("the model has no nodes yet: let it learn first", 409)
+        return self.model
+
     def reach(self, body: dict) -> dict:
         mode, params, rects = self._params(body)
         seed = check_int("seed", _field(body, "seed", 0))
         with self.lock.read():
-            m = self.model
-            if m.posture_net.n_nodes == 0:
-                raise BadRequest("the model has no nodes yet: let it learn first", 409)
+            m = self._learned()
             start = _array("start", _field(body, "start", required=True), (m.arm.n_joints,))
             target = check_target(m.arm.reach, _array("target", _field(body, "target", required=True), (2,)))
             t = reach(m, start, target, mode, rects, params, seed)
@@ -283,9 +286,7 @@ class Explorer:
         mode, params, rects = self._params(body)
         seed = check_int("seed", _field(body, "seed", 0))
         with self.lock.read():
-            m = self.model
-            if m.posture_net.n_nodes == 0:
-                raise BadRequest("the model has no nodes yet: let it learn first", 409)
+            m = self._learned()
             starts = _array("starts", _field(body, "starts", required=True), (m.arm.n_joints,), MAX_BATCH)
             targets = _array("targets", _field(body, "targets", required=True), (2,), MAX_BATCH)
             r = run_batch(m, starts.reshape(-1, m.arm.n_joints), targets.reshape(-1, 2), "location", mode, rects,

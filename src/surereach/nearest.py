@@ -574,6 +574,23 @@ def new_walk(dim: int, skin: float) -> Walk:
     return Walk(np.zeros(WALK_CAPACITY, np.int64), np.zeros(dim), np.array([0.0, float(skin), 0.0]))
 
 
+@nb.njit(cache=True, inline="always")
+def _nearest_listed(x, nodes, ids, n):
+    """The nearest of nodes ids[:n] to x (ties to the lower index)."""
+    best = -1
+    best_d2 = np.inf
+    for k in range(n):
+        j = ids[k]
+        d2 = 0.0
+        for i in range(x.shape[0]):
+            g = nodes[j, i] - x[i]
+            d2 += g * g
+        if d2 < best_d2 or (d2 == best_d2 and j < best):
+            best = j
+            best_d2 = d2
+    return best, best_d2
+
+
 @nb.njit(cache=True)
 def walk_nearest(x, nodes, tree, hint, walk):
     """Nearest node to x (exact: as tree_nearest) for a walk whose previous nearest node
@@ -588,17 +605,7 @@ def walk_nearest(x, nodes, tree, hint, walk):
             m2 += g * g
         lim = meta[0] - math.sqrt(m2)
         if lim > 0.0:
-            best = -1
-            best_d2 = np.inf
-            for k in range(n):
-                j = ids[k]
-                d2 = 0.0
-                for i in range(d):
-                    g = nodes[j, i] - x[i]
-                    d2 += g * g
-                if d2 < best_d2 or (d2 == best_d2 and j < best):
-                    best = j
-                    best_d2 = d2
+            best, best_d2 = _nearest_listed(x, nodes, ids, n)
             # every unlisted node is farther than lim from x (margin: rounding of the distances)
             if best_d2 < lim * lim * (1.0 - 1e-9):
                 return best, best_d2
@@ -614,17 +621,7 @@ def walk_nearest(x, nodes, tree, hint, walk):
     n = tree_within(x, r * r, tree, ids)
     if n == 0 or n > ids.shape[0]:
         return tree_nearest(x, nodes, tree, hint, np.inf)
-    best = -1
-    best_d2 = np.inf
-    for k in range(n):
-        j = ids[k]
-        d2 = 0.0
-        for i in range(d):
-            g = nodes[j, i] - x[i]
-            d2 += g * g
-        if d2 < best_d2 or (d2 == best_d2 and j < best):
-            best = j
-            best_d2 = d2
+    best, best_d2 = _nearest_listed(x, nodes, ids, n)
     for i in range(d):
         anchor[i] = x[i]
     meta[0] = r
