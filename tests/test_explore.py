@@ -7,6 +7,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 import threading
 import time
 import urllib.error
@@ -297,7 +298,6 @@ def test_the_page_fetches_nothing_from_elsewhere():
 
 def test_cli_serves_the_page_and_stops_cleanly_on_ctrl_c(model, tmp_path):
     import signal
-    import sys
     path = model.save(tmp_path / "m.npz")
     proc = subprocess.Popen([sys.executable, "-m", "surereach", "explore", str(path), "--no-browser", "--port", "0"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -321,11 +321,6 @@ def test_cli_serves_the_page_and_stops_cleanly_on_ctrl_c(model, tmp_path):
 def test_cli_refuses_a_bad_model_file_before_serving(tmp_path):
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not a model")
-    r = subprocess.run([sys_executable(), "-m", "surereach", "explore", str(bad), "--no-browser"],
+    r = subprocess.run([sys.executable, "-m", "surereach", "explore", str(bad), "--no-browser"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and r.stderr.startswith("surereach: error:") and len(r.stderr.splitlines()) == 1
-
-
-def sys_executable():
-    import sys
-    return sys.executable

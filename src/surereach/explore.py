@@ -30,7 +30,7 @@ from .control import reach, run_batch
 from .controllers import names as controller_names
 from .errors import SurereachError
 from .params import MODES, ReachParams, check_mode
-from .planning import plan
+from .planning import propagate
 from .validation import check_int, check_target
 
 __all__ = ["Explorer", "create_app", "serve", "MAX_STEP_CAP", "MAX_BATCH", "MAX_BODY", "MAX_DRAWN", "LEARN_CHUNK"]
@@ -237,13 +237,13 @@ class Explorer:
     def _plan_view(self, target, mode, params, rects) -> dict:
         """The goal manifold (ghost arms with their activation), the propagated activity
         and the inhibited nodes, of the drawn posture nodes."""
-        from .control import prepare
         from .plots import goal_activation
         m = self.model
         g = goal_activation(m, target, mode, params, rects)
-        su = prepare(m, mode, rects, params)
+        # the rest of planning.plan: propagation of that goal activation (Eq. 2)
         act = np.zeros(m.posture_net.n_nodes)
-        plan(np.asarray(target, np.float64), 0, su.planner, su.body.graph, su.body.index, act)
+        arrays = g["graph"].arrays
+        propagate(g["a_ext"], g["inhibited"], arrays.in_indptr, arrays.in_src, params.gamma, act)
         drawn = self._drawn()
         ghosts = g["nodes"][:MAX_GHOSTS]
         pts = m.arm.forward(m.posture_net.nodes[ghosts]) if ghosts.size else np.zeros((0, m.arm.n_joints, 2))
@@ -310,6 +310,7 @@ class Explorer:
 def create_app(explorer: Explorer):
     """The Starlette application serving `explorer`."""
     from starlette.applications import Starlette
+    from starlette.concurrency import run_in_threadpool
     from starlette.requests import Request
     from starlette.responses import FileResponse, JSONResponse, Response
     from starlette.routing import Mount, Route
@@ -353,13 +354,11 @@ def create_app(explorer: Explorer):
             except BadRequest as e:
                 return JSONResponse({"error": str(e)}, status_code=e.status)
             # the model work runs in a worker thread, so one request never holds up the others
-            from starlette.concurrency import run_in_threadpool
             return await run_in_threadpool(answer, fn, body)
         return endpoint
 
     def get(fn):
         async def endpoint(request: Request) -> Response:
-            from starlette.concurrency import run_in_threadpool
             return await run_in_threadpool(answer, fn)
         return endpoint
 
