@@ -164,6 +164,59 @@ class RefBabbler:
         return self.posture.copy(), np.clip(self.command, -self.max_step, self.max_step)
 
 
+def goal_babble(q, command, redraw_u, new_commands, noise, target_u, redraw, lo, hi, max_step, lengths,
+                nodes, mean_q, hand_x, hand_jac, known, q_lo, q_hi, targets, cum, path, hint, speed, expand,
+                explore, damping, limit_weight):
+    """Step-by-step twin of babbling.goal_babble (brute-force nearest node, lowest index on
+    ties); returns postures, commands, errors, q, command, path, hint."""
+    q, command, path = np.array(q, float), np.array(command, float), np.array(path, float)
+    max_step = np.asarray(max_step, float)
+    c = int(hint)
+    nj = len(q)
+
+    def pick(u):
+        k = int(np.searchsorted(cum, u[0], side="left"))
+        r, a = expand * np.sqrt(u[1]), 2.0 * np.pi * u[2]
+        return np.array([targets[k, 0] + r * np.cos(a), targets[k, 1] + r * np.sin(a)])
+
+    P, C, E = [], [], []
+    for t in range(len(redraw_u)):
+        if redraw_u[t] < redraw:
+            command = np.array(new_commands[t], float)
+        cmd = command
+        if len(targets) and len(nodes) and known[c]:
+            hand = forward_one(q, lengths)[-1]
+            if path[4] == 0.0:
+                path[:2], path[2:4], path[4] = hand, pick(target_u[t]), 1.0
+            d = path[2:4] - path[:2]
+            dist = np.sqrt(d[0] ** 2 + d[1] ** 2)
+            if dist <= speed:
+                path[:2], path[2:4] = path[2:4], pick(target_u[t])
+            else:
+                path[:2] = path[:2] + d / dist * speed
+            J, e = hand_jac[c], path[:2] - hand
+
+            def dls(w):
+                return w * (J.T @ np.linalg.solve((J * w) @ J.T + damping ** 2 * np.eye(2), e))
+            dq = dls(np.ones(nj))
+            pressed = ((dq < 0) & (q - q_lo < max_step)) | ((dq > 0) & (q_hi - q < max_step))
+            if pressed.any():
+                dq = dls(np.where(pressed, limit_weight, 1.0))
+            dq = dq * min(1.0, np.min(max_step / np.maximum(np.abs(dq), 1e-300)))
+            cmd = (1.0 - explore) * dq + explore * np.clip(command, -max_step, max_step)
+        q = arm_step(q, cmd, noise[t], lo, hi, max_step)
+        P.append(q.copy())
+        C.append(np.clip(cmd, -max_step, max_step))
+        err = np.nan
+        if len(nodes):
+            c = int(np.argmin(sqdist(nodes, q)))
+            if known[c]:
+                pred = hand_x[c] + hand_jac[c] @ (q - mean_q[c])
+                err = float(np.linalg.norm(pred - forward_one(q, lengths)[-1]))
+        E.append(err)
+    return np.array(P), np.array(C), np.array(E), q, command, path, c
+
+
 # --------------------------------------------------------------------------------------
 # tgng.py
 # --------------------------------------------------------------------------------------
@@ -315,19 +368,25 @@ class RefHebbian:
     below the floor removed by moving the last slot into its place).
     """
 
-    def __init__(self, alpha, decay, count_trace, floor, max_weights):
-        self.alpha, self.decay = float(alpha), float(decay)
+    def __init__(self, alpha, decay, count_trace, floor, max_weights, recovery=0.0):
+        self.alpha, self.decay, self.recovery = float(alpha), float(decay), float(recovery)
         self.count_trace, self.floor, self.K = bool(count_trace), float(floor), int(max_weights)
         self.slots = {}      # p -> list of [l, w]
         self.decay_n = {}    # p -> float
 
-    def step(self, trace, location):
-        """trace: [(p, a_p), ...]; location: [(l, a_l), ...] (active location nodes)."""
+    def step(self, trace, location, winner=-1):
+        """trace: [(p, a_p), ...]; location: [(l, a_l), ...] (active location nodes);
+        winner: the step's posture winner (its rate recovers where its row fails)."""
         loc = dict(location)
         for p, a in trace:
             slots = self.slots.setdefault(p, [])
             n = self.decay_n.get(p, 0.0)
+            failed = self.recovery > 0 and p == winner and not any(s[0] in loc for s in slots)
+            if failed:                         # the mapping failed to predict the location
+                n = 0.0
             g = self.alpha * self.decay ** n * a
+            if failed:
+                g = max(g, self.recovery * a)
             for s in slots:                                  # existing weights move toward a_l
                 s[1] = s[1] + g * (loc.get(s[0], 0.0) - s[1])
             for l, al in location:                           # new weights start from 0
@@ -364,11 +423,11 @@ class RefHebbian:
         return np.array([len(self.slots.get(p, [])) for p in range(n_posture)])
 
 
-def hebbian_run(traces, locations, alpha, decay, count_trace, floor, max_weights):
+def hebbian_run(traces, locations, alpha, decay, count_trace, floor, max_weights, recovery=0.0, winners=None):
     """Whole-sequence twin of mapping.hebbian_run starting from no weights."""
-    h = RefHebbian(alpha, decay, count_trace, floor, max_weights)
-    for tr, lo in zip(traces, locations):
-        h.step(tr, lo)
+    h = RefHebbian(alpha, decay, count_trace, floor, max_weights, recovery)
+    for t, (tr, lo) in enumerate(zip(traces, locations)):
+        h.step(tr, lo, -1 if winners is None else winners[t])
     return h
 
 
@@ -401,7 +460,8 @@ def reference_learn(arm, params, seed, steps):
     locs = {n: RefTGNG(2, p.theta_l, p.eps_l, nj) for n in names}
     ptrace = RefTrace(p.lam, p.trace_cutoff)
     ltraces = {n: RefTrace(p.lam, p.trace_cutoff) for n in names}
-    maps = {n: RefHebbian(p.alpha, p.alpha_decay, p.decay_count == "trace", p.weight_floor, p.max_weights)
+    maps = {n: RefHebbian(p.alpha, p.alpha_decay, p.decay_count == "trace", p.weight_floor, p.max_weights,
+                          p.alpha_recovery)
             for n in names}
     for _ in range(steps):
         q, cmd = bab.step()
@@ -414,7 +474,7 @@ def reference_learn(arm, params, seed, steps):
                 act = [(wl, 1.0)]
             else:
                 act = ltraces[name].step(wl)
-            maps[name].step(tr, act)
+            maps[name].step(tr, act, wp)
     return {"babbler": bab, "posture": posture, "locations": locs, "trace": ptrace,
             "location_traces": ltraces, "mappings": maps, "names": names}
 

@@ -1,14 +1,18 @@
-"""Motor babbling: the kernel against its twin, limits, smoothness, random streams."""
+"""Motor babbling: the kernels against their twins, limits, smoothness, random streams; goal babbling
+and curiosity."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 import reference as ref
+import surereach as sr
 from surereach import PlanarArm
-from surereach.babbling import Babbler, babble
+from surereach.babbling import DAMPING, LIMIT_WEIGHT, Babbler, GoalBabbler, babble, babbler, goal_babble
+from surereach.tgng import TGNG
 
 
 def test_babble_kernel_equals_reference(rng):
@@ -119,3 +123,128 @@ def test_babbling_respects_limits_and_max_step(setup):
     assert np.all(np.abs(dq) <= arm.max_step + 1e-12)
     assert np.all(np.abs(C) <= arm.max_step)
     assert np.all(np.abs(C) <= amplitude)
+
+
+# -- goal babbling and curiosity ---------------------------------------------------------
+
+
+
+def _snapshot(rng, n_nodes, nj, n_targets):
+    nodes = rng.uniform(-2.5, 2.5, (n_nodes, nj))
+    mean_q = nodes + rng.normal(0, 0.05, nodes.shape)
+    hand_x = rng.uniform(-1.5, 1.5, (n_nodes, 2))
+    hand_jac = rng.normal(0, 1.0, (n_nodes, 2, nj))
+    known = rng.random(n_nodes) < 0.9
+    targets = rng.uniform(-1.5, 1.5, (n_targets, 2))
+    w = rng.random(n_targets)
+    cum = np.cumsum(w / max(w.sum(), 1e-300))
+    if n_targets:
+        cum[-1] = 1.0
+    return nodes, mean_q, hand_x, hand_jac, known, targets, cum
+
+
+def test_goal_babble_kernel_equals_reference(rng):
+    for nj, n_nodes, n_targets in ((3, 200, 30), (5, 400, 1), (2, 0, 5), (3, 50, 0)):
+        arm = PlanarArm([0.8] * nj, joint_limits=(-2.5, 2.5), max_step=0.09, noise=0.01)
+        nodes, mean_q, hand_x, hand_jac, known, targets, cum = _snapshot(rng, n_nodes, nj, n_targets)
+        q_lo, q_hi = rng.uniform(-2.6, -1.0, nj), rng.uniform(1.0, 2.6, nj)     # the learned ranges
+        net = TGNG.from_arrays({"nodes": nodes, "src": np.zeros(0, np.int32), "dst": np.zeros(0, np.int32),
+                                "code": np.zeros((0, nj)), "count": np.zeros(0, np.int64), "prev": np.array(-1)},
+                               nj, 0.4, 0.0, arm.joint_limits, nj)
+        T = 300
+        u, new = rng.random(T), rng.uniform(-0.3, 0.3, (T, nj))
+        noise, target_u = rng.normal(0, 0.01, (T, nj)), rng.random((T, 3))
+        q0, c0 = rng.uniform(-2, 2, nj), rng.uniform(-0.3, 0.3, nj)
+        hint0 = int(np.argmin(((nodes - q0) ** 2).sum(axis=1))) if n_nodes else 0
+        lo, hi = arm.joint_limits[:, 0].copy(), arm.joint_limits[:, 1].copy()
+        want = ref.goal_babble(q0, c0, u, new, noise, target_u, 0.2, lo, hi, arm.max_step, arm.lengths, nodes,
+                               mean_q, hand_x, hand_jac, known, q_lo, q_hi, targets, cum, np.zeros(5), hint0, 0.1,
+                               0.3, 0.4, DAMPING, LIMIT_WEIGHT)
+        q, c, path, hint = q0.copy(), c0.copy(), np.zeros(5), np.array([hint0])
+        P, C, E = np.empty((T, nj)), np.empty((T, nj)), np.empty(T)
+        goal_babble(q, c, u, new, noise, target_u, 0.2, lo, hi, arm.max_step, arm.lengths, net.node_index(),
+                    mean_q, hand_x, hand_jac, known, q_lo, q_hi, targets, cum, path, hint, 0.1, 0.3, 0.4, P, C, E)
+        assert np.allclose(P, want[0], atol=1e-9) and np.allclose(C, want[1], atol=1e-9)
+        assert np.allclose(E, want[2], atol=1e-9, equal_nan=True)
+        assert np.allclose(q, want[3], atol=1e-9) and np.array_equal(c, want[4])
+        assert np.allclose(path, want[5], atol=1e-9) and hint[0] == want[6]
+        if n_nodes and n_targets:
+            assert path[4] == 1.0 and np.isfinite(E).mean() > 0.5
+
+
+def _goal_params(**kw):
+    return sr.LearningParams(exploration=kw.pop("exploration", "goal"), explore_every=500, **kw)
+
+
+def test_babbler_factory_and_random_babbling_unchanged():
+    arm = PlanarArm()
+    p = sr.LearningParams()
+    assert type(babbler(arm, p, 0)) is Babbler
+    assert isinstance(babbler(arm, _goal_params(), 0), GoalBabbler)
+    # before any snapshot the goal babbler moves exactly as random babbling does
+    P0, C0 = Babbler(arm, p.babble_amplitude, p.babble_redraw, 4).run(700)
+    P1, C1 = babbler(arm, _goal_params(), 4).run(700)
+    assert np.array_equal(P0, P1) and np.array_equal(C0, C1)
+
+
+def test_goal_babbling_follows_its_goals():
+    """With no exploratory share the hand stays near the moving goal, with only the random
+    share it does not; a goal babbler whose steps went the wrong way (a mutant), that ignored
+    its goals or pressed into its joint limits would not follow."""
+    arm = PlanarArm(noise=0.0)
+
+    def distances(explore_noise):
+        model = sr.BodyModel(arm, _goal_params(explore_noise=explore_noise), seed=2).learn_more(20_000)
+        b = model._babbler
+        b.refresh(model)
+        dist = []
+        for _ in range(200):
+            b.run(10)
+            dist.append(np.linalg.norm(arm.hand(b.posture) - b.path[:2]))
+        return np.array(dist), model, b
+
+    follow, model, b = distances(0.0)
+    wander, _, _ = distances(1.0)
+    # (it loses the goal where a joint limit keeps the hand from it: behind the shoulder's range)
+    assert np.median(follow) < 0.3 * np.median(wander) and np.mean(follow < 0.05) > 0.3 > np.mean(wander < 0.05)
+    # the goals lie within goal_expand of the learned hand locations
+    gap = np.linalg.norm(model.location_net.nodes - b.path[2:4], axis=1).min()
+    assert gap <= model.params.goal_expand + 1e-12
+
+
+@pytest.mark.parametrize("exploration", ["goal", "curiosity"])
+def test_goal_babbling_is_chunk_thread_and_save_invariant(exploration, tmp_path):
+    p = _goal_params(exploration=exploration)
+    whole = sr.BodyModel(params=p, seed=5).learn_more(2600, threads=1)
+    parts = sr.BodyModel(params=p, seed=5).learn_more(700, threads=2).learn_more(1100).learn_more(800)
+    assert whole.fingerprint() == parts.fingerprint()
+    half = sr.BodyModel(params=p, seed=5).learn_more(1234)
+    path = half.save(tmp_path / "half.npz")
+    again = sr.BodyModel.load(path).learn_more(2600 - 1234)
+    assert again.fingerprint() == whole.fingerprint()
+    other = sr.BodyModel(params=p, seed=6).learn_more(2600)
+    assert other.fingerprint() != whole.fingerprint()
+
+
+def test_curiosity_prefers_regions_whose_error_falls():
+    arm = PlanarArm()
+    b = GoalBabbler(arm, _goal_params(exploration="curiosity", curiosity_mix=0.2), 0)
+    targets = np.array([[0.5, 0.0], [1.0, 0.0], [0.0, 1.0], [0.0, 0.5]])
+    b.region = {"sum": np.zeros(3), "count": np.zeros(3), "fast": np.array([0.1, 0.3, 0.2]),
+                "slow": np.array([0.1, 0.5, 0.2])}
+    b._set_snapshot(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2)), np.zeros((0, 2, 3)), np.zeros(0, bool),
+                    np.zeros(3), targets)
+    w = np.diff(np.concatenate([[0.0], b._cum]))
+    # region 1 learns (error 0.5 -> 0.3); regions 0, 2 do not; region 3 was never visited
+    assert np.isclose(w.sum(), 1.0)
+    assert w[1] > 0.4 and w[3] > 0.4 and np.isclose(w[0], 0.05) and np.isclose(w[2], 0.05)
+    # falling errors recorded step by step move a region's fast mean below its slow one
+    b.region = {k: np.zeros(0) for k in ("sum", "count", "fast", "slow")}
+    b._errors = np.array([0.4, 0.4, np.nan, 0.2])
+    b.record(np.array([2, 2, 0, 1]))
+    b._update_regions()
+    assert np.isclose(b.region["fast"][2], 0.4) and np.isnan(b.region["fast"][0])
+    b._errors = np.array([0.1])
+    b.record(np.array([2]))
+    b._update_regions()
+    assert b.region["slow"][2] - b.region["fast"][2] > 0.2

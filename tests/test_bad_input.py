@@ -125,7 +125,8 @@ LEARNING_RANGES = {
     "theta_p": (0.0, -0.4), "theta_l": (0.0, -1e-9), "eps_p": (-0.01, 1.01), "eps_l": (-1.0, 2.0),
     "alpha": (0.0, 1.5), "lam": (0.0, 1.000001), "alpha_decay": (0.0, 1.1), "trace_cutoff": (0.0, 1.0),
     "weight_floor": (-0.001, 1.0), "max_weights": (0, 100_001), "babble_amplitude": (0.0, -0.1, 10.5, 1e308),
-    "babble_redraw": (0.0, 1.2),
+    "babble_redraw": (0.0, 1.2), "explore_every": (0, 10_000_001), "goal_speed": (0.0, -0.05),
+    "goal_expand": (-0.1,), "explore_noise": (-0.1, 1.1), "curiosity_mix": (-0.2, 1.5), "alpha_recovery": (-0.5, 1.01),
 }
 REACH_RANGES = {
     "tau": (-0.1, 1.5), "xi": (-0.3,), "gamma": (0.0, 1.0), "tolerance": (0.0, -0.2),
@@ -133,8 +134,9 @@ REACH_RANGES = {
     "smoothing": (-0.1, 1.0), "max_edge_steps": (0, 1_000_001), "step_cap": (0, 10_000_001),
     "obstacle_margin": (-0.2,), "approach_steps": (-1, 1_000_001),
 }
-INTEGER_FIELDS = {"max_weights", "extra_transitions", "max_edge_steps", "step_cap", "approach_steps"}
-LEARNING_CHOICES = {"decay_count": ("trace", "updates"), "location_activity": ("winner", "trace")}
+INTEGER_FIELDS = {"max_weights", "explore_every", "extra_transitions", "max_edge_steps", "step_cap", "approach_steps"}
+LEARNING_CHOICES = {"decay_count": ("trace", "updates"), "location_activity": ("winner", "trace"),
+                    "exploration": ("random", "goal", "curiosity")}
 REACH_CHOICES = {"stop_rule": ("global", "local"), "transition": ("distance", "nnem"), "motor": ("code", "node"),
                  "obstacle_rule": ("points", "segments"), "controller": ("graph", "approach"),
                  "slopes": ("hinge", "fit")}

@@ -47,7 +47,7 @@ def test_defaults_are_the_papers_settings():
     assert Sweep(param="alpha").values[0] == 0.04 and Sweep(param="alpha").values[-1] == 1.0
     big = Large()
     assert (big.steps, big.learning.theta_p, big.learning.theta_l) == (500_000, 0.2, 0.05)
-    assert set(EXPERIMENTS) == {"table1", "sweep", "obstacles", "large"}   # calibrate has its own runner
+    assert set(EXPERIMENTS) == {"table1", "sweep", "obstacles", "large", "exploration", "body-change"}  # calibrate: own runner
 
 
 def test_tasks_are_one_per_run_and_setting_with_distinct_keys():

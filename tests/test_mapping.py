@@ -118,7 +118,7 @@ def hebbian_cases(draw):
     params = dict(alpha=draw(st.floats(0.01, 1.0)), alpha_decay=draw(st.floats(0.5, 1.0)),
                   decay_count=draw(st.sampled_from(["trace", "updates"])),
                   weight_floor=draw(st.sampled_from([0.0, 1e-3, 0.05])),
-                  max_weights=draw(st.integers(1, 6)))
+                  max_weights=draw(st.integers(1, 6)), recovery=draw(st.sampled_from([0.0, 0.0, 0.3, 1.0])))
     loc_trace = draw(st.booleans())
     return wp, wl, n_p, n_l, lam, cutoff, params, loc_trace
 
@@ -132,9 +132,9 @@ def run_kernel_hebbian(wp, wl, n_p, lam, cutoff, params, loc_trace):
         T = len(wl)
         loc = (np.asarray(wl, np.int64)[:, None], np.ones((T, 1)), np.ones(T, np.int64))
     m = HebbianMapping(params["alpha"], params["alpha_decay"], params["decay_count"],
-                       params["weight_floor"], params["max_weights"], capacity=4)
+                       params["weight_floor"], params["max_weights"], capacity=4, recovery=params["recovery"])
     m.ensure_rows(n_p)
-    m.update(trace, loc)
+    m.update(trace, loc, np.asarray(wp, np.int64))
     return m, trace, loc
 
 
@@ -143,7 +143,8 @@ def test_hebbian_kernel_equals_reference(case):
     wp, wl, n_p, n_l, lam, cutoff, params, loc_trace = case
     m, trace, loc = run_kernel_hebbian(wp, wl, n_p, lam, cutoff, params, loc_trace)
     r = ref.hebbian_run(as_lists(*trace), as_lists(*loc), params["alpha"], params["alpha_decay"],
-                        params["decay_count"] == "trace", params["weight_floor"], params["max_weights"])
+                        params["decay_count"] == "trace", params["weight_floor"], params["max_weights"],
+                        params["recovery"], wp)
     assert np.array_equal(m.dense(n_l), r.dense(n_p, n_l))
     assert np.array_equal(m.decay_n[:n_p], r.decay_vector(n_p))
     assert np.array_equal(m.n_used[:n_p], r.n_used(n_p))

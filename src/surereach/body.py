@@ -26,7 +26,7 @@ from typing import Callable
 import numpy as np
 
 from .arm import PlanarArm
-from .babbling import Babbler
+from .babbling import babbler
 from .errors import SurereachError
 from .forward import ForwardModel
 from .mapping import ActivityTrace, HebbianMapping
@@ -80,15 +80,18 @@ class BodyModel:
         self.steps = 0
         self.learning_to: int | None = None
         """For a model loaded from a checkpoint: the total steps its learning was to reach."""
+        self.previous_arms: list[tuple[int, PlanarArm]] = []
+        """The bodies learned with before a change of arm (learn_more(..., arm=)): (the step
+        the change came at, the arm used until then), oldest first."""
         p, nj = self.params, self.arm.n_joints
-        self.posture_net = TGNG(nj, p.theta_p, p.eps_p, self.arm.joint_limits, nj)
-        r = self.arm.reach
-        box = [(-r, r), (-r, r)]
-        self.location_nets = {name: TGNG(2, p.theta_l, p.eps_l, box, nj) for name in self.arm.point_names}
+        self.posture_net = TGNG(nj, p.theta_p, p.eps_p, self.posture_bounds, nj)
+        self.location_nets = {name: TGNG(2, p.theta_l, p.eps_l, self.location_bounds, nj)
+                              for name in self.arm.point_names}
         self.mappings = {name: HebbianMapping(p.alpha, p.alpha_decay, p.decay_count, p.weight_floor,
-                                              p.max_weights) for name in self.arm.point_names}
+                                              p.max_weights, recovery=p.alpha_recovery)
+                         for name in self.arm.point_names}
         self.forward = ForwardModel(nj, nj)
-        self._babbler = Babbler(self.arm, p.babble_amplitude, p.babble_redraw, self.seed)
+        self._babbler = babbler(self.arm, p, self.seed)
         self._trace = ActivityTrace(p.lam, p.trace_cutoff, p.trace_length)
         self._location_traces = {name: ActivityTrace(p.lam, p.trace_cutoff, p.trace_length)
                                  for name in self.arm.point_names}
@@ -96,6 +99,18 @@ class BodyModel:
         self._local = None
 
     # -- learning ----------------------------------------------------------------------
+    @property
+    def posture_bounds(self) -> np.ndarray:
+        """The box (n_joints, 2) of posture space: the joint limits of every arm learned with."""
+        lim = np.array([a.joint_limits for _, a in self.previous_arms] + [self.arm.joint_limits])
+        return np.stack([lim[:, :, 0].min(axis=0), lim[:, :, 1].max(axis=0)], axis=1)
+
+    @property
+    def location_bounds(self) -> np.ndarray:
+        """The box (2, 2) of every location space: the square the longest arm learned with reaches."""
+        r = max([a.reach for _, a in self.previous_arms] + [self.arm.reach])
+        return np.array([(-r, r), (-r, r)])
+
     @property
     def location_net(self) -> TGNG:
         """The hand location space."""
@@ -108,8 +123,14 @@ class BodyModel:
 
     def learn_more(self, steps: int, progress: bool | Callable[[int], None] = False,
                    checkpoint=None, checkpoint_every: int | None = None,
-                   threads: int | None = None) -> "BodyModel":
+                   threads: int | None = None, arm: PlanarArm | None = None) -> "BodyModel":
         """Continue learning for `steps` more babbling steps, exactly where it stopped.
+
+        arm: continue with this body instead (a changed arm with as many joints: a tool
+        lengthening the last segment, a joint whose range shrinks, ...); from now on it is the
+        model's arm, and every movement, in learning and reaching, keeps to its limits. What
+        was learned of the old body stays and is relearned as far as the learning rates allow
+        (LearningParams.alpha_recovery lets them recover where the mapping fails).
 
         progress: True for a progress bar, or a callable receiving the steps done per chunk.
         checkpoint, checkpoint_every: save the model (atomically) to `checkpoint` whenever
@@ -120,6 +141,8 @@ class BodyModel:
         """
         steps = check_int("steps", steps)
         threads = resolve_threads(threads, 1 + len(self.location_nets))
+        if arm is not None:
+            self.change_arm(arm)
         if checkpoint is not None:
             check_int("checkpoint_every", checkpoint_every, 1, "a positive number of steps")
             directory = Path(checkpoint).parent if str(Path(checkpoint).parent) else Path(".")
@@ -134,6 +157,8 @@ class BodyModel:
         try:
             while self.steps < end:
                 n = min(CHUNK, end - self.steps)
+                if self.params.exploration != "random":   # the explorer's snapshots come at multiples
+                    n = min(n, self.params.explore_every - self.steps % self.params.explore_every)
                 if checkpoint is not None:
                     n = min(n, checkpoint_every - self.steps % checkpoint_every)
                 self._learn_chunk(n, pool)
@@ -149,6 +174,31 @@ class BodyModel:
             if bar is not None:
                 bar.close()
         return self
+
+    def change_arm(self, arm: PlanarArm) -> None:
+        """Make `arm` the body from now on (see learn_more's `arm`): the same number of joints;
+        the posture nodes stay, posture and location spaces widen to cover both bodies."""
+        if not isinstance(arm, PlanarArm):
+            raise SurereachError(f"arm must be a PlanarArm, got {type(arm).__name__}")
+        if arm.n_joints != self.arm.n_joints:
+            raise SurereachError(f"the new arm must have {self.arm.n_joints} joints like the model's, got "
+                                 f"{arm.n_joints}: a body model does not grow joints")
+        if arm == self.arm:
+            return
+        old_posture, old_location = self.posture_bounds, self.location_bounds
+        self.previous_arms.append((self.steps, self.arm))
+        self.arm = arm
+        p, nj = self.params, arm.n_joints
+        if not np.array_equal(self.posture_bounds, old_posture):
+            self.posture_net = TGNG.from_arrays(self.posture_net.to_arrays(), nj, p.theta_p, p.eps_p,
+                                                self.posture_bounds, nj)
+        if not np.array_equal(self.location_bounds, old_location):
+            for name, net in self.location_nets.items():
+                self.location_nets[name] = TGNG.from_arrays(net.to_arrays(), 2, p.theta_l, p.eps_l,
+                                                            self.location_bounds, nj)
+        self._babbler.change_arm(arm, self.posture_bounds)
+        self._planning = None
+        self._local = None
 
     def planning_graph(self):
         """The posture graph and mappings as planning and the controllers read them
@@ -184,19 +234,25 @@ class BodyModel:
     def _learn_chunk(self, n: int, pool: ThreadPoolExecutor | None = None) -> None:
         self._planning = None
         self._local = None
+        exploring = self.params.exploration != "random"
+        if exploring and self.steps % self.params.explore_every == 0:
+            self._babbler.refresh(self)
         postures, commands = self._babbler.run(n)
         points = self.arm.forward(postures)
+        hand_winners = []
 
         def location(s, name):
             wl = self.location_nets[name].partial_fit(points[:, s], commands)
+            if name == "hand":
+                hand_winners.append(wl)
             if self.params.location_activity == "winner":
                 return wl.astype(np.int64)[:, None], np.ones((n, 1)), np.ones(n, np.int64)
             return self._location_traces[name].run(wl)
 
-        def mapping(name, trace, loc):
+        def mapping(name, trace, loc, winners):
             m = self.mappings[name]
             m.ensure_rows(self.posture_net.n_nodes)
-            m.update(trace, loc)
+            m.update(trace, loc, winners)
 
         names = self.arm.point_names
         if pool is None:
@@ -204,7 +260,7 @@ class BodyModel:
             trace = self._trace.run(wp)
             self.forward.update(wp, postures, points, commands)
             for s, name in enumerate(names):
-                mapping(name, trace, location(s, name))
+                mapping(name, trace, location(s, name), wp)
         else:
             # The posture TGNG first (the longest stage), the location TGNGs beside it, then
             # the forward model and the mappings; wait for every stage, also when one fails.
@@ -214,12 +270,17 @@ class BodyModel:
                 wp = fit.result()
                 futures.append(pool.submit(self.forward.update, wp, postures, points, commands))
                 trace = self._trace.run(wp)
-                futures += [pool.submit(mapping, name, trace, futures[1 + s].result()) for s, name in enumerate(names)]
+                futures += [pool.submit(mapping, name, trace, futures[1 + s].result(), wp)
+                            for s, name in enumerate(names)]
             finally:
                 for f in futures:
                     f.exception()
             for f in futures:
                 f.result()
+        if exploring:
+            self._babbler.record(hand_winners[0])
+        self._planning = None    # the explorer's refresh may have built them before this chunk
+        self._local = None
         self.steps += n
 
     # -- reaching (Sec. 2.2; control.py, simulator.py and controllers/) -------------------
@@ -310,8 +371,11 @@ class BodyModel:
         return self._checksum(self._arrays(), self._meta())
 
     def _meta(self) -> dict:
-        return {"format": FORMAT_NAME, "version": FORMAT_VERSION, "steps": self.steps, "seed": self.seed,
-                "arm": self.arm.to_dict(), "params": self.params.to_dict()}
+        meta = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "steps": self.steps, "seed": self.seed,
+                "arm": self.arm.to_dict(), "params": self.params.stored()}
+        if self.previous_arms:
+            meta["previous_arms"] = [{"until": s, "arm": a.to_dict()} for s, a in self.previous_arms]
+        return meta
 
     def save(self, path, learning_to: int | None = None) -> Path:
         """Write the model to a versioned .npz (atomically: temporary file, fsync, rename),
@@ -386,6 +450,7 @@ class BodyModel:
         try:
             model = cls(PlanarArm.from_dict(meta["arm"]), LearningParams.from_dict(meta["params"]),
                         seed=meta["seed"])
+            model._set_previous_arms(meta.get("previous_arms", []))
             model._set_arrays(arrays, meta["version"])
             model._check_arm()
             model.steps = check_int("steps", meta["steps"])
@@ -399,6 +464,21 @@ class BodyModel:
             raise SurereachError(f"{path} is inconsistent: {exc}") from exc
         return model
 
+    def _set_previous_arms(self, records) -> None:
+        """Restore previous_arms from the metadata's records (checked)."""
+        if not isinstance(records, list):
+            raise SurereachError("its previous_arms must be a list")
+        out = []
+        for r in records:
+            if not isinstance(r, dict) or set(r) != {"until", "arm"}:
+                raise SurereachError("each of its previous_arms must hold 'until' and 'arm'")
+            arm = PlanarArm.from_dict(r["arm"])
+            if arm.n_joints != self.arm.n_joints:
+                raise SurereachError("its previous arms have another number of joints")
+            out.append((check_int("until", r["until"], out[-1][0] if out else 0), arm))
+        self.previous_arms = out
+        self._babbler.change_arm(self.arm, self.posture_bounds)
+
     def _check_arm(self) -> None:
         """Refuse learned statistics that another arm produced (the metadata's arm is the
         one the networks are rebuilt for): every sampled joint angle must lie within its
@@ -409,10 +489,12 @@ class BodyModel:
         f, n = self.forward, self.forward.n_nodes
         if n == 0 or not np.any(f.count[:n] > 0):
             return
-        lo, hi = self.arm.joint_limits[:, 0], self.arm.joint_limits[:, 1]
+        lo, hi = self.posture_bounds[:, 0], self.posture_bounds[:, 1]
         if np.any(f.q_lo < lo) or np.any(f.q_hi > hi):
             raise SurereachError("its learned postures lie outside the joint limits its metadata gives: "
                                  "the arrays were learned with another arm")
+        if self.previous_arms:      # the statistics mix the bodies: only the ranges can be checked
+            return
         known = f.count[:n] > 0
         count = f.count[:n][known]
         cov = f.c_qq[:n][known] / count[:, None, None]
@@ -431,11 +513,10 @@ class BodyModel:
         self._local = None
         p, nj = self.params, self.arm.n_joints
         sub = lambda prefix: {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
-        self.posture_net = TGNG.from_arrays(sub("posture/"), nj, p.theta_p, p.eps_p, self.arm.joint_limits, nj)
-        r = self.arm.reach
+        self.posture_net = TGNG.from_arrays(sub("posture/"), nj, p.theta_p, p.eps_p, self.posture_bounds, nj)
         for name in self.arm.point_names:
             self.location_nets[name] = TGNG.from_arrays(sub(f"location/{name}/"), 2, p.theta_l, p.eps_l,
-                                                        [(-r, r), (-r, r)], nj)
+                                                        self.location_bounds, nj)
             m = self.mappings[name]
             m.set_arrays(sub(f"mapping/{name}/"), self.location_nets[name].n_nodes)
             if m.n_posture != self.posture_net.n_nodes:

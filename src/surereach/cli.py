@@ -277,6 +277,15 @@ def _experiment_from_args(args):
         raise SurereachError("--param and --values belong to `surereach experiment sweep`")
     if args.name == "large" and args.checkpoints is not None:
         kw["checkpoints"] = args.checkpoints
+    own = {"exploration": ("strategies", "joints"), "body-change": ("changes", "recovery")}
+    for name, options in own.items():
+        for o in options:
+            value = getattr(args, o)
+            if value is None:
+                continue
+            if args.name != name:
+                raise SurereachError(f"--{o} belongs to `surereach experiment {name}`")
+            kw[o] = tuple(value)
     if _reach_options_given(args):
         kw["reach"] = _reach_params(args)
     if any(getattr(args, a) is not None for a in ARM_OPTIONS):
@@ -493,16 +502,23 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("experiment", help="one of the paper's experiments, on Dask, into a results database",
                        description="Run an experiment of the paper (table1: Table 1; sweep: Fig. 2; obstacles: "
                                    "Fig. 3; large: Figs. 4-5) or the calibration of what the paper leaves open "
-                                   "(calibrate: search, validation, sensitivity). Finished runs are stored in --db at "
+                                   "(calibrate: search, validation, sensitivity), or one beyond it (exploration: "
+                                   "learning curves of random babbling, goal babbling and curiosity; body-change: "
+                                   "reaching after a tool, a shorter segment, a joint range halved). "
+                                   "Finished runs are stored in --db at "
                                    "once; rerunning skips them. The tables and figures are written into --out.")
-    p.add_argument("name", choices=("table1", "sweep", "obstacles", "large", "calibrate"))
+    p.add_argument("name", choices=("table1", "sweep", "obstacles", "large", "calibrate", "exploration",
+                                    "body-change"))
     p.add_argument("--param", choices=("alpha", "lambda", "theta_p", "theta_l"), default=None,
                    help="sweep: the parameter varied (Fig. 2 a-d; default alpha)")
     p.add_argument("--values", type=float, nargs="+", help="sweep: its values (default: the Fig. 2 grid)")
-    p.add_argument("--runs", type=int, help="learning runs per setting (default 100; large: 5; calibrate: 5 "
+    p.add_argument("--runs", type=int, help="learning runs per setting (default 100; large: 5; exploration, "
+                   "body-change: 10; calibrate: 5 "
                    "while fitting)")
-    p.add_argument("--sets", type=int, help="sets of 702 trials per run (default 20; large: 2; calibrate: 2)")
-    p.add_argument("--steps", type=int, help="learning steps per run (default 100000; large: 500000)")
+    p.add_argument("--sets", type=int, help="sets of 702 trials per run (default 20; large: 2; exploration, "
+                   "body-change: 1; calibrate: 2)")
+    p.add_argument("--steps", type=int, help="learning steps per run (default 100000; large: 500000; exploration: "
+                   "of the 3-joint arm; body-change: before the change)")
     p.add_argument("--checkpoints", type=int, help="large: evaluations during learning (default 10)")
     p.add_argument("--seed", type=int, help="first learning seed and start-goal seed (default 0; calibrate: "
                    "the sampler's seed)")
@@ -510,6 +526,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--batch", type=int, help="calibrate: settings proposed and evaluated at once (default 8)")
     p.add_argument("--validate", type=int, help="calibrate: best settings validated on held-out seeds (default 3)")
     p.add_argument("--sensitivity", type=int, help="calibrate: values per unknown around the best (default 5; 0: none)")
+    p.add_argument("--strategies", nargs="+", choices=("random", "goal", "curiosity"),
+                   help="exploration: the strategies compared (default all three)")
+    p.add_argument("--joints", type=int, nargs="+", help="exploration: the arms' numbers of joints (default 3 7)")
+    p.add_argument("--changes", nargs="+", choices=("tool", "shorter", "range"),
+                   help="body-change: the changes (default all three)")
+    p.add_argument("--recovery", type=float, nargs="+",
+                   help="body-change: the values of alpha_recovery compared (default 0 0.5)")
     p.add_argument("--db", default="surereach-results.db", help="SQLite results database (default surereach-results.db)")
     p.add_argument("--out", default="surereach-results", help="directory for tables and figures")
     _add_arm_options(p)

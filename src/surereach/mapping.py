@@ -13,6 +13,9 @@ Our readings where the paper is silent (all parameters of LearningParams):
   n_p the trace activity the node has accumulated (`decay_count="trace"`) or its
   number of updates (`"updates"`).
 - a node leaves the trace when its activity falls below `trace_cutoff`.
+- beyond the paper, for a body that changes (`alpha_recovery`): where the posture
+  winner p's weights fail to predict the active location node, n_p restarts from 0 and
+  that update's rate is at least alpha_recovery * a_p, so what the row held gives way.
 - sparsity: a weight decayed below `weight_floor` is dropped; each posture node keeps at
   most `max_weights` weights per location space (the weakest is replaced).
 """
@@ -56,9 +59,19 @@ def trace_run(winners, lam, cutoff, idx, val, n_active, out_idx, out_val, out_n)
         out_n[t] = k2
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _row_holds(pool_l, b, m, loc_idx, loc_n):
+    """Whether slots b .. b + m - 1 hold a weight for any of the loc_n active location nodes."""
+    for j in range(loc_n):
+        for s in range(b, b + m):
+            if pool_l[s] == loc_idx[j]:
+                return True
+    return False
+
+
 @nb.njit(cache=True, nogil=True)
 def hebbian_run(tr_idx, tr_val, tr_n, loc_idx, loc_val, loc_n, start, cap, n_used, pool_l, pool_w, top,
-                decay_n, alpha, decay, count_trace, floor, max_weights, resume):
+                decay_n, alpha, decay, count_trace, floor, max_weights, resume, recovery, winners):
     """Eq. 3 for a sequence of steps: posture trace (tr_*) against location activity (loc_*).
 
     Posture node p's weights are slots start[p] .. start[p] + n_used[p] - 1 of the pool
@@ -67,6 +80,9 @@ def hebbian_run(tr_idx, tr_val, tr_n, loc_idx, loc_val, loc_n, start, cap, n_use
     Returns the steps applied: fewer than given when the pool is full, with the trace
     entries of the unfinished step already applied in resume[0] (the caller makes room
     and resumes there; each posture node's row changes alone, so this equals one run).
+    recovery: where the step's posture winner (winners[t]) holds no weight for any active
+    location node (its mapping failed to predict the location), its decay_n restarts from 0
+    and this update's rate is at least recovery * a_p (0: off).
     """
     k0 = resume[0]
     for t in range(tr_n.shape[0]):
@@ -87,8 +103,11 @@ def hebbian_run(tr_idx, tr_val, tr_n, loc_idx, loc_val, loc_n, start, cap, n_use
                 cap[p] = new
                 top[0] = b + new
             a = tr_val[t, k]
-            g = alpha * decay ** decay_n[p] * a
             b = start[p]
+            g = alpha * decay ** decay_n[p] * a
+            if recovery > 0.0 and p == winners[t] and not _row_holds(pool_l, b, m, loc_idx[t], loc_n[t]):
+                decay_n[p] = 0.0
+                g = max(alpha, recovery) * a
             for s in range(b, b + m):
                 target = 0.0
                 for j in range(loc_n[t]):
@@ -174,8 +193,8 @@ class HebbianMapping:
     """
 
     def __init__(self, alpha: float, alpha_decay: float, decay_count: str, weight_floor: float,
-                 max_weights: int, capacity: int = 1024) -> None:
-        self.alpha, self.alpha_decay = float(alpha), float(alpha_decay)
+                 max_weights: int, capacity: int = 1024, recovery: float = 0.0) -> None:
+        self.alpha, self.alpha_decay, self.recovery = float(alpha), float(alpha_decay), float(recovery)
         self.count_trace = decay_count == "trace"
         self.weight_floor, self.max_weights = float(weight_floor), int(max_weights)
         self.start = np.zeros(capacity, np.int64)
@@ -219,17 +238,23 @@ class HebbianMapping:
         return np.repeat(starts, used) + (np.arange(int(used.sum())) - first)
 
     def update(self, trace: tuple[np.ndarray, np.ndarray, np.ndarray],
-               location: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
+               location: tuple[np.ndarray, np.ndarray, np.ndarray], winners: np.ndarray | None = None) -> None:
         """Apply Eq. 3 for each step: posture trace (idx, val, n) against location
-        activity (idx, val, n), both as returned by ActivityTrace.run."""
+        activity (idx, val, n), both as returned by ActivityTrace.run; winners: each step's
+        posture winner (needed when recovery > 0)."""
         (tr_idx, tr_val, tr_n), (loc_idx, loc_val, loc_n) = trace, location
+        if winners is None:
+            if self.recovery > 0:
+                raise SurereachError("a mapping with recovery > 0 needs each step's posture winner")
+            winners = np.full(tr_n.shape[0], -1, np.int64)
+        winners = np.ascontiguousarray(winners, np.int64)
         done, T = 0, tr_n.shape[0]
         resume = np.zeros(1, np.int64)
         while done < T:
             done += hebbian_run(tr_idx[done:], tr_val[done:], tr_n[done:], loc_idx[done:], loc_val[done:],
                                 loc_n[done:], self.start, self.cap, self.n_used, self.pool_l, self.pool_w,
                                 self.top, self.decay_n, self.alpha, self.alpha_decay, self.count_trace,
-                                self.weight_floor, self.max_weights, resume)
+                                self.weight_floor, self.max_weights, resume, self.recovery, winners[done:])
             if done < T:
                 self._compact(room=64 * self.max_weights)
         self._csc = None

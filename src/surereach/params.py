@@ -24,9 +24,12 @@ MAX_TRACE = 10_000
 """Most nodes an activity trace may hold (memory per learning chunk grows with it)."""
 
 
-def param(default, constraint: Interval | Options):
-    """A parameter field: its default and the constraint the base class checks."""
-    return field(default=default, metadata={"constraint": constraint})
+def param(default, constraint: Interval | Options, optional: bool = False):
+    """A parameter field: its default and the constraint the base class checks. An optional
+    field (one added after model files existed, whose default changes nothing) is left out of
+    `stored()` while at its default, so models that do not use it keep their files and
+    fingerprints."""
+    return field(default=default, metadata={"constraint": constraint, "optional": optional})
 
 
 _DISTANCE = Interval(0.0, math.inf, "neither", hint=" (a threshold is a distance, so it must be positive)")
@@ -51,6 +54,11 @@ class _Params:
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)  # type: ignore[call-overload]
+
+    def stored(self) -> dict[str, Any]:
+        """to_dict() without the optional fields that are at their defaults (what model files keep)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)  # type: ignore[arg-type]
+                if not (f.metadata["optional"] and getattr(self, f.name) == f.default)}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]):
@@ -115,6 +123,30 @@ class LearningParams(_Params):
     """Motor babbling: probability per step of drawing a new command; otherwise the
     command is held, so movements are smooth (mean hold 1/p = 12 steps). Calibrated
     (README; surereach 0.1: 0.2)."""
+
+    exploration: str = param("random", Options(("random", "goal", "curiosity")), optional=True)
+    """How the arm explores (ours, beyond the paper; surereach.babbling): "random" motor
+    babbling (the paper's); "goal" babbling toward goals along paths across the hand
+    space explored so far; "curiosity", goals where the learning progress is highest."""
+    explore_every: int = param(1000, Interval(1, 10_000_000, integer=True), optional=True)
+    """Goal and curiosity babbling: steps between two snapshots of the body model the
+    explorer moves by (ours)."""
+    goal_speed: float = param(0.05, _POSITIVE, optional=True)
+    """Goal babbling: how far the goal moves along its path per step (hand-space units; ours)."""
+    goal_expand: float = param(0.4, _NON_NEGATIVE, optional=True)
+    """Goal babbling: targets are uniform within this distance of a learned hand location
+    node, so exploration reaches past the region known so far (ours: 2 theta_L)."""
+    explore_noise: float = param(0.7, _RATE, optional=True)
+    """Goal babbling: the share of the random babbling command in each movement, the rest
+    the body model's step toward the goal (ours; 1 = random babbling's movements)."""
+    curiosity_mix: float = param(0.2, _RATE, optional=True)
+    """Curiosity: the share of targets drawn uniformly over the regions, not by learning
+    progress (ours)."""
+    alpha_recovery: float = param(0.0, _RATE, optional=True)
+    """A learning rate that recovers where the mapping's prediction fails (ours, for a body
+    that changes, Eq. 3): when the posture winner holds no weight for the active location
+    node, its count n in alpha * alpha_decay**n restarts from 0 and this update's rate is
+    at least alpha_recovery * a_p, so what it held of an old body gives way. 0 = off (the paper)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

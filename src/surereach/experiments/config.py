@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -20,8 +21,8 @@ from ..evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
 from ..params import MODES, LearningParams, ReachParams, check_mode
 from ..validation import check_int
 
-__all__ = ["config_hash", "normalize", "RunSpec", "Table1", "Sweep", "Obstacles", "Large", "EXPERIMENTS",
-           "SWEEP_VALUES"]
+__all__ = ["config_hash", "normalize", "RunSpec", "Table1", "Sweep", "Obstacles", "Large", "Exploration",
+           "BodyChange", "EXPERIMENTS", "SWEEP_VALUES", "STRATEGIES", "CHANGES", "jointed_arm", "changed_arm"]
 
 
 @dataclass(frozen=True)
@@ -212,4 +213,148 @@ class Large(_Experiment):
         return [{**self._base(), "checkpoints": self.checkpoints}]
 
 
-EXPERIMENTS = {cls.name: cls for cls in (Table1, Sweep, Obstacles, Large)}
+STRATEGIES = ("random", "goal", "curiosity")
+"""The exploration strategies (LearningParams.exploration)."""
+
+
+def jointed_arm(joints: int, arm: PlanarArm, learning: LearningParams) -> tuple[PlanarArm, LearningParams]:
+    """The arm and learning parameters of the exploration experiment for `joints` joints: for 3,
+    the given ones; otherwise the arms of the joints benchmarks (reach 2.4 in `joints` equal
+    segments, limits +-2, the other measures as `arm`'s first joint) with theta_P = theta_P
+    sqrt(joints / 3), so a node spans about as much of each joint's range."""
+    if joints == 3:
+        return arm, learning
+    other = PlanarArm([2.4 / joints] * joints, joint_limits=(-2.0, 2.0), max_step=float(arm.max_step[0]),
+                      noise=arm.noise)
+    return other, learning.replace(theta_p=learning.theta_p * math.sqrt(joints / 3))
+
+
+@dataclass(frozen=True)
+class Exploration(_Experiment):
+    """Learning curves of the exploration strategies (ours, beyond the paper): goals reached and
+    QoP (STD, location goals) against learning steps for random babbling, goal babbling and
+    curiosity, on the 3-joint arm and on more joints."""
+
+    runs: int = 10
+    """Learning runs per strategy and arm."""
+    sets: int = 1
+    """Sets of 702 trials per checkpoint."""
+    steps: int = 100_000
+    """The 3-joint curve's last checkpoint (the paper's T)."""
+    strategies: tuple[str, ...] = STRATEGIES
+    """The strategies compared (LearningParams.exploration)."""
+    joints: tuple[int, ...] = (3, 7)
+    """The arms: 3 joints (the experiment's arm) and others (jointed_arm)."""
+    checkpoints: tuple[int, ...] = (2_000, 5_000, 10_000, 20_000, 50_000)
+    """Learning steps at which the 3-joint models are also evaluated (and at `steps`)."""
+    checkpoints_more: tuple[int, ...] = (10_000, 20_000, 50_000, 100_000, 200_000, 500_000)
+    """Learning steps at which the models of more joints are evaluated."""
+    name: ClassVar[str] = "exploration"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for s in self.strategies:
+            if s not in STRATEGIES:
+                raise SurereachError(f"--strategies must be among {', '.join(STRATEGIES)}, got {s!r}")
+        if not self.strategies or not self.joints:
+            raise SurereachError("the exploration experiment needs at least one strategy and one arm")
+        object.__setattr__(self, "joints", tuple(check_int("joints", j, 2, "at least 2") for j in self.joints))
+        for name in ("checkpoints", "checkpoints_more"):
+            marks = tuple(sorted({check_int(name, m, 1) for m in getattr(self, name)}))
+            object.__setattr__(self, name, marks)
+
+    def marks(self, joints: int) -> list[int]:
+        """The learning steps a model of `joints` joints is evaluated at."""
+        if joints == 3:
+            return sorted({m for m in self.checkpoints if m < self.steps} | {self.steps})
+        return list(self.checkpoints_more)
+
+    def settings(self) -> list[dict]:
+        out = []
+        for j in self.joints:
+            arm, learning = jointed_arm(j, self.arm, self.learning)
+            for strategy in self.strategies:
+                base = self._base(learning.replace(exploration=strategy))
+                base["arm"], base["steps"] = arm.to_dict(), self.marks(j)[-1]
+                out.append({**base, "joints": j, "strategy": strategy, "checkpoints": self.marks(j)})
+        return out
+
+
+CHANGES = ("tool", "shorter", "range")
+"""The body changes: a tool lengthening the last segment, a shorter last segment, a joint
+range shrunk."""
+
+
+def changed_arm(arm: PlanarArm, change: str, tool: float = 0.3, shorter: float = 0.15, joint: int = 1,
+                factor: float = 0.5) -> PlanarArm:
+    """`arm` after a change: "tool" lengthens the last segment by `tool`, "shorter" shortens it
+    by `shorter`, "range" shrinks joint `joint`'s range about its middle by `factor`."""
+    lengths, lim = arm.lengths.tolist(), arm.joint_limits.copy()
+    if change == "tool":
+        lengths[-1] += tool
+    elif change == "shorter":
+        if lengths[-1] - shorter <= 0:
+            raise SurereachError(f"the last segment ({lengths[-1]}) is not longer than the shortening {shorter}")
+        lengths[-1] -= shorter
+    elif change == "range":
+        if not 0 <= joint < arm.n_joints:
+            raise SurereachError(f"the joint whose range shrinks must be 0 to {arm.n_joints - 1}, got {joint}")
+        mid, half = lim[joint].mean(), (lim[joint, 1] - lim[joint, 0]) / 2
+        lim[joint] = (mid - factor * half, mid + factor * half)
+    else:
+        raise SurereachError(f"a body change must be one of {', '.join(CHANGES)}, got {change!r}")
+    return PlanarArm(lengths, lim, arm.max_step, arm.noise)
+
+
+@dataclass(frozen=True)
+class BodyChange(_Experiment):
+    """A body that changes (ours, beyond the paper): learn `steps` steps on the arm, change it
+    (a tool, a shorter segment, a joint range halved), continue learning; goals reached and
+    QoP (STD) against the steps after the change, with and without the learning rates'
+    recovery (LearningParams.alpha_recovery), beside learning from scratch on the new body."""
+
+    runs: int = 10
+    sets: int = 1
+    changes: tuple[str, ...] = CHANGES
+    """The changes (changed_arm)."""
+    recovery: tuple[float, ...] = (0.0, 0.5)
+    """The values of alpha_recovery compared (0: the paper's learning)."""
+    after: tuple[int, ...] = (1_000, 2_000, 5_000, 10_000, 20_000, 50_000, 100_000)
+    """Steps after the change (and, from scratch, of learning) at which the models are evaluated."""
+    tool: float = 0.3
+    """How much the tool lengthens the last segment."""
+    shorter: float = 0.15
+    """How much the shorter last segment lost."""
+    joint: int = 1
+    """The joint whose range shrinks (0 = shoulder)."""
+    factor: float = 0.5
+    """The share of its range it keeps."""
+    name: ClassVar[str] = "body-change"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for c in self.changes:
+            changed_arm(self.arm, c, self.tool, self.shorter, self.joint, self.factor)   # validated there
+        if not self.changes or not self.recovery:
+            raise SurereachError("the body-change experiment needs at least one change and one recovery value")
+        for r in self.recovery:
+            self.learning.replace(alpha_recovery=r)
+        object.__setattr__(self, "recovery", tuple(float(r) for r in self.recovery))
+        object.__setattr__(self, "after", tuple(sorted({check_int("after", a, 1) for a in self.after})))
+        if not 0.0 < self.factor < 1.0:
+            raise SurereachError(f"factor must be in (0, 1), got {self.factor!r}")
+
+    def settings(self) -> list[dict]:
+        out = []
+        for c in self.changes:
+            new = changed_arm(self.arm, c, self.tool, self.shorter, self.joint, self.factor).to_dict()
+            for r in self.recovery:
+                out.append({**self._base(self.learning.replace(alpha_recovery=r)), "modes": ["STD"], "change": c,
+                            "new_arm": new, "after": list(self.after), "scratch": False})
+            scratch = {**self._base(), "modes": ["STD"], "change": c, "arm": new, "after": list(self.after),
+                       "scratch": True}
+            out.append(scratch)
+        return out
+
+
+EXPERIMENTS = {cls.name: cls for cls in (Table1, Sweep, Obstacles, Large, Exploration, BodyChange)}

@@ -1,6 +1,7 @@
 """Tables and figures of every experiment in a results database, from the database alone.
 
-One reporter per experiment kind (Table 1, sweeps, obstacles, the large run, calibration),
+One reporter per experiment kind (Table 1, sweeps, obstacles, the large run, calibration; those
+of the experiments beyond the paper are in report_beyond.py),
 sharing the statistics and table helpers at the top; at about 450 lines they stay together
 so that a report reads the same for every experiment.
 """
@@ -372,10 +373,20 @@ REPORTERS = {"table1": _report_table1, "sweep": _report_sweep, "obstacles": _rep
              "large": _report_large, "calibrate": _report_calibrate}
 
 
+POOLED = {"exploration": ("strategy", "joints", "arm", "steps", "checkpoints"),
+          "body-change": ("change", "new_arm", "scratch", "arm")}
+"""Configuration fields in which the settings of one experiment differ (reported together)."""
+
+
 def _pool_key(row: dict) -> str:
     """Rows with equal keys may be pooled in one table: equal configurations, except that a
     sweep's rows differ in the swept value (one table, a row per value)."""
     cfg = dict(row["config"])
+    for k in POOLED.get(row["experiment"], ()):
+        cfg.pop(k, None)
+    if row["experiment"] in ("exploration", "body-change"):
+        cfg["learning"] = {k: v for k, v in cfg["learning"].items() if k not in ("exploration", "theta_p",
+                                                                                 "alpha_recovery")}
     if row["experiment"] == "sweep":
         cfg.pop("value", None)
         cfg["learning"] = {k: v for k, v in cfg["learning"].items() if k != SWEEP_FIELDS[cfg["param"]]}
@@ -421,10 +432,12 @@ def report(db, out, experiment: str | None = None) -> tuple[str, list[Path]]:
     for r in rows:
         # a calibration's validation runs are reported beside its search
         by_exp["calibrate" if r["experiment"] == "calibrate-validate" else r["experiment"]].append(r)
+    from .report_beyond import REPORTERS_BEYOND
+    reporters = {**REPORTERS, **REPORTERS_BEYOND}
     texts, files = [], []
     for name, exp_rows in by_exp.items():
         if name == "calibrate":
-            md, f = REPORTERS[name](exp_rows, out)
+            md, f = reporters[name](exp_rows, out)
             texts.append(md)
             files += f
             continue
@@ -435,7 +448,7 @@ def report(db, out, experiment: str | None = None) -> tuple[str, list[Path]]:
             by_label[r["config"].get("param", "")][_pool_key(r)].append(r)
         single = [r for groups in by_label.values() if len(groups) == 1 for g in groups.values() for r in g]
         if single:
-            md, f = REPORTERS[name](single, out)
+            md, f = reporters[name](single, out)
             texts.append(md)
             files += f
         for label, groups in by_label.items():
@@ -448,7 +461,7 @@ def report(db, out, experiment: str | None = None) -> tuple[str, list[Path]]:
                 sub = out / f"{name}-{key[:8]}"
                 sub.mkdir(exist_ok=True)
                 values = _flatten(g[0]["config"])
-                md, f = REPORTERS[name](g, sub)
+                md, f = reporters[name](g, sub)
                 texts.append(f"#### configuration {key[:8]} ({len(g)} run(s); "
                              + ", ".join(f"{k} = {values.get(k, '-')}" for k in differ[:8]) + f"), in {sub}\n\n"
                              + md)

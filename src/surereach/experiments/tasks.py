@@ -55,6 +55,26 @@ def _run_task(spec: dict) -> dict:
                                        "location": _evaluate(model, config, "STD"),
                                        "location_tolerance_0.1": _evaluate(model, config, "STD", params=tight),
                                        "posture": _evaluate(model, config, "STD", goal="posture")})
+    elif kind == "exploration":
+        out["checkpoints"] = []
+        for m in config["checkpoints"]:
+            t = time.perf_counter()
+            model.learn_more(int(m) - model.steps)
+            out["checkpoints"].append({"steps": model.steps, **_sizes(model), "learn_seconds": time.perf_counter() - t,
+                                       "location": _evaluate(model, config, "STD")})
+    elif kind == "body-change":
+        out["checkpoints"] = []
+        if not config["scratch"]:
+            model.learn_more(config["steps"])
+            out["before"] = {"steps": model.steps, **_sizes(model), "location": _evaluate(model, config, "STD")}
+            start = model.steps
+            model.change_arm(PlanarArm.from_dict(config["new_arm"]))
+            out["checkpoints"].append({"after": 0, **_sizes(model), "location": _evaluate(model, config, "STD")})
+        else:
+            start = 0
+        for a in config["after"]:
+            model.learn_more(start + int(a) - model.steps)
+            out["checkpoints"].append({"after": int(a), **_sizes(model), "location": _evaluate(model, config, "STD")})
     else:
         model.learn_more(config["steps"])
         out.update(_sizes(model))

@@ -1,0 +1,181 @@
+"""Reports of the experiments beyond the paper: the exploration strategies' learning curves and
+a body that changes. From the results database alone, like every report (report.py)."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+import numpy as np
+
+from .report import _stats, _write_csv
+
+__all__ = ["REPORTERS_BEYOND"]
+
+COLOURS = {"random": "black", "goal": "blue", "curiosity": "vermillion", "scratch": "grey"}
+RECOVERY_COLOURS = ("black", "blue", "vermillion", "green", "purple", "orange")
+
+
+def _curve(runs: list[list[dict]], x: str, key: str) -> tuple[list[int], np.ndarray, np.ndarray, list[int]]:
+    """Mean and sd over runs of metric `key` at each checkpoint (by its `x`), and the run counts."""
+    at = defaultdict(list)
+    for cps in runs:
+        for c in cps:
+            at[c[x]].append(c["location"][key] if key in c["location"] else c[key])
+    xs = sorted(at)
+    st = [_stats(at[v]) for v in xs]
+    return xs, np.array([s[0] for s in st]), np.array([s[1] for s in st]), [len(at[v]) for v in xs]
+
+
+def _first_at(xs, mean, level) -> int | None:
+    hit = [v for v, m in zip(xs, mean) if m >= level]
+    return hit[0] if hit else None
+
+
+def _report_exploration(rows, out):
+    from ..plots import OKABE_ITO, pyplot, save_figure
+    groups = defaultdict(list)
+    for r in rows:
+        groups[(r["config"]["joints"], r["config"]["strategy"])].append(r["result"]["checkpoints"])
+    joints = sorted({j for j, _ in groups})
+    strategies = [s for s in ("random", "goal", "curiosity") if any(k[1] == s for k in groups)]
+    plt = pyplot()
+    fig, axes = plt.subplots(len(joints), 2, figsize=(12, 4.2 * len(joints)), squeeze=False)
+    lines, csv_rows = [], []
+    for row, j in enumerate(joints):
+        random_final = None
+        if (j, "random") in groups:
+            xs, m, _, _ = _curve(groups[(j, "random")], "steps", "reached")
+            random_final = (xs[-1], m[-1])
+        lines += [f"### Exploration strategies, {j} joints (STD, location goals; mean ± sd over runs)", "",
+                  "| learning steps | " + " | ".join(f"{s}: reached | {s}: QoP" for s in strategies) + " |",
+                  "|---|" + "---|---|" * len(strategies)]
+        table = {}
+        for s in strategies:
+            if (j, s) not in groups:
+                continue
+            runs = groups[(j, s)]
+            xs, m, sd, n = _curve(runs, "steps", "reached")
+            _, qm, qsd, _ = _curve(runs, "steps", "qop")
+            _, nodes, _, _ = _curve(runs, "steps", "posture_nodes")
+            _, secs, _, _ = _curve(runs, "steps", "learn_seconds")
+            colour = OKABE_ITO[COLOURS[s]]
+            for ax, mean, spread in ((axes[row, 0], m, sd), (axes[row, 1], qm, qsd)):
+                ax.plot(xs, mean, marker="o", color=colour, label=f"{s} ({max(n)} runs)")
+                ax.fill_between(xs, mean - spread, mean + spread, color=colour, alpha=0.15)
+            for k, x in enumerate(xs):
+                table.setdefault(x, {})[s] = f"{m[k]:.1f} ± {sd[k]:.1f} | {qm[k]:.2f} ± {qsd[k]:.2f}"
+                csv_rows.append([j, s, x, n[k], m[k], sd[k], qm[k], qsd[k], nodes[k], secs[k]])
+        for x in sorted(table):
+            lines.append(f"| {x:,} | " + " | ".join(table[x].get(s, "- | -") for s in strategies) + " |")
+        if random_final is not None:
+            at, level = random_final
+            axes[row, 0].axhline(level, color=OKABE_ITO["grey"], ls="--", lw=1,
+                                 label=f"random babbling after {at:,} steps")
+            reach = []
+            for s in strategies:
+                if (j, s) in groups:
+                    xs, m, _, _ = _curve(groups[(j, s)], "steps", "reached")
+                    first = _first_at(xs, m, level)
+                    reach.append(f"{s} {'at ' + format(first, ',') if first else 'not within ' + format(xs[-1], ',')}")
+            lines += ["", f"Random babbling's mean after {at:,} steps, {level:.1f} goals reached, is first reached: "
+                      + "; ".join(reach) + " steps (mean over runs, at the checkpoints)."]
+        lines.append("")
+        for col, label in ((0, "goals reached (of 702)"), (1, "quality of path (QoP)")):
+            ax = axes[row, col]
+            ax.set_xscale("log")
+            ax.set_xlabel("learning steps")
+            ax.set_ylabel(label)
+            ax.set_title(f"{j} joints")
+            ax.grid(alpha=0.3)
+        axes[row, 0].legend(fontsize=8)
+    fig.suptitle("Learning curves of the exploration strategies (STD, location goals; mean ± sd over runs)")
+    files = [save_figure(fig, out / "exploration.png")]
+    md = "\n".join(lines) + "\n"
+    (out / "exploration.md").write_text(md)
+    files += [out / "exploration.md",
+              _write_csv(out / "exploration.csv", ["joints", "strategy", "steps", "runs", "reached_mean", "reached_std",
+                                                   "qop_mean", "qop_std", "posture_nodes_mean", "learn_seconds_mean"],
+                         csv_rows)]
+    return md, files
+
+
+def _report_body_change(rows, out):
+    from ..plots import OKABE_ITO, pyplot, save_figure
+    groups = defaultdict(list)
+    before = defaultdict(list)
+    for r in rows:
+        c = r["config"]
+        key = (c["change"], "scratch" if c["scratch"] else c["learning"]["alpha_recovery"])
+        groups[key].append(r["result"]["checkpoints"])
+        if not c["scratch"]:
+            before[key].append(r["result"]["before"]["location"])
+    changes = [c for c in ("tool", "shorter", "range") if any(k[0] == c for k in groups)]
+    recoveries = sorted({k[1] for k in groups if k[1] != "scratch"})
+    plt = pyplot()
+    fig, axes = plt.subplots(1, len(changes), figsize=(6 * len(changes), 4.5), squeeze=False)
+    lines, csv_rows = [], []
+    for col, change in enumerate(changes):
+        ax = axes[0, col]
+        series = [(r, f"continued, alpha_recovery {r:g}") for r in recoveries if (change, r) in groups]
+        if (change, "scratch") in groups:
+            series.append(("scratch", "from scratch on the new body"))
+        heads = [label for _, label in series]
+        lines += [f"### Body change: {change} (STD, location goals; goals reached, mean ± sd over runs; QoP)", "",
+                  "| steps after the change (from scratch: of learning) | " + " | ".join(heads) + " |",
+                  "|---|" + "---|" * len(series)]
+        cells = defaultdict(dict)
+        pre = {}
+        for k, (key, label) in enumerate(series):
+            runs = groups[(change, key)]
+            xs, m, sd, n = _curve(runs, "after", "reached")
+            _, qm, _, _ = _curve(runs, "after", "qop")
+            colour = OKABE_ITO["grey" if key == "scratch" else RECOVERY_COLOURS[k % len(RECOVERY_COLOURS)]]
+            shown = [(x, a, b) for x, a, b in zip(xs, m, sd) if x > 0]
+            ax.plot([x for x, _, _ in shown], [a for _, a, _ in shown], marker="o", color=colour,
+                    ls=":" if key == "scratch" else "-", label=f"{label} ({max(n)} runs)")
+            for x, a, b, q, cnt in zip(xs, m, sd, qm, n):
+                cells[x][label] = f"{a:.1f} ± {b:.1f} / {q:.2f}"
+                csv_rows.append([change, key, x, cnt, a, b, q])
+            if key != "scratch":
+                bm, bsd = _stats([b["reached"] for b in before[(change, key)]])
+                bq, _ = _stats([b["qop"] for b in before[(change, key)]])
+                pre[label] = (bm, bsd, bq)
+                csv_rows.append([change, key, "before", len(before[(change, key)]), bm, bsd, bq])
+                ax.axhline(bm, color=colour, ls="--", lw=0.8)
+                ax.axhline(0.95 * bm, color=colour, ls="-.", lw=0.6)
+        lines.append("| before the change | " + " | ".join(
+            f"{pre[label][0]:.1f} ± {pre[label][1]:.1f} / {pre[label][2]:.2f}" if label in pre else "-"
+            for label in heads) + " |")
+        for x in sorted(cells):
+            lines.append(f"| {x:,} | " + " | ".join(cells[x].get(label, "-") for label in heads) + " |")
+        lines.append("")
+        for key, label in series:
+            if key == "scratch" or label not in pre:
+                continue
+            xs, m, _, _ = _curve(groups[(change, key)], "after", "reached")
+            first = _first_at([x for x in xs if x > 0], [a for x, a in zip(xs, m) if x > 0], 0.95 * pre[label][0])
+            lines.append(f"- {label}: 95% of the count before the change ({0.95 * pre[label][0]:.1f}) "
+                         + (f"first reached {first:,} steps after it." if first else "not reached at the checkpoints."))
+        if (change, "scratch") in groups:
+            xs, m, _, _ = _curve(groups[(change, "scratch")], "after", "reached")
+            lines.append(f"- from scratch on the new body: {m[-1]:.1f} after {xs[-1]:,} steps; " + "; ".join(
+                f"{label}: {cells[xs[-1]][label].split(' ')[0]} ({float(cells[xs[-1]][label].split(' ')[0]) / m[-1]:.1%})"
+                for key, label in series if key != "scratch" and label in cells[xs[-1]]) + f" at {xs[-1]:,} after the change.")
+        lines.append("")
+        ax.set_xscale("log")
+        ax.set_xlabel("steps after the change (from scratch: learning steps)")
+        ax.set_ylabel("goals reached (of 702)")
+        ax.set_title(f"{change} (dashed: before the change; dash-dot: 95% of it)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("A body that changes: reaching after the change (STD; mean over runs)")
+    files = [save_figure(fig, out / "body_change.png")]
+    md = "\n".join(lines) + "\n"
+    (out / "body_change.md").write_text(md)
+    files += [out / "body_change.md",
+              _write_csv(out / "body_change.csv", ["change", "recovery", "after", "runs", "reached_mean",
+                                                   "reached_std", "qop_mean"], csv_rows)]
+    return md, files
+
+
+REPORTERS_BEYOND = {"exploration": _report_exploration, "body-change": _report_body_change}
