@@ -53,6 +53,9 @@ REFERENCE_CASES = [
     pytest.param((1.0, 0.7), {"location_activity": "trace", "theta_p": 0.2, "theta_l": 0.1}, 3000,
                  id="2joints-loctrace-trace"),
     pytest.param((1.0, 0.8, 0.6, 0.4, 0.3), {"decay_count": "updates"}, 3000, id="5joints-winner-updates"),
+    pytest.param((1.0, 0.8, 0.6), {"alpha_recovery": 0.5}, 3000, id="3joints-recovery"),
+    pytest.param((1.0, 0.8, 0.6), {"alpha_recovery": 1.0, "location_activity": "trace"}, 3000,
+                 id="3joints-recovery-loctrace"),
 ]
 
 
@@ -425,3 +428,96 @@ def test_a_model_file_of_the_old_defaults_gives_its_old_numbers():
     assert r["qop"] == pytest.approx(14.710979409431902, rel=1e-12)
     assert r["mean_steps"] == pytest.approx(258.14555765595463, rel=1e-12)
     assert m.learn_more(1000).fingerprint() == "26018a36b3e90100e7978df5f87cd605ca4d77213deb1263df63384f626732df"
+
+
+# -- a body that changes (learn_more(..., arm=)) ------------------------------------------
+
+
+def _tool(arm, extra=0.3):
+    return PlanarArm(arm.lengths.tolist()[:-1] + [arm.lengths[-1] + extra], arm.joint_limits, arm.max_step, arm.noise)
+
+
+def _halved(arm, joint=1):
+    lim = arm.joint_limits.copy()
+    lim[joint] /= 2
+    return PlanarArm(arm.lengths, lim, arm.max_step, arm.noise)
+
+
+def test_change_arm_refuses_what_is_not_the_same_body():
+    m = BodyModel(seed=1).learn_more(500)
+    with pytest.raises(SurereachError, match="PlanarArm"):
+        m.learn_more(10, arm="long arm")
+    with pytest.raises(SurereachError, match="3 joints"):
+        m.learn_more(10, arm=PlanarArm([1.0, 1.0]))
+    before = m.fingerprint()
+    m.change_arm(PlanarArm())                   # the same body: nothing changes
+    assert m.previous_arms == [] and m.fingerprint() == before
+
+
+@pytest.mark.parametrize("exploration", ["random", "goal"])
+def test_after_a_joint_range_shrinks_no_movement_leaves_it(exploration):
+    p = LearningParams(exploration=exploration, explore_every=500)
+    m = BodyModel(params=p, seed=3).learn_more(6000)
+    assert np.abs(m.forward.q_hi[1]) > 2.0            # the old body used the whole range
+    new = _halved(m.arm)
+    seen = []
+    run = m._babbler.run
+
+    def recorded(n):
+        out = run(n)
+        seen.append(out[0])
+        return out
+
+    m._babbler.run = recorded
+    m.learn_more(3000, arm=new)
+    assert m.arm == new and m.previous_arms == [(6000, PlanarArm())]
+    P = np.vstack(seen)
+    lo, hi = new.joint_limits[:, 0], new.joint_limits[:, 1]
+    assert np.all(P >= lo) and np.all(P <= hi) and P[:, 1].max() > 0.9 * hi[1]
+    # reaching keeps to the new range too, though nodes of the old range remain in the graph
+    assert np.any(np.abs(m.posture_net.nodes[:, 1]) > hi[1] + 0.3)
+    rng = np.random.default_rng(0)
+    for k in range(10):
+        t = m.reach(new.random_postures(1, rng)[0], new.hand(new.random_postures(1, rng)[0]), seed=k)
+        assert np.all(t.postures >= lo) and np.all(t.postures <= hi)
+
+
+def test_a_tool_widens_the_location_spaces_and_is_learned():
+    m = BodyModel(seed=4).learn_more(8000)
+    old_reach = m.arm.reach
+    tool = _tool(m.arm)
+    m.learn_more(8000, arm=tool)
+    assert np.allclose(m.location_bounds, [[-tool.reach, tool.reach]] * 2)
+    far = np.linalg.norm(m.location_net.nodes, axis=1)
+    assert far.max() > old_reach + 0.15                # the hand went where it never could
+    # learn_more(arm=) is change_arm, then learn_more
+    again = BodyModel(seed=4).learn_more(8000)
+    again.change_arm(tool)
+    again.learn_more(8000)
+    assert again.fingerprint() == m.fingerprint()
+
+
+def test_a_changed_body_saves_loads_and_continues_identically(tmp_path):
+    p = LearningParams(exploration="curiosity", explore_every=400, alpha_recovery=0.5)
+    m = BodyModel(params=p, seed=5).learn_more(2000).learn_more(1000, arm=_tool(PlanarArm()))
+    m.learn_more(1000, arm=_halved(m.arm, 0))
+    loaded = BodyModel.load(m.save(tmp_path / "changed.npz"))
+    assert loaded.previous_arms == m.previous_arms and loaded.arm == m.arm
+    assert loaded.fingerprint() == m.fingerprint()
+    assert loaded.learn_more(1500).fingerprint() == m.learn_more(1500).fingerprint()
+    # previous arms that do not fit are refused
+    for bad in ([{"until": 10}], [{"until": -1, "arm": PlanarArm().to_dict()}], "tool",
+                [{"until": 10, "arm": PlanarArm([1.0, 1.0]).to_dict()}]):
+        f = rewrite(tmp_path / "changed.npz", tmp_path / "bad.npz", meta_changes={"previous_arms": bad}, checksum=True)
+        with pytest.raises(SurereachError, match="previous"):
+            BodyModel.load(f)
+
+
+def test_unchanged_models_keep_their_files():
+    """A model that never changed body, explores randomly and has no recovery stores exactly the
+    metadata it stored before these options existed."""
+    meta = BodyModel(seed=0).learn_more(100)._meta()
+    assert "previous_arms" not in meta
+    assert set(meta["params"]) == {"theta_p", "theta_l", "eps_p", "eps_l", "alpha", "lam", "alpha_decay",
+                                   "decay_count", "location_activity", "trace_cutoff", "weight_floor",
+                                   "max_weights", "babble_amplitude", "babble_redraw"}

@@ -307,3 +307,24 @@ def test_mapping_links_postures_to_their_hand_locations(model_20k):
     # against chance: the same distances to a random location node are far larger
     rnd = np.random.default_rng(0).integers(0, m.location_net.n_nodes, best.size)
     assert np.median(np.linalg.norm(m.location_net.nodes[rnd] - hand, axis=1)) > 3 * np.median(d)
+
+
+@pytest.mark.parametrize("recovery", [0.0, 0.5])
+def test_a_failed_prediction_lets_an_old_association_give_way(recovery):
+    """Posture node 0 long with location 0 (its rate decelerated to ~0.1%), then with location 1:
+    with recovery the row follows within a few steps; without, it keeps the old body."""
+    m = HebbianMapping(alpha=0.15, alpha_decay=0.99, decay_count="trace", weight_floor=1e-3, max_weights=48,
+                       recovery=recovery)
+    m.ensure_rows(2)
+    T = 500
+    one = lambda l, n: (np.full((n, 1), l, np.int64), np.ones((n, 1)), np.ones(n, np.int64))
+    m.update(one(0, T), one(0, T), np.zeros(T, np.int64))
+    assert m.decay_n[0] == T and m.dense(2)[0, 0] > 0.99
+    m.update(one(0, 20), one(1, 20), np.zeros(20, np.int64))
+    w = m.dense(2)[0]
+    if recovery:
+        assert w[1] > 0.6 and w[0] < 0.4 and m.decay_n[0] == 20     # it restarted at the change
+    else:
+        assert w[1] < 0.05 and w[0] > 0.95 and m.decay_n[0] == T + 20
+    with pytest.raises(SurereachError, match="posture winner"):
+        HebbianMapping(0.15, 0.99, "trace", 1e-3, 48, recovery=0.5).update(one(0, 3), one(0, 3))

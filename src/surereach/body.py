@@ -475,7 +475,7 @@ class BodyModel:
             arm = PlanarArm.from_dict(r["arm"])
             if arm.n_joints != self.arm.n_joints:
                 raise SurereachError("its previous arms have another number of joints")
-            out.append((check_int("until", r["until"], out[-1][0] if out else 0), arm))
+            out.append((check_int("the until of its previous_arms", r["until"], out[-1][0] if out else 0), arm))
         self.previous_arms = out
         self._babbler.change_arm(self.arm, self.posture_bounds)
 
