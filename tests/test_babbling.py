@@ -216,8 +216,12 @@ def test_goal_babbling_follows_its_goals():
 def test_goal_babbling_is_chunk_thread_and_save_invariant(exploration, tmp_path):
     p = _goal_params(exploration=exploration)
     whole = sr.BodyModel(params=p, seed=5).learn_more(2600, threads=1)
-    parts = sr.BodyModel(params=p, seed=5).learn_more(700, threads=2).learn_more(1100).learn_more(800)
+    parts = sr.BodyModel(params=p, seed=5).learn_more(500, threads=2).learn_more(1300).learn_more(800)
     assert whole.fingerprint() == parts.fingerprint()
+    # the explorer took over from random babbling at its first snapshot
+    randomly = sr.BodyModel(params=p.replace(exploration="random"), seed=5).learn_more(2600)
+    assert np.array_equal(randomly.posture_net.nodes[:3], whole.posture_net.nodes[:3])
+    assert randomly.posture_net.n_nodes != whole.posture_net.n_nodes
     half = sr.BodyModel(params=p, seed=5).learn_more(1234)
     path = half.save(tmp_path / "half.npz")
     again = sr.BodyModel.load(path).learn_more(2600 - 1234)

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import surereach as sr
-from surereach.experiments import (EXPERIMENTS, Large, Obstacles, ResultStore, Sweep, Table1, report,
-                                   run_experiment, run_task)
+from surereach.experiments import (EXPERIMENTS, BodyChange, Exploration, Large, Obstacles, ResultStore, Sweep,
+                                   Table1, report, run_experiment, run_task)
 from surereach.experiments.runner import pending
 from surereach.params import ReachParams
 
@@ -316,3 +316,71 @@ def test_rows_of_an_older_configuration_format_stay_valid(tmp_path):
     assert set(k[1] for k in _rows(db)) != set(k[1] for k in before)
     assert run_experiment(exp, db, serial=True, progress=False) == 0      # nothing recomputed
     assert _rows(db) == before and _count_rows(db) == (2, 2)
+
+
+# -- the experiments beyond the paper -------------------------------------------------------
+
+def test_exploration_and_body_change_settings():
+    e = Exploration(runs=2, steps=6000, checkpoints=(1000, 3000, 9000), checkpoints_more=(2000, 4000),
+                    joints=(3, 5))
+    tasks = e.tasks()
+    assert len(tasks) == 2 * 3 * 2 and len({t.key for t in tasks}) == len(tasks)
+    for t in tasks:
+        c = t.config
+        arm, learning = sr.PlanarArm.from_dict(c["arm"]), sr.LearningParams.from_dict(c["learning"])
+        assert learning.exploration == c["strategy"] and arm.n_joints == c["joints"]
+        assert c["checkpoints"] == ([1000, 3000, 6000] if c["joints"] == 3 else [2000, 4000])
+        if c["joints"] == 5:
+            assert arm == sr.PlanarArm([0.48] * 5, joint_limits=(-2, 2))
+            assert learning.theta_p == pytest.approx(0.4 * np.sqrt(5 / 3))
+    b = BodyChange(runs=1, changes=("tool", "range"), recovery=(0.0, 0.3, 0.5))
+    settings = b.settings()
+    assert len(settings) == 2 * (3 + 1)
+    tool = [s for s in settings if s["change"] == "tool" and not s["scratch"]][0]
+    assert sr.PlanarArm.from_dict(tool["new_arm"]).lengths[-1] == pytest.approx(sr.PlanarArm().lengths[-1] + 0.3)
+    scratch = [s for s in settings if s["change"] == "range" and s["scratch"]][0]
+    lim = sr.PlanarArm.from_dict(scratch["arm"]).joint_limits
+    assert np.allclose(lim[1], [-1.45, 1.45]) and np.allclose(lim[[0, 2]], sr.PlanarArm().joint_limits[[0, 2]])
+
+
+@pytest.mark.parametrize("cls, bad, match", [
+    (Exploration, dict(strategies=("greedy",)), "strategies"), (Exploration, dict(joints=(1,)), "joints"),
+    (Exploration, dict(strategies=()), "strategy"), (Exploration, dict(checkpoints=(0,)), "checkpoints"),
+    (BodyChange, dict(changes=("wings",)), "change"), (BodyChange, dict(recovery=(1.5,)), "alpha_recovery"),
+    (BodyChange, dict(shorter=0.5), "shortening"), (BodyChange, dict(factor=1.0), "factor"),
+    (BodyChange, dict(joint=3), "joint"), (BodyChange, dict(after=(-5,)), "after")])
+def test_bad_settings_of_the_experiments_beyond_the_paper(cls, bad, match):
+    with pytest.raises(sr.SurereachError, match=match):
+        cls(**bad)
+
+
+def test_exploration_and_body_change_run_and_report(tmp_path, capsys):
+    import matplotlib.image as mpimg
+    from surereach.cli import main
+    db, out = tmp_path / "r.db", tmp_path / "out"
+    assert main(["experiment", "exploration", "--runs", "1", "--steps", "3000", "--joints", "3", "--strategies",
+                 "random", "goal", "--db", str(db), "--out", str(out), "--serial", "--quiet"]) == 0
+    assert main(["experiment", "body-change", "--runs", "1", "--steps", "3000", "--changes", "tool",
+                 "--recovery", "0", "0.5", "--db", str(db), "--out", str(out), "--serial", "--quiet"]) == 0
+    capsys.readouterr()
+    rows = ResultStore(db).results()
+    expl = [r for r in rows if r["experiment"] == "exploration"]
+    assert len(expl) == 2 and [c["steps"] for c in expl[0]["result"]["checkpoints"]] == [2000, 3000]
+    body = [r for r in rows if r["experiment"] == "body-change"]
+    assert len(body) == 3
+    for r in body:
+        after = [c["after"] for c in r["result"]["checkpoints"]]
+        assert after == ([] if r["config"]["scratch"] else [0]) + list(BodyChange().after)
+    md, files = report(db, tmp_path / "again")
+    assert {"exploration.md", "exploration.png", "body_change.md", "body_change.png"} <= {f.name for f in files}
+    for f in files:
+        if f.suffix == ".png":
+            assert min(mpimg.imread(f).shape[:2]) > 200
+    # one report per experiment, every setting in it; the numbers are the stored ones
+    assert "configurations" not in md
+    goal = [r for r in expl if r["config"]["strategy"] == "goal"][0]["result"]["checkpoints"][-1]
+    assert "| 3,000 | " in md and f"{goal['location']['reached']:.1f} ± 0.0" in md
+    before = [r for r in body if r["config"]["learning"]["alpha_recovery"] == 0.5][0]["result"]["before"]
+    assert f"{before['location']['reached']:.1f} ± 0.0 / {before['location']['qop']:.2f}" in md
+    assert main(["experiment", "table1", "--joints", "3", "--db", str(db)]) == 2
+    assert "--joints belongs to `surereach experiment exploration`" in capsys.readouterr().err

@@ -367,7 +367,8 @@ class GoalBabbler(Babbler):
         goal_babble(self.posture, self.command, u, new, noise, target_u, self.redraw,
                     np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1]), self.arm.max_step,
                     self.arm.lengths, self._net.node_index(), s["mean_q"], s["hand_x"], s["hand_jac"], s["known"],
-                    np.ascontiguousarray(s["range"][:, 0]), np.ascontiguousarray(s["range"][:, 1]), s["targets"], self._cum, self.path, self.hint, p.goal_speed, p.goal_expand, p.explore_noise,
+                    np.ascontiguousarray(s["range"][:, 0]), np.ascontiguousarray(s["range"][:, 1]), s["targets"],
+                    self._cum, self.path, self.hint, p.goal_speed, p.goal_expand, p.explore_noise,
                     postures, commands, errors)
         self._errors = errors
         return postures, commands

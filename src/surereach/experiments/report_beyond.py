@@ -47,8 +47,8 @@ def _report_exploration(rows, out):
             xs, m, _, _ = _curve(groups[(j, "random")], "steps", "reached")
             random_final = (xs[-1], m[-1])
         lines += [f"### Exploration strategies, {j} joints (STD, location goals; mean ± sd over runs)", "",
-                  "| learning steps | " + " | ".join(f"{s}: reached | {s}: QoP" for s in strategies) + " |",
-                  "|---|" + "---|---|" * len(strategies)]
+                  "| learning steps | " + " | ".join(f"{s}: reached | {s}: QoP | {s}: posture nodes" for s in strategies)
+                  + " |", "|---|" + "---|---|---|" * len(strategies)]
         table = {}
         for s in strategies:
             if (j, s) not in groups:
@@ -63,10 +63,10 @@ def _report_exploration(rows, out):
                 ax.plot(xs, mean, marker="o", color=colour, label=f"{s} ({max(n)} runs)")
                 ax.fill_between(xs, mean - spread, mean + spread, color=colour, alpha=0.15)
             for k, x in enumerate(xs):
-                table.setdefault(x, {})[s] = f"{m[k]:.1f} ± {sd[k]:.1f} | {qm[k]:.2f} ± {qsd[k]:.2f}"
+                table.setdefault(x, {})[s] = f"{m[k]:.1f} ± {sd[k]:.1f} | {qm[k]:.2f} ± {qsd[k]:.2f} | {nodes[k]:,.0f}"
                 csv_rows.append([j, s, x, n[k], m[k], sd[k], qm[k], qsd[k], nodes[k], secs[k]])
         for x in sorted(table):
-            lines.append(f"| {x:,} | " + " | ".join(table[x].get(s, "- | -") for s in strategies) + " |")
+            lines.append(f"| {x:,} | " + " | ".join(table[x].get(s, "- | - | -") for s in strategies) + " |")
         if random_final is not None:
             at, level = random_final
             axes[row, 0].axhline(level, color=OKABE_ITO["grey"], ls="--", lw=1,
