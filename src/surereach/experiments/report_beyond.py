@@ -89,6 +89,7 @@ def _report_exploration(rows, out):
             ax.grid(alpha=0.3)
         axes[row, 0].legend(fontsize=8)
     fig.suptitle("Learning curves of the exploration strategies (STD, location goals; mean ± sd over runs)")
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     files = [save_figure(fig, out / "exploration.png")]
     md = "\n".join(lines) + "\n"
     (out / "exploration.md").write_text(md)
