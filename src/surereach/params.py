@@ -137,8 +137,9 @@ class LearningParams(_Params):
     """Goal babbling: targets are uniform within this distance of a learned hand location
     node, so exploration reaches past the region known so far (ours: 2 theta_L)."""
     explore_noise: float = param(0.7, _RATE, optional=True)
-    """Goal babbling: the share of the random babbling command in each movement, the rest
-    the body model's step toward the goal (ours; 1 = random babbling's movements)."""
+    """Goal babbling: the share of the random babbling command (clipped to the largest step)
+    in each movement, the rest the body model's step toward the goal (ours: of 0.3-0.8, tried
+    on 4 learning runs, seeds 100-103, 20,000 steps, 3 joints, 0.7 and 0.8 reached most goals)."""
     curiosity_mix: float = param(0.2, _RATE, optional=True)
     """Curiosity: the share of targets drawn uniformly over the regions, not by learning
     progress (ours)."""
