@@ -24,7 +24,7 @@ import surereach.experiments as sx
 from surereach.body import FORMAT_VERSION, BodyModel
 from surereach.cli import main
 from surereach.control import run_batch
-from surereach.evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
+from surereach.evaluation import FIG3_START, FIG3_TARGET
 from surereach.experiments import Large, Sweep, Table1, run_experiment
 
 START = list(FIG3_START)

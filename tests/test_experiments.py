@@ -384,3 +384,12 @@ def test_exploration_and_body_change_run_and_report(tmp_path, capsys):
     assert f"{before['location']['reached']:.1f} ± 0.0 / {before['location']['qop']:.2f}" in md
     assert main(["experiment", "table1", "--joints", "3", "--db", str(db)]) == 2
     assert "--joints belongs to `surereach experiment exploration`" in capsys.readouterr().err
+    assert main(["experiment", "exploration", "--recovery", "0.5", "--db", str(db)]) == 2
+    assert "--recovery belongs to `surereach experiment body-change`" in capsys.readouterr().err
+    assert main(["experiment", "calibrate", "--strategies", "goal", "--db", str(db)]) == 2
+    assert "--strategies" in capsys.readouterr().err
+    # the same experiment on another arm in the same database is refused, not pooled
+    run_experiment(Exploration(runs=1, steps=2000, joints=(3,), strategies=("random",), checkpoints=(1000,),
+                               arm=sr.PlanarArm([1.0, 0.5, 0.3])), db, serial=True, progress=False)
+    with pytest.raises(sr.SurereachError, match="separate databases"):
+        report(db, tmp_path / "mixed")

@@ -327,8 +327,10 @@ def _make_dir(path) -> Path:
 
 def _calibration_from_args(args):
     from .experiments.calibrate import Calibration
-    if args.param or args.values or args.checkpoints is not None:
-        raise SurereachError("--param, --values and --checkpoints do not belong to `surereach experiment calibrate`")
+    if (args.param or args.values or args.checkpoints is not None
+            or any(getattr(args, o) is not None for o in ("strategies", "joints", "changes", "recovery"))):
+        raise SurereachError("--param, --values, --checkpoints, --strategies, --joints, --changes and --recovery do "
+                             "not belong to `surereach experiment calibrate`")
     given = _reach_options_given(args) + [f"--{f.name.replace('_', '-')}" for f in dataclasses.fields(LearningParams)
                                           if getattr(args, f"LearningParams.{f.name}") is not None]
     given += [f"--{a.replace('_', '-')}" for a in ARM_OPTIONS if getattr(args, a) is not None]

@@ -7,6 +7,7 @@ from collections import defaultdict
 
 import numpy as np
 
+from ..errors import SurereachError
 from .report import _stats, _write_csv
 
 __all__ = ["REPORTERS_BEYOND"]
@@ -26,6 +27,18 @@ def _curve(runs: list[list[dict]], x: str, key: str) -> tuple[list[int], np.ndar
     return xs, np.array([s[0] for s in st]), np.array([s[1] for s in st]), [len(at[v]) for v in xs]
 
 
+def _one_configuration_each(rows, key, what: str) -> None:
+    """Refuse to pool runs of different configurations under one curve (for example two
+    exploration experiments on different arms in one database)."""
+    hashes = defaultdict(set)
+    for r in rows:
+        hashes[key(r)].add(r["config_hash"])
+    mixed = [k for k, h in hashes.items() if len(h) > 1]
+    if mixed:
+        raise SurereachError(f"the database holds {what} runs of several configurations for {mixed[0]}; "
+                             "run differing experiments into separate databases (--db)")
+
+
 def _first_at(xs, mean, level) -> int | None:
     hit = [v for v, m in zip(xs, mean) if m >= level]
     return hit[0] if hit else None
@@ -33,6 +46,7 @@ def _first_at(xs, mean, level) -> int | None:
 
 def _report_exploration(rows, out):
     from ..plots import OKABE_ITO, pyplot, save_figure
+    _one_configuration_each(rows, lambda r: (r["config"]["joints"], r["config"]["strategy"]), "exploration")
     groups = defaultdict(list)
     for r in rows:
         groups[(r["config"]["joints"], r["config"]["strategy"])].append(r["result"]["checkpoints"])
@@ -102,6 +116,8 @@ def _report_exploration(rows, out):
 
 def _report_body_change(rows, out):
     from ..plots import OKABE_ITO, pyplot, save_figure
+    _one_configuration_each(rows, lambda r: (r["config"]["change"], r["config"]["scratch"],
+                                             r["config"]["learning"]["alpha_recovery"]), "body-change")
     groups = defaultdict(list)
     before = defaultdict(list)
     for r in rows:
