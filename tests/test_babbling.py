@@ -128,7 +128,6 @@ def test_babbling_respects_limits_and_max_step(setup):
 # -- goal babbling and curiosity ---------------------------------------------------------
 
 
-
 def _snapshot(rng, n_nodes, nj, n_targets):
     nodes = rng.uniform(-2.5, 2.5, (n_nodes, nj))
     mean_q = nodes + rng.normal(0, 0.05, nodes.shape)
