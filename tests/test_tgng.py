@@ -440,3 +440,17 @@ def test_constructor_and_input_validation():
     with pytest.raises(SurereachError, match="2 coordinates"):
         net.nearest([0.5, 0.5, 0.5])
     assert net.n_nodes == 1
+
+
+@pytest.mark.parametrize("dim", [3, 5])
+def test_a_copy_is_independent_and_answers_as_the_original(rng, dim):
+    net = TGNG(dim, 0.3, 0.1, [(-1.0, 1.0)] * dim, dim)
+    net.partial_fit(rng.uniform(-1, 1, (2000, dim)))
+    twin = net.copy()
+    queries = rng.uniform(-1, 1, (300, dim))
+    assert np.array_equal(twin.nearest(queries)[0], net.nearest(queries)[0])
+    nodes = twin.nodes.copy()
+    net.partial_fit(rng.uniform(-1, 1, (2000, dim)))           # the original learns on
+    assert np.array_equal(twin.nodes, nodes) and net.n_nodes > twin.n_nodes
+    brute = np.argmin(((queries[:, None, :] - nodes[None]) ** 2).sum(axis=2), axis=1)
+    assert np.array_equal(twin.nearest(queries)[0], brute)

@@ -274,12 +274,15 @@ class GoalBabbler(Babbler):
         s = self.snapshot
         self._set_snapshot(s["nodes"], s["mean_q"], s["hand_x"], s["hand_jac"], s["known"], s["range"], s["targets"])
 
-    def _set_snapshot(self, nodes, mean_q, hand_x, hand_jac, known, joint_range, targets) -> None:
+    def _set_snapshot(self, nodes, mean_q, hand_x, hand_jac, known, joint_range, targets, net=None) -> None:
+        """The snapshot's arrays and its nodes' nearest-node index: a copy of the posture network
+        `net`, or (net None) one built for `nodes` (any exact index answers the same)."""
         nj = self.arm.n_joints
-        empty = {"src": np.zeros(0, np.int32), "dst": np.zeros(0, np.int32), "code": np.zeros((0, nj)),
-                 "count": np.zeros(0, np.int64), "prev": np.array(-1)}
-        self._net = TGNG.from_arrays({"nodes": nodes, **empty}, nj, self.params.theta_p, 0.0,
-                                   self.bounds, nj)
+        if net is None:
+            empty = {"src": np.zeros(0, np.int32), "dst": np.zeros(0, np.int32), "code": np.zeros((0, nj)),
+                     "count": np.zeros(0, np.int64), "prev": np.array(-1)}
+            net = TGNG.from_arrays({"nodes": nodes, **empty}, nj, self.params.theta_p, 0.0, self.bounds, nj)
+        self._net = net
         # copies: the live networks go on learning while the snapshot is read
         self.snapshot = {"nodes": np.array(nodes, np.float64), "mean_q": np.array(mean_q, np.float64),
                          "hand_x": np.array(hand_x, np.float64), "hand_jac": np.array(hand_jac, np.float64),
@@ -311,19 +314,23 @@ class GoalBabbler(Babbler):
         """Take the explorer's snapshot of `model` (at a multiple of explore_every steps)."""
         if self.curious:
             self._update_regions()
-        net = model.posture_net
+        net, f = model.posture_net, model.forward
         n, nj = net.n_nodes, self.arm.n_joints
-        if n == 0 or model.forward.empty:
+        if n == 0 or f.empty:
             return
-        lm = model.local_models("hinge")
-        h = 2 * (nj - 1)
-        k = min(n, lm.known.shape[0])
+        # the forward model's local models of the hand alone: its mean point and hinge slopes
+        # (forward.hinge_jacobians' hand rows: joint j turns the hand about point j - 1)
+        k = min(n, f.n_nodes)
         known = np.zeros(n, bool)
-        known[:k] = lm.known[:k]
+        known[:k] = f.count[:k] > 0
         mean_q, hand_x, hand_jac = np.zeros((n, nj)), np.zeros((n, 2)), np.zeros((n, 2, nj))
-        mean_q[:k], hand_x[:k], hand_jac[:k] = lm.mean_q[:k], lm.mean_x[:k, h:h + 2], lm.jac[:k, h:h + 2]
-        joint_range = np.stack([lm.q_lo, lm.q_hi], axis=1)
-        self._set_snapshot(net.nodes, mean_q, hand_x, hand_jac, known, joint_range, model.location_net.nodes)
+        pts = f.mean_x[:k].reshape(k, nj, 2)
+        r = pts[:, -1:, :] - np.concatenate([np.zeros((k, 1, 2)), pts[:, :-1]], axis=1)
+        mean_q[:k], hand_x[:k] = f.mean_q[:k], pts[:, -1]
+        hand_jac[:k, 0], hand_jac[:k, 1] = -r[..., 1], r[..., 0]
+        joint_range = np.stack([f.q_lo, f.q_hi], axis=1)
+        self._set_snapshot(net.nodes, mean_q, hand_x, hand_jac, known, joint_range, model.location_net.nodes,
+                           net.copy())
         self.hint[0] = int(self._net.nearest(self.posture)[0])
 
     def record(self, regions: np.ndarray) -> None:

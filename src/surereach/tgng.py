@@ -14,6 +14,7 @@ lists per node are singly linked lists through `out_head` / `out_next`.
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numba as nb
@@ -230,6 +231,10 @@ class TGNG:
     def reset_succession(self) -> None:
         """Forget the previous winner, so the next input starts no edge."""
         self._state[PREV] = -1
+
+    def copy(self) -> "TGNG":
+        """An independent copy, index included (no rebuild)."""
+        return copy.deepcopy(self)
 
     # -- queries -----------------------------------------------------------------------
     def node_index(self) -> NodeIndex | TreeIndex:
