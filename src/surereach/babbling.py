@@ -23,6 +23,7 @@ import numpy as np
 
 from .arm import PlanarArm, arm_step, forward_one
 from .errors import SurereachError
+from .forward import hinge_jacobians
 from .nearest import index_nearest_from
 from .tgng import TGNG
 
@@ -190,6 +191,8 @@ def goal_babble(q, command, redraw_u, new_commands, noise, target_u, redraw, lo,
     w = np.empty(nj)
     cmd = np.empty(nj)
     c = hint[0]
+    if n > 0:
+        forward_one(q, lengths, pts)     # the sensed arm; after each step again, read by the next
     for t in range(redraw_u.shape[0]):
         if redraw_u[t] < redraw:
             for j in range(nj):
@@ -197,7 +200,6 @@ def goal_babble(q, command, redraw_u, new_commands, noise, target_u, redraw, lo,
         for j in range(nj):
             cmd[j] = command[j]
         if m > 0 and n > 0 and known[c]:
-            forward_one(q, lengths, pts)
             if path[4] == 0.0:
                 path[0], path[1] = pts[nj - 1, 0], pts[nj - 1, 1]
                 _pick_target(target_u[t], targets, cum, expand, path[2:4])
@@ -221,9 +223,9 @@ def goal_babble(q, command, redraw_u, new_commands, noise, target_u, redraw, lo,
             commands[t, j] = min(max(cmd[j], -max_step[j]), max_step[j])
         errors[t] = np.nan
         if n > 0:
+            forward_one(q, lengths, pts)
             c, _ = index_nearest_from(q, index, c)
             if known[c]:
-                forward_one(q, lengths, pts)
                 px, py = hand_x[c, 0], hand_x[c, 1]
                 for j in range(nj):
                     px += hand_jac[c, 0, j] * (q[j] - mean_q[c, j])
@@ -318,18 +320,10 @@ class GoalBabbler(Babbler):
         n, nj = net.n_nodes, self.arm.n_joints
         if n == 0 or f.empty:
             return
-        # the forward model's local models of the hand alone: its mean point and hinge slopes
-        # (forward.hinge_jacobians' hand rows: joint j turns the hand about point j - 1)
-        k = min(n, f.n_nodes)
-        known = np.zeros(n, bool)
-        known[:k] = f.count[:k] > 0
-        mean_q, hand_x, hand_jac = np.zeros((n, nj)), np.zeros((n, 2)), np.zeros((n, 2, nj))
-        pts = f.mean_x[:k].reshape(k, nj, 2)
-        r = pts[:, -1:, :] - np.concatenate([np.zeros((k, 1, 2)), pts[:, :-1]], axis=1)
-        mean_q[:k], hand_x[:k] = f.mean_q[:k], pts[:, -1]
-        hand_jac[:k, 0], hand_jac[:k, 1] = -r[..., 1], r[..., 0]
-        joint_range = np.stack([f.q_lo, f.q_hi], axis=1)
-        self._set_snapshot(net.nodes, mean_q, hand_x, hand_jac, known, joint_range, model.location_net.nodes,
+        # the forward model's local models of the hand alone (it has a row per posture node)
+        mean_x = f.mean_x[:n]
+        self._set_snapshot(net.nodes, f.mean_q[:n], mean_x[:, 2 * nj - 2:], hinge_jacobians(mean_x, hand_only=True),
+                           f.count[:n] > 0, np.stack([f.q_lo, f.q_hi], axis=1), model.location_net.nodes,
                            net.copy())
         self.hint[0] = int(self._net.nearest(self.posture)[0])
 

@@ -279,8 +279,6 @@ class BodyModel:
                 f.result()
         if exploring:
             self._babbler.record(hand_winners[0])
-        self._planning = None    # the explorer's refresh may have built them before this chunk
-        self._local = None
         self.steps += n
 
     # -- reaching (Sec. 2.2; control.py, simulator.py and controllers/) -------------------

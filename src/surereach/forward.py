@@ -47,13 +47,17 @@ node's samples, which assumes nothing about the body but needs many samples per 
 (about 5 per node at 7 joints after 500,000 steps: too few for 14 slopes)."""
 
 
-def hinge_jacobians(mean_x: np.ndarray) -> np.ndarray:
+def hinge_jacobians(mean_x: np.ndarray, hand_only: bool = False) -> np.ndarray:
     """(n, 2P, nj) the derivative of every arm point for a chain of hinges at the mean
-    points: joint j turns every point from j on about point j - 1 (the base, the origin, for j = 0)."""
+    points: joint j turns every point from j on about point j - 1 (the base, the origin, for j = 0).
+    hand_only: the hand's rows alone, (n, 2, nj)."""
     n, m = mean_x.shape
     P = m // 2
     pts = mean_x.reshape(n, P, 2)
     pivots = np.concatenate([np.zeros((n, 1, 2)), pts[:, :-1]], axis=1)
+    if hand_only:
+        r = pts[:, -1:, :] - pivots                                # (n, joint, 2): every joint moves the hand
+        return np.ascontiguousarray(np.stack([-r[..., 1], r[..., 0]], axis=1))
     r = pts[:, :, None, :] - pivots[:, None, :, :]               # (n, point, joint, 2)
     below = np.tril(np.ones((P, P), bool))[None, :, :, None]      # joint j moves points k >= j
     r = np.where(below, r, 0.0)

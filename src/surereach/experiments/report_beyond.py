@@ -140,7 +140,7 @@ def _report_body_change(rows, out):
         lines += [f"### Body change: {change} (STD, location goals; goals reached, mean ± sd over runs; QoP)", "",
                   "| steps after the change (from scratch: of learning) | " + " | ".join(heads) + " |",
                   "|---|" + "---|" * len(series)]
-        cells = defaultdict(dict)
+        cells, means = defaultdict(dict), defaultdict(dict)
         pre = {}
         for k, (key, label) in enumerate(series):
             runs = groups[(change, key)]
@@ -152,6 +152,7 @@ def _report_body_change(rows, out):
                     ls=":" if key == "scratch" else "-", label=f"{label} ({max(n)} runs)")
             for x, a, b, q, cnt in zip(xs, m, sd, qm, n):
                 cells[x][label] = f"{a:.1f} ± {b:.1f} / {q:.2f}"
+                means[x][label] = a
                 csv_rows.append([change, key, x, cnt, a, b, q])
             if key != "scratch":
                 bm, bsd = _stats([b["reached"] for b in before[(change, key)]])
@@ -176,8 +177,8 @@ def _report_body_change(rows, out):
         if (change, "scratch") in groups:
             xs, m, _, _ = _curve(groups[(change, "scratch")], "after", "reached")
             lines.append(f"- from scratch on the new body: {m[-1]:.1f} after {xs[-1]:,} steps; " + "; ".join(
-                f"{label}: {cells[xs[-1]][label].split(' ')[0]} ({float(cells[xs[-1]][label].split(' ')[0]) / m[-1]:.1%})"
-                for key, label in series if key != "scratch" and label in cells[xs[-1]]) + f" at {xs[-1]:,} after the change.")
+                f"{label}: {means[xs[-1]][label]:.1f} ({means[xs[-1]][label] / m[-1]:.1%})"
+                for key, label in series if key != "scratch" and label in means[xs[-1]]) + f" at {xs[-1]:,} after the change.")
         lines.append("")
         ax.set_xscale("log")
         ax.set_xlabel("steps after the change (from scratch: learning steps)")
