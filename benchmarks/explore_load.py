@@ -47,8 +47,10 @@ MALFORMED = [
 ]
 
 
-def call(url, path, raw: bytes):
-    req = urllib.request.Request(url + path, data=raw, headers={"Content-Type": "application/json"})
+def call(server, path, raw: bytes):
+    """Status and answer of a POST, carrying the server's token as the page does."""
+    req = urllib.request.Request(server.url + path, data=raw, headers={"Content-Type": "application/json",
+                                                                      "Authorization": f"token {server.token}"})
     try:
         with urllib.request.urlopen(req, timeout=120) as r:
             return r.status, json.loads(r.read())
@@ -72,7 +74,7 @@ def main(argv=None) -> int:
     server = Server(Explorer(model))
     starts, goals = start_goal_set(model.arm, seed=0)
     batch = {"starts": starts.tolist(), "targets": model.arm.hand(goals).tolist(), "mode": "STD"}
-    call(server.url, "/api/reach_batch", json.dumps(batch).encode())          # compiled, planning graph built
+    call(server, "/api/reach_batch", json.dumps(batch).encode())          # compiled, planning graph built
 
     latencies, failures, lock = [], [], threading.Lock()
     stop_at = time.perf_counter() + args.seconds
@@ -82,7 +84,7 @@ def main(argv=None) -> int:
         while time.perf_counter() < stop_at:
             body = json.dumps({**batch, "seed": 1000 * k + n}).encode()
             t = time.perf_counter()
-            status, r = call(server.url, "/api/reach_batch", body)
+            status, r = call(server, "/api/reach_batch", body)
             dt = time.perf_counter() - t
             with lock:
                 latencies.append(dt)
@@ -96,10 +98,10 @@ def main(argv=None) -> int:
     wall = time.perf_counter() - t0
 
     bad = [MALFORMED[k % len(MALFORMED)] for k in range(args.malformed)]
-    answers = [call(server.url, "/api/reach", raw) if b"starts" not in raw else call(server.url, "/api/reach_batch", raw)
+    answers = [call(server, "/api/reach", raw) if b"starts" not in raw else call(server, "/api/reach_batch", raw)
                for raw in bad]
     fours = sum(400 <= s < 500 for s, _ in answers)
-    after = call(server.url, "/api/reach", json.dumps({"start": [0.3, 0.5, 0.5], "target": [0.4, 1.2]}).encode())[0]
+    after = call(server, "/api/reach", json.dumps({"start": [0.3, 0.5, 0.5], "target": [0.4, 1.2]}).encode())[0]
 
     shot = paint = None
     if args.screenshots:
@@ -161,7 +163,7 @@ def first_paint(model, Server, chromium_path):
         page = b.new_page()
         t0 = time.perf_counter()
         server = Server(Explorer(sr.BodyModel.load(path)))
-        page.goto(server.url + "/")
+        page.goto(server.page_url)
         page.wait_for_function("document.body.dataset.firstPaintMs !== undefined", timeout=30_000)
         paint = time.perf_counter() - t0
         box = page.locator("#workspace").bounding_box()
@@ -182,7 +184,7 @@ def screenshot(server, model, directory, chromium_path, canvas_xy) -> str:
     with sync_playwright() as p:
         b = p.chromium.launch(executable_path=chromium_path(), args=["--no-sandbox"])
         page = b.new_page(viewport={"width": 1040, "height": 760})
-        page.goto(server.url + "/")
+        page.goto(server.page_url)
         page.wait_for_function("document.body.dataset.firstPaintMs !== undefined", timeout=30_000)
         page.check("input[name=tool][value=obstacle]")
         page.mouse.move(*canvas_xy(page, (0.5, 1.1)))

@@ -23,15 +23,16 @@ from surereach.control import reach, run_batch
 pytest.importorskip("starlette", reason="the explorer needs the explore extra (pip install -e '.[test]')")
 uvicorn = pytest.importorskip("uvicorn", reason="the explorer needs the explore extra (pip install -e '.[test]')")
 
-from surereach.explore import MAX_STEP_CAP, Explorer, create_app  # noqa: E402
+from surereach.explore import MAX_STEP_CAP, Explorer, create_app, new_token  # noqa: E402
 
 
 class Server:
-    """An explorer served on a free loopback port in a thread."""
+    """An explorer served on a free loopback port in a thread, asking for a token."""
 
-    def __init__(self, explorer: Explorer) -> None:
+    def __init__(self, explorer: Explorer, token: str | None = "") -> None:
         self.explorer = explorer
-        self.server = uvicorn.Server(uvicorn.Config(create_app(explorer), host="127.0.0.1", port=0,
+        self.token = new_token() if token == "" else token
+        self.server = uvicorn.Server(uvicorn.Config(create_app(explorer, self.token), host="127.0.0.1", port=0,
                                                     log_level="error"))
         self.thread = threading.Thread(target=self.server.run, daemon=True)
         self.thread.start()
@@ -40,11 +41,18 @@ class Server:
             assert time.time() < deadline, "server did not start"
             time.sleep(0.02)
         self.url = f"http://127.0.0.1:{self.server.servers[0].sockets[0].getsockname()[1]}"
+        self.page_url = self.url + "/" + (f"?token={self.token}" if self.token else "")
+        """The URL the server prints: the page, with the token."""
 
-    def call(self, path, body=None, raw: bytes | None = None, method=None):
+    def call(self, path, body=None, raw: bytes | None = None, method=None, headers=None, token=True):
+        """Status and JSON answer of a request; with the token in an Authorization header
+        (token=False: none) and JSON's Content-Type unless `headers` say otherwise."""
         data = raw if raw is not None else (None if body is None else json.dumps(body).encode())
-        req = urllib.request.Request(self.url + path, data=data, method=method,
-                                     headers={"Content-Type": "application/json"})
+        sent = {"Content-Type": "application/json"}
+        if token and self.token:
+            sent["Authorization"] = f"token {self.token}"
+        sent.update(headers or {})
+        req = urllib.request.Request(self.url + path, data=data, method=method, headers=sent)
         try:
             with urllib.request.urlopen(req, timeout=600) as r:
                 return r.status, json.loads(r.read())
@@ -171,6 +179,123 @@ def test_save_writes_a_model_file_that_loads(server, model):
     assert loaded.fingerprint() == model.fingerprint()
 
 
+def test_save_never_replaces_a_file_unless_asked(server, model):
+    target = server.explorer.save_dir / "mine.npz"
+    target.write_bytes(b"the user's own file")
+    status, r = server.call("/api/save", {"filename": "mine.npz"})
+    assert status == 409 and "exists" in r["error"] and "overwrite" in r["error"] and "\n" not in r["error"]
+    assert target.read_bytes() == b"the user's own file"
+    assert not [p.name for p in target.parent.iterdir() if p.name.startswith(".")], "a temporary file was left"
+    status, r = server.call("/api/save", {"filename": "mine.npz", "overwrite": "yes"})
+    assert status == 400 and "overwrite must be" in r["error"]
+    status, r = server.call("/api/save", {"filename": "mine.npz", "overwrite": True})
+    assert status == 200 and sr.BodyModel.load(target).fingerprint() == model.fingerprint()
+
+
+def test_library_save_without_overwrite_refuses_an_existing_file(model, tmp_path):
+    path = tmp_path / "m.npz"
+    model.save(path, overwrite=False)
+    assert sr.BodyModel.load(path).fingerprint() == model.fingerprint()
+    path.write_bytes(b"other")
+    with pytest.raises(sr.errors.FileExists, match="exists"):
+        model.save(path, overwrite=False)
+    assert path.read_bytes() == b"other" and sorted(p.name for p in tmp_path.iterdir()) == ["m.npz"]
+
+
+# -- who may call: only the explorer's own page -------------------------------------------
+
+EVIL = "http://evil.example"
+REFUSED = [
+    # what any web page the user visits can send without a preflight: a "simple" cross-origin POST
+    ("save, cross-origin text/plain", "/api/save", {"Origin": EVIL, "Content-Type": "text/plain"}, True, "another site"),
+    ("learn, cross-origin text/plain", "/api/learn", {"Origin": EVIL, "Content-Type": "text/plain"}, True,
+     "another site"),
+    ("save, text/plain from no page", "/api/save", {"Content-Type": "text/plain"}, True, "application/json"),
+    ("learn, form-encoded", "/api/learn", {"Content-Type": "application/x-www-form-urlencoded"}, True,
+     "application/json"),
+    ("save, cross-site fetch", "/api/save", {"Sec-Fetch-Site": "cross-site"}, True, "another site"),
+    ("learn, same-site other port", "/api/learn", {"Origin": "http://127.0.0.1:1"}, True, "another site"),
+    ("state, forged Host (DNS rebinding)", "/api/state", {"Host": "evil.example"}, True, "host"),
+    ("save, forged Host", "/api/save", {"Host": "evil.example:80"}, True, "host"),
+    ("state, Host of another port", "/api/state", {"Host": "127.0.0.1:1"}, True, "host"),
+    ("save, no token", "/api/save", {}, False, "no token"),
+    ("learn, no token", "/api/learn", {}, False, "no token"),
+    ("state, no token", "/api/state", {}, False, "no token"),
+    ("save, wrong token", "/api/save", {"Authorization": "token 0123"}, False, "wrong token"),
+]
+
+
+@pytest.fixture
+def guarded(tmp_path):
+    """A server that is not learning, with a file of the user's in its directory."""
+    s = Server(Explorer(sr.learn(steps=500, seed=1, progress=False), save_dir=tmp_path))
+    (tmp_path / "mine.npz").write_bytes(b"the user's own file")
+    yield s
+    s.close()
+
+
+@pytest.mark.parametrize("what,path,headers,token,words", REFUSED, ids=[r[0] for r in REFUSED])
+def test_requests_not_from_the_page_are_refused_and_change_nothing(guarded, what, path, headers, token, words):
+    body = {"filename": "mine.npz", "overwrite": True} if path == "/api/save" else {"action": "start", "steps": 10 ** 6}
+    steps = guarded.explorer.model.steps
+    status, r = guarded.call(path, None if path == "/api/state" else body, headers=headers, token=token)
+    assert status == 403, r
+    assert words in r["error"].lower() and r["error"].startswith("refused") and "\n" not in r["error"]
+    time.sleep(0.2)
+    assert (guarded.explorer.save_dir / "mine.npz").read_bytes() == b"the user's own file"
+    assert not guarded.explorer._running.is_set() and guarded.explorer.model.steps == steps
+    assert guarded.call("/api/state")[0] == 200, "the server must answer the page after a refusal"
+
+
+ALLOWED = [
+    ("token in the query", "/api/state?token={token}", {}, False),
+    ("token in the header, the page's Origin", "/api/state", {"Origin": "{url}", "Sec-Fetch-Site": "same-origin"}, True),
+    ("localhost names the loopback server", "/api/state", {"Host": "localhost:{port}"}, True),
+    ("Content-Type with a charset", "/api/arm", {"Content-Type": "application/json; charset=utf-8"}, True),
+]
+
+
+@pytest.mark.parametrize("what,path,headers,token", ALLOWED, ids=[a[0] for a in ALLOWED])
+def test_the_page_and_token_holders_are_let_in(guarded, what, path, headers, token):
+    port = guarded.url.rsplit(":", 1)[1]
+    fill = {"token": guarded.token, "url": guarded.url, "port": port}
+    status, r = guarded.call(path.format(**fill), {"posture": START} if path == "/api/arm" else None,
+                             headers={k: v.format(**fill) for k, v in headers.items()}, token=token)
+    assert status == 200, r
+
+
+def test_the_page_itself_needs_no_token_but_a_true_host(guarded):
+    with urllib.request.urlopen(guarded.url + "/", timeout=30) as r:
+        assert r.status == 200 and b'id="workspace"' in r.read()
+    req = urllib.request.Request(guarded.url + "/static/explore.js", headers={"Host": "evil.example"})
+    with pytest.raises(urllib.error.HTTPError) as e:
+        urllib.request.urlopen(req, timeout=30)
+    assert e.value.code == 403
+
+
+def test_no_token_server_still_refuses_other_sites(tmp_path):
+    s = Server(Explorer(sr.learn(steps=500, seed=1, progress=False), save_dir=tmp_path), token=None)
+    try:
+        assert s.page_url == s.url + "/"
+        assert s.call("/api/state")[0] == 200
+        status, r = s.call("/api/learn", {"action": "start"}, headers={"Origin": EVIL, "Content-Type": "text/plain"})
+        assert status == 403 and not s.explorer._running.is_set()
+        assert s.call("/api/state", headers={"Host": "rebound.example"})[0] == 403
+    finally:
+        s.close()
+
+
+def test_hosts_a_server_accepts():
+    from surereach.explore import Guard, _host_port, is_loopback
+    assert _host_port("[::1]:8765") == ("::1", 8765) and _host_port("LocalHost:80") == ("localhost", 80)
+    assert _host_port("example") == ("example", None) and _host_port("a:b") == ("a", None)
+    assert is_loopback("127.0.0.2") and is_loopback("::1") and is_loopback("localhost")
+    assert not is_loopback("0.0.0.0") and not is_loopback("192.168.1.5") and not is_loopback("example.org")
+    assert Guard(None, "0.0.0.0", "t").names is None
+    assert Guard(None, "192.168.1.5", "t").names == {"192.168.1.5"}
+    assert "localhost" in Guard(None, "127.0.0.1", None).names
+
+
 def test_learning_runs_live_pauses_and_stays_bit_identical():
     """No model: the explorer learns from scratch in chunks; paused, it stops; the model it
     learns equals learning in one go (chunking does not change it)."""
@@ -230,7 +355,7 @@ def _canvas_xy(page, world):
 
 def test_page_reaches_for_a_clicked_target_and_an_obstacle_changes_the_path(server, model, browser, capsys):
     page = browser.new_page(viewport={"width": 1100, "height": 800})
-    page.goto(server.url + "/")
+    page.goto(server.page_url)
     page.wait_for_function("document.body.dataset.firstPaintMs !== undefined", timeout=30_000)
     first_paint = float(page.evaluate("document.body.dataset.firstPaintMs"))
     page.mouse.click(*_canvas_xy(page, TARGET))
@@ -305,10 +430,15 @@ def test_cli_serves_the_page_and_stops_cleanly_on_ctrl_c(model, tmp_path):
         line = proc.stdout.readline()
         assert "serving on http://127.0.0.1:" in line, line + proc.stderr.read()
         url = line.split("serving on ")[1].split()[0]
+        base, _, token = url.partition("/?token=")
+        assert len(token) == 48, url
         with urllib.request.urlopen(url, timeout=30) as r:
             assert r.status == 200 and b'id="workspace"' in r.read()
-        with urllib.request.urlopen(url + "api/state", timeout=30) as r:
+        with urllib.request.urlopen(f"{base}/api/state?token={token}", timeout=30) as r:
             assert json.loads(r.read())["steps"] == model.steps
+        with pytest.raises(urllib.error.HTTPError) as refused:
+            urllib.request.urlopen(f"{base}/api/state", timeout=30)
+        assert refused.value.code == 403
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=30)
     finally:
@@ -316,6 +446,43 @@ def test_cli_serves_the_page_and_stops_cleanly_on_ctrl_c(model, tmp_path):
             proc.kill()
     assert proc.returncode == 0, err
     assert "Traceback" not in err
+
+
+def test_cli_no_token_only_on_loopback_and_says_what_it_gives_up(model, tmp_path):
+    import signal
+    r = subprocess.run([sys.executable, "-m", "surereach", "explore", "--no-browser", "--no-token", "--host", "0.0.0.0",
+                        "--port", "0"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "loopback only" in r.stderr and len(r.stderr.splitlines()) == 1, r.stderr
+    path = model.save(tmp_path / "m.npz")
+    proc = subprocess.Popen([sys.executable, "-m", "surereach", "explore", str(path), "--no-browser", "--port", "0",
+                             "--no-token"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        url = proc.stdout.readline().split("serving on ")[1].split()[0]
+        assert "token" not in url
+        with urllib.request.urlopen(url + "api/state", timeout=30) as r:
+            assert json.loads(r.read())["steps"] == model.steps
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert "no token: any program or web page running on this machine" in err
+
+
+def test_cli_warns_when_serving_beyond_this_machine(model, tmp_path):
+    import signal
+    path = model.save(tmp_path / "m.npz")
+    proc = subprocess.Popen([sys.executable, "-m", "surereach", "explore", str(path), "--no-browser", "--port", "0",
+                             "--host", "0.0.0.0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        url = proc.stdout.readline().split("serving on ")[1].split()[0]
+        assert "?token=" in url
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert "warning: serving on 0.0.0.0, reachable from other machines" in err
 
 
 def test_cli_refuses_a_bad_model_file_before_serving(tmp_path):

@@ -27,7 +27,7 @@ import numpy as np
 
 from .arm import PlanarArm
 from .babbling import babbler
-from .errors import SurereachError
+from .errors import FileExists, SurereachError
 from .forward import ForwardModel
 from .mapping import ActivityTrace, HebbianMapping
 from .parallel import resolve_threads
@@ -375,11 +375,12 @@ class BodyModel:
             meta["previous_arms"] = [{"until": s, "arm": a.to_dict()} for s, a in self.previous_arms]
         return meta
 
-    def save(self, path, learning_to: int | None = None) -> Path:
+    def save(self, path, learning_to: int | None = None, overwrite: bool = True) -> Path:
         """Write the model to a versioned .npz (atomically: temporary file, fsync, rename),
         readable by the user as their umask allows. learning_to: for a checkpoint, the total
         steps the learning is to reach (`learning_to` of the loaded model; `surereach learn
-        --resume` continues to it)."""
+        --resume` continues to it). overwrite=False: raise FileExists rather than replace
+        an existing file (checked atomically, when the file is put in place)."""
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_name(path.name + ".npz")
@@ -405,7 +406,13 @@ class BodyModel:
                 np.savez(f, __meta__=np.array(json.dumps(meta)), **arrays)
                 f.flush()
                 os.fsync(f.fileno())
-            os.replace(tmp, path)
+            if overwrite:
+                os.replace(tmp, path)
+            else:
+                _publish_new(tmp, path)
+        except FileExistsError:
+            os.unlink(tmp)
+            raise FileExists(f"cannot write {path}: the file exists (overwrite=True replaces it)") from None
         except BaseException as exc:
             if os.path.exists(tmp):
                 os.unlink(tmp)
@@ -535,3 +542,19 @@ def learn(arm: PlanarArm | None = None, steps: int = 100_000, params: LearningPa
     threads as in :meth:`BodyModel.learn_more`."""
     steps = check_int("steps", steps)
     return BodyModel(arm, params, seed).learn_more(steps, progress=progress, threads=threads)
+
+
+def _publish_new(tmp: str, path: Path) -> None:
+    """Move `tmp` to `path` unless `path` exists (FileExistsError): a hard link fails if the
+    file exists however late it appeared; where there are no hard links, check, then rename."""
+    try:
+        os.link(tmp, path)
+    except FileExistsError:
+        raise
+    except OSError:
+        if path.exists():
+            raise FileExistsError(path) from None
+        os.replace(tmp, path)
+    else:
+        os.unlink(tmp)
+

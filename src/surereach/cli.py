@@ -419,7 +419,8 @@ def cmd_explore(args) -> int:
     from .explore import serve
     if args.model is not None:
         _load(args.model)             # a bad file is refused before the server starts
-    serve(args.model, host=args.host, port=args.port, open_browser=not args.no_browser, learn_to=args.steps)
+    serve(args.model, host=args.host, port=args.port, open_browser=not args.no_browser, learn_to=args.steps,
+          token=not args.no_token)
     return 0
 
 
@@ -581,11 +582,16 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Starts a local web server and opens its page: click a target, draw "
                        "obstacles, drag the arm's start posture, choose mode, controller and ReachParams, "
                        "watch the goal manifold, the propagated activity and the reach; learn live and save "
-                       "the model. Needs the web extra: pip install 'surereach[explore]'.")
+                       "the model. Only the page at the printed URL (it carries a token, as Jupyter's does) may "
+                       "use the server. Needs the web extra: pip install 'surereach[explore]'.")
     p.add_argument("model", nargs="?", help="model file to explore (default: learn one from scratch on the page)")
     p.add_argument("--port", type=int, default=8765, help="port to serve on (default 8765)")
-    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only; "
+                   "any other address prints a warning and always asks for the token)")
     p.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    p.add_argument("--no-token", action="store_true",
+                   help="loopback only: ask for no token, so any program or web page running on this machine can "
+                   "use the server (other sites' pages are still refused); by default the printed URL carries one")
     p.add_argument("--steps", type=int, default=100_000,
                    help="without a model: learning steps to run live (default 100,000)")
     p.set_defaults(func=cmd_explore)

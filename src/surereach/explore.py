@@ -7,6 +7,13 @@ the page sends what the user did (a target, obstacles, a start posture, the mode
 ReachParams) as JSON and draws what comes back (arm points, the goal manifold, the
 propagated activity, the inhibited nodes, the hand location network, learning progress).
 
+Only the explorer's own page is let in (`Guard`, as Jupyter does it): every API request
+carries the token the server printed at start (``?token=...`` or ``Authorization: token
+...``), its ``Host`` must name the address the server is bound to (no DNS rebinding), its
+``Origin`` and ``Sec-Fetch-Site``, where sent, must be the server's own, and a request body
+must be ``application/json`` (which another site's page cannot send without a preflight
+the server never approves). Saving never replaces a file unless asked to.
+
 Requests are validated with the library's own checks; a bad one gets a 4xx answer with
 the library's one-line message and the server goes on serving. Work per request is
 bounded (MAX_STEP_CAP, MAX_BATCH, MAX_BODY). Learning runs in a background thread in
@@ -16,8 +23,12 @@ is half-way through one.
 
 from __future__ import annotations
 
+import hmac
+import ipaddress
 import json
 import math
+import secrets
+import sys
 import threading
 import time
 from importlib import resources
@@ -28,12 +39,12 @@ import numpy as np
 from .body import BodyModel
 from .control import reach, run_batch
 from .controllers import names as controller_names
-from .errors import SurereachError
+from .errors import FileExists, SurereachError
 from .params import MODES, ReachParams, check_mode
 from .planning import propagate
 from .validation import check_int, check_target
 
-__all__ = ["Explorer", "create_app", "serve", "MAX_STEP_CAP", "MAX_BATCH", "MAX_BODY", "MAX_DRAWN", "LEARN_CHUNK"]
+__all__ = ["Explorer", "Guard", "create_app", "serve", "new_token", "is_loopback", "MAX_STEP_CAP", "MAX_BATCH", "MAX_BODY", "MAX_DRAWN", "LEARN_CHUNK"]
 
 MAX_STEP_CAP = 5000
 """Most steps one reaching trial may take on the server."""
@@ -297,18 +308,121 @@ class Explorer:
                 "steps": r["steps"].tolist(), "reason": r["reason"].tolist()}
 
     def save(self, body: dict) -> dict:
+        """Write the model into save_dir; an existing file is replaced only with "overwrite": true."""
         name = _field(body, "filename", "surereach-explore.npz")
         if not isinstance(name, str) or not name.endswith(".npz") or Path(name).name != name or name.startswith("."):
             raise BadRequest(f"filename must be a plain file name ending in .npz, got {json.dumps(name)[:60]}")
+        overwrite = _field(body, "overwrite", False)
+        if not isinstance(overwrite, bool):
+            raise BadRequest(f"overwrite must be true or false, got {json.dumps(overwrite)[:60]}")
         with self.lock.read():
-            path = self.model.save(self.save_dir / name)
+            try:
+                path = self.model.save(self.save_dir / name, overwrite=overwrite)
+            except FileExists:
+                raise BadRequest(f"{name} exists already; send \"overwrite\": true to replace it", 409) from None
         return {"path": str(path), "steps": self.model.steps}
+
+
+# -- who may call ----------------------------------------------------------------------
+
+def new_token() -> str:
+    """A fresh random token (48 hex digits), as the server prints it in its URL."""
+    return secrets.token_hex(24)
+
+
+def is_loopback(host: str) -> bool:
+    """Whether `host` (an address or "localhost") is reachable from this machine only."""
+    if host.lower() == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
+def _is_wildcard(host: str) -> bool:
+    return host.strip("[]") in ("", "0.0.0.0", "::")
+
+
+def _host_port(value: str) -> tuple[str, int | None]:
+    """A Host header's name and port ("[::1]:8765" -> ("::1", 8765)); port None if absent or bad."""
+    value = value.strip().lower()
+    if value.startswith("["):
+        name, _, rest = value[1:].partition("]")
+        port = rest[1:] if rest.startswith(":") else ""
+    else:
+        name, _, port = value.rpartition(":") if ":" in value else (value, "", "")
+    return name, int(port) if port.isdigit() else None
+
+
+class Guard:
+    """ASGI middleware that lets in only the explorer's own page (and clients holding the token).
+
+    Every request: its ``Host`` must name the address the server is bound to (loopback:
+    also "localhost", "127.0.0.1" and "::1"; a wildcard bind accepts any name and relies on
+    the token) and the port it listens on. Every ``/api/`` request besides: ``Origin``
+    and ``Sec-Fetch-Site``, where sent, are the server's own; the token (None: not asked
+    for) comes as ``?token=`` or ``Authorization: token ...``; a request with a body says
+    ``Content-Type: application/json``. A refusal is a 403 with a one-line JSON error.
+    """
+
+    def __init__(self, app, bound_host: str, token: str | None) -> None:
+        self.app, self.token = app, token
+        host = bound_host.strip("[]").lower()
+        if _is_wildcard(host):
+            self.names = None
+        elif is_loopback(host):
+            self.names = {host, "localhost", "127.0.0.1", "::1"}
+        else:
+            self.names = {host}
+
+    def refusal(self, scope) -> str | None:
+        """Why this request is refused, in one line; None to let it in."""
+        from starlette.datastructures import Headers, QueryParams
+        headers = Headers(scope=scope)
+        host = headers.get("host", "")
+        name, port = _host_port(host)
+        server = scope.get("server")
+        if (self.names is not None and name not in self.names) or (server is not None and port != server[1]):
+            return f"refused: Host {host!r} is not the address this server listens on"
+        if not scope["path"].startswith("/api/"):
+            return None                  # the page and its static files: the same for anyone
+        origin = headers.get("origin")
+        if origin is not None and origin.lower() != f"http://{host.lower()}":
+            return f"refused: a request from another site's page (Origin {origin[:80]!r})"
+        site = headers.get("sec-fetch-site")
+        if site is not None and site not in ("same-origin", "none"):
+            return f"refused: a request from another site's page (Sec-Fetch-Site {site[:40]!r})"
+        if self.token is not None:
+            given = QueryParams(scope.get("query_string", b"").decode("latin-1")).get("token")
+            scheme, _, value = headers.get("authorization", "").partition(" ")
+            if given is None and scheme.lower() == "token":
+                given = value.strip()
+            if given is None:
+                return "refused: no token; open the URL the server printed (it ends in ?token=...)"
+            if not hmac.compare_digest(given.encode("utf-8", "replace"), self.token.encode()):
+                return "refused: wrong token; open the URL the server printed (it ends in ?token=...)"
+        if scope["method"] not in ("GET", "HEAD"):
+            media = headers.get("content-type", "").split(";")[0].strip().lower()
+            if media != "application/json":
+                return f"refused: a request body must be application/json, got {media[:60] or 'none'!r}"
+        return None
+
+    async def __call__(self, scope, receive, send) -> None:
+        if scope["type"] == "http":
+            why = self.refusal(scope)
+            if why is not None:
+                from starlette.responses import JSONResponse
+                await JSONResponse({"error": why}, status_code=403)(scope, receive, send)
+                return
+        await self.app(scope, receive, send)
 
 
 # -- the web application ---------------------------------------------------------------
 
-def create_app(explorer: Explorer):
-    """The Starlette application serving `explorer`."""
+def create_app(explorer: Explorer, token: str | None, host: str = "127.0.0.1"):
+    """The Starlette application serving `explorer`, behind a `Guard` asking for `token`
+    (None: none asked for) and a Host header naming `host`, the address it is bound to."""
     from starlette.applications import Starlette
     from starlette.concurrency import run_in_threadpool
     from starlette.requests import Request
@@ -385,7 +499,7 @@ def create_app(explorer: Explorer):
               Route("/api/learn", learn, methods=["POST"]),
               Route("/api/save", post(explorer.save), methods=["POST"]),
               Mount("/static", StaticFiles(directory=str(static)), name="static")]
-    return Starlette(routes=routes, exception_handlers={404: not_found, 405: not_found})
+    return Guard(Starlette(routes=routes, exception_handlers={404: not_found, 405: not_found}), host, token)
 
 
 def _reject_constant(name: str):
@@ -393,16 +507,29 @@ def _reject_constant(name: str):
 
 
 def serve(model_path=None, host: str = "127.0.0.1", port: int = 8765, open_browser: bool = True,
-          learn_to: int = 100_000, ready=None) -> None:
+          learn_to: int = 100_000, ready=None, token: bool = True) -> None:
     """Run the explorer until Ctrl-C (port 0: any free port). `ready(url)` is called once
-    the server listens."""
+    the server listens, with the URL that carries the token. token=False (loopback only)
+    lets in any program on this machine without one."""
     try:
         import uvicorn
     except ImportError:
         raise SurereachError("surereach explore needs the web server extra: pip install 'surereach[explore]'") from None
+    loopback = is_loopback(host)
+    if not token and not loopback:
+        raise SurereachError(f"--no-token is for loopback only (127.0.0.1, localhost, ::1); serving on {host} "
+                             "always asks for the token")
+    port = check_int("port", port, 0)
     model = BodyModel.load(model_path) if model_path is not None else None
+    secret = new_token() if token else None
+    if not loopback:
+        print(f"surereach explore: warning: serving on {host}, reachable from other machines: anyone who has the "
+              "URL can reach, learn and save model files here, over plain HTTP", file=sys.stderr, flush=True)
+    elif secret is None:
+        print("surereach explore: no token: any program or web page running on this machine can use this server "
+              "(other sites' pages are still refused)", file=sys.stderr, flush=True)
     explorer = Explorer(model, learn_to)
-    config = uvicorn.Config(create_app(explorer), host=host, port=check_int("port", port, 0), log_level="warning")
+    config = uvicorn.Config(create_app(explorer, secret, host), host=host, port=port, log_level="warning")
     server = uvicorn.Server(config)
 
     def announce():
@@ -411,7 +538,8 @@ def serve(model_path=None, host: str = "127.0.0.1", port: int = 8765, open_brows
                 return
             time.sleep(0.05)
         bound = server.servers[0].sockets[0].getsockname()[1]        # port 0: the one the system chose
-        url = f"http://{host}:{bound}/"
+        shown = "127.0.0.1" if _is_wildcard(host) else (f"[{host}]" if ":" in host else host)
+        url = f"http://{shown}:{bound}/" + (f"?token={secret}" if secret else "")
         print(f"surereach explore: serving on {url} (Ctrl-C stops)", flush=True)
         if ready is not None:
             ready(url)

@@ -13,14 +13,20 @@ const view = {
   plan: null, reach: null, frame: -1, drawing: null, dragJoint: -1, netVersion: -1, painted: false,
 };
 
+// the token the server printed in this page's URL; every API call carries it
+const TOKEN = new URLSearchParams(window.location.search).get("token");
+
 async function api(path, body) {
-  const opts = body === undefined ? {} : {method: "POST", headers: {"Content-Type": "application/json"},
-                                          body: JSON.stringify(body)};
+  const headers = TOKEN ? {"Authorization": "token " + TOKEN} : {};
+  const opts = body === undefined ? {headers} : {method: "POST", body: JSON.stringify(body),
+                                                 headers: {...headers, "Content-Type": "application/json"}};
   const r = await fetch(path, opts);
   const data = await r.json();
   if (!r.ok) {
     $("error").textContent = data.error || ("error " + r.status);
-    throw new Error(data.error);
+    const e = new Error(data.error);
+    e.status = r.status;
+    throw e;
   }
   $("error").textContent = "";
   return data;
@@ -179,7 +185,10 @@ async function poll() {
       view.nets = await api("/api/networks");
       if (view.target && !view.reach) await updatePlan(); else draw();
     }
-  } catch (e) { $("status").textContent = "server not answering"; }
+  } catch (e) {
+    if (e.status === 403) { $("status").textContent = "the server refused this page (below)"; return; }
+    $("status").textContent = "server not answering";
+  }
   setTimeout(poll, view.state && view.state.learning ? 400 : 1000);
 }
 
@@ -263,7 +272,14 @@ $("learn").addEventListener("click", async () => {
   await api("/api/learn", s.learning ? {action: "pause"} : {action: "start", steps: to});
 });
 $("save").addEventListener("click", async () => {
-  const r = await api("/api/save", {filename: $("filename").value});
+  const filename = $("filename").value;
+  let r;
+  try {
+    r = await api("/api/save", {filename});
+  } catch (e) {
+    if (e.status !== 409 || !window.confirm(`${filename} exists already. Replace it?`)) return;
+    r = await api("/api/save", {filename, overwrite: true});
+  }
   $("saved").textContent = `saved ${r.path} (${r.steps.toLocaleString()} steps)`;
 });
 
