@@ -26,21 +26,6 @@ settings.register_profile("thorough", deadline=None, max_examples=2000,
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 
-def _pinning_cpu() -> bool:
-    """Whether NumPy dispatches its SIMD loops (sin, cos, sums) as on the machine that pinned
-    the bit-for-bit numbers: AVX2, no AVX-512 (its SIMD sin/cos round differently)."""
-    try:
-        from numpy._core._multiarray_umath import __cpu_features__ as features
-    except ImportError:  # pragma: no cover - other NumPy layouts
-        return False
-    return bool(features.get("AVX2")) and not any(v for k, v in features.items() if k.startswith("AVX512"))
-
-
-pinned = pytest.mark.skipif(not _pinning_cpu(), reason="bit-for-bit pins hold for NumPy's AVX2 dispatch, "
-                            "the instruction set they were recorded with")
-"""Mark for tests comparing learned state or metrics with numbers recorded on another run."""
-
-
 @pytest.fixture
 def rng():
     """A fresh, seeded generator per test."""

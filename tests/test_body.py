@@ -15,7 +15,6 @@ import pytest
 
 import reference as ref
 from reference import assert_models_equal, model_arrays_equal
-from conftest import pinned
 from surereach import BodyModel, LearningParams, PlanarArm, SurereachError, learn
 from surereach.body import FORMAT_VERSION
 
@@ -414,7 +413,6 @@ def test_a_model_file_of_the_old_defaults_loads():
     assert m.arm != PlanarArm() and m.params != LearningParams()
 
 
-@pinned
 def test_a_model_file_of_the_old_defaults_gives_its_old_numbers():
     """surereach 0.1 had another default arm and babbling; its files carry theirs. The numbers
     below were computed by surereach 0.1 (5,000 steps, seed 7; evaluate STD, trial set 3)."""

@@ -66,6 +66,17 @@ def forward_one(q, lengths, out):
 
 
 @nb.njit(cache=True)
+def forward_many(q, lengths, out):
+    """Joint positions of postures q (n, n_joints) into out (n, n_joints, 2).
+
+    Every result goes through this (and forward_one), never through NumPy's vectorised
+    sin and cos: those are dispatched by CPU (AVX-512 rounds differently from AVX2), the
+    C library's scalar ones called here are not."""
+    for i in range(q.shape[0]):
+        forward_one(q[i], lengths, out[i])
+
+
+@nb.njit(cache=True)
 def segment_hits_rect(x0, y0, x1, y1, rx0, ry0, rx1, ry1):
     """Whether segment (x0, y0)-(x1, y1) meets the closed rectangle (Liang-Barsky clip)."""
     t0 = 0.0
@@ -318,9 +329,10 @@ class PlanarArm:
         q = _as_float_array("postures", postures)
         if q.ndim == 0 or q.shape[-1] != self.n_joints:
             raise SurereachError(f"postures must have {self.n_joints} joint angles (last axis), got shape {q.shape}")
-        a = np.cumsum(q, axis=-1)
-        seg = np.stack([np.cos(a), np.sin(a)], axis=-1) * self.lengths[:, None]
-        return np.cumsum(seg, axis=-2)
+        flat = np.ascontiguousarray(q.reshape(-1, self.n_joints))
+        out = np.empty((flat.shape[0], self.n_joints, 2))
+        forward_many(flat, self.lengths, out)
+        return out.reshape(q.shape + (2,))
 
     def hand(self, postures) -> np.ndarray:
         """Hand positions, shape (..., 2)."""

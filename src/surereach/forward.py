@@ -26,6 +26,7 @@ them. Predictions for a posture use its nearest posture node's model.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numba as nb
@@ -98,6 +99,38 @@ def forward_update(winners, postures, points, commands, count, mean_q, c_qq, mea
             mean_x[w, r] += dx * inv
             for j in range(nj):
                 c_xq[w, r, j] += dq[j] * (points[t, r] - mean_x[w, r])
+
+
+@nb.njit(cache=True, nogil=True)
+def ridge_slopes(c_qq, c_xq, ridge):
+    """Each node's least-squares slopes J = C_xq (C_qq + ridge I)^-1, shape (n, m, nj).
+
+    Solved here by Cholesky factorisation, in a fixed order of operations, rather than by
+    LAPACK: OpenBLAS picks its kernels by CPU, so its solutions differ in the last bits
+    from one machine to the next."""
+    n, m, nj = c_xq.shape
+    jac = np.empty((n, m, nj))
+    L = np.empty((nj, nj))
+    y = np.empty(nj)
+    for c in range(n):
+        for i in range(nj):                     # A = L L^T, A = C_qq + ridge I (symmetric positive definite)
+            for j in range(i + 1):
+                v = c_qq[c, i, j] + (ridge[c] if i == j else 0.0)
+                for k in range(j):
+                    v -= L[i, k] * L[j, k]
+                L[i, j] = math.sqrt(v) if i == j else v / L[j, j]
+        for r in range(m):                      # A x = C_xq[r] (A symmetric: row r of J is x)
+            for i in range(nj):
+                v = c_xq[c, r, i]
+                for k in range(i):
+                    v -= L[i, k] * y[k]
+                y[i] = v / L[i, i]
+            for i in range(nj - 1, -1, -1):
+                v = y[i]
+                for k in range(i + 1, nj):
+                    v -= L[k, i] * jac[c, r, k]
+                jac[c, r, i] = v / L[i, i]
+    return jac
 
 
 class LocalModels(NamedTuple):
@@ -180,9 +213,7 @@ class ForwardModel:
                                      f"for {nj} joints")
             jac = hinge_jacobians(self.mean_x[:n])
         else:
-            A = self.c_qq[:n] + (RIDGE * count + 1e-12)[:, None, None] * np.eye(nj)
-            # J = C_xq A^-1, i.e. A^T J^T = C_xq^T with A symmetric
-            jac = np.linalg.solve(A, np.swapaxes(self.c_xq[:n], 1, 2)).swapaxes(1, 2) if n else self.c_xq[:0]
+            jac = ridge_slopes(self.c_qq[:n], self.c_xq[:n], RIDGE * count + 1e-12)
         return LocalModels(self.mean_q[:n].copy(), self.mean_x[:n].copy(), np.ascontiguousarray(jac), count > 0,
                            self.q_lo.copy(), self.q_hi.copy(), self.step.copy())
 
