@@ -2,8 +2,8 @@
 tolerances, posture goals and the Fig. 3 obstacles, on held-out learning seeds, and the
 time of a 702-trial evaluation (compilation excluded, best of 5).
 
-    python benchmarks/straight_report.py --seeds 100 101 102 --sets 3 --md benchmarks/straight_report.md \
-        [--rl rl_seed100.json rl_seed101.json ...]
+    python benchmarks/straight_report.py --seeds 200 201 202 203 --sets 3 --md benchmarks/straight_report.md \
+        [--rl rl_seed200.json rl_seed201.json ...]
 
 Beside the learned controllers: a resolved-rate controller given the arm's true kinematics
 (`true_kinematics_reach`, the physical-limit anchor: what a straight line alone can do within
@@ -13,7 +13,7 @@ agents.
 
 Reached: successes per set of 702, mean ± sd over learning seeds (each the mean of its sets);
 QoP: the mean over reached trials, mean ± sd over seeds. Learning seeds 0, 1 and 100-101 were
-used while the controller's constants were chosen; the report's seeds should be others.
+used while the controller's constants were chosen; the report's seeds (default 200-203) are others.
 """
 
 from __future__ import annotations
@@ -28,6 +28,12 @@ import numpy as np
 import surereach as sr
 from surereach.evaluation import FIG3_OBSTACLES
 from bench_core import print_report  # noqa: E402  (benchmarks/ is the script's directory)
+
+TUNING_SEEDS = (0, 1, 100, 101)
+"""Learning seeds used while the straight controller's constants were chosen."""
+REPORT_SEEDS = (200, 201, 202, 203)
+"""The report's learning seeds by default: held out from the tuning."""
+
 
 def true_kinematics_reach(arm, starts, targets, tol, rng, hand_step=0.05, damping=0.05,
                           step_cap=2000, patience=100):
@@ -108,7 +114,8 @@ SETTINGS = {
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, nargs="+", default=[100, 101, 102])
+    ap.add_argument("--seeds", type=int, nargs="+", default=list(REPORT_SEEDS),
+                    help="learning seeds (default 200-203: none of the seeds the controller was tuned on)")
     ap.add_argument("--sets", type=int, default=3)
     ap.add_argument("--steps", type=int, default=100_000)
     ap.add_argument("--rl", nargs="*", default=[], help="rl_baseline.py JSON files, one per learning seed")

@@ -241,6 +241,13 @@ def test_curiosity_prefers_regions_whose_error_falls():
     # region 1 learns (error 0.5 -> 0.3); regions 0, 2 do not; region 3 was never visited
     assert np.isclose(w.sum(), 1.0)
     assert w[1] > 0.4 and w[3] > 0.4 and np.isclose(w[0], 0.05) and np.isclose(w[2], 0.05)
+    # a region known but without errors yet (fast NaN) promises as much as the best one too
+    b.region = {"sum": np.zeros(4), "count": np.zeros(4), "fast": np.array([0.1, 0.3, 0.2, np.nan]),
+                "slow": np.array([0.1, 0.5, 0.2, np.nan])}
+    b._set_snapshot(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2)), np.zeros((0, 2, 3)), np.zeros(0, bool),
+                    np.zeros(3), np.vstack([targets, [[0.7, 0.7]]]))
+    w = np.diff(np.concatenate([[0.0], b._cum]))
+    assert np.isclose(w[3], w[1]) and np.isclose(w[4], w[1]) and w[1] > 0.25 and np.isclose(w[0], 0.04)
     # falling errors recorded step by step move a region's fast mean below its slow one
     b.region = {k: np.zeros(0) for k in ("sum", "count", "fast", "slow")}
     b._errors = np.array([0.4, 0.4, np.nan, 0.2])

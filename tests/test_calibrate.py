@@ -235,3 +235,23 @@ def test_cli_calibrate(tmp_path, capsys):
     assert (out / "calibration.md").is_file()
     assert main(["experiment", "table1", "--trials", "3", "--db", str(db)]) == 2
     assert "--trials belong" in capsys.readouterr().err
+
+
+def test_the_documented_command_finds_the_committed_calibration_done(tmp_path, monkeypatch):
+    """`surereach experiment calibrate --trials 240 --db results/calibration.db` on the committed
+    database has nothing left to run: the search's identity does not follow the babbling
+    defaults the calibration itself moved (a mutant hashing today's defaults redoes it all)."""
+    import shutil
+    from pathlib import Path
+    import surereach.experiments.runner as runner
+    from surereach.cli import build_parser, _calibration_from_args
+    committed = Path(__file__).resolve().parent.parent / "results" / "calibration.db"
+    db = tmp_path / "calibration.db"
+    shutil.copy(committed, db)
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the committed calibration would be computed again")
+    monkeypatch.setattr(runner, "run_task", refuse)
+    args = build_parser().parse_args(["experiment", "calibrate", "--trials", "240", "--db", str(db)])
+    ran = run_calibration(_calibration_from_args(args), db, serial=True, progress=False, evaluate=refuse)
+    assert ran == {"search": 0, "validate": 0, "sensitivity": 0}

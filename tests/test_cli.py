@@ -359,3 +359,33 @@ def test_debug_shows_the_exception(tmp_path, capsys):
         main(["--debug", "info", str(tmp_path / "missing.npz")])
     with pytest.raises(sr.SurereachError, match="theta_p"):
         main(["--debug", "learn", "--steps", "10", "--quiet", "--out", str(tmp_path / "m.npz"), "--theta-p", "-1"])
+
+
+ANNOUNCE = """
+import sys
+import numba
+from surereach._cache import announce_compiling
+announce_compiling(sys.stdout)
+announce_compiling(sys.stdout)          # idempotent: one listener
+print("before")
+numba.njit(lambda x: x + 1)(1)
+numba.njit(lambda x: x * 2)(1)
+"""
+
+
+def test_the_first_compile_is_announced_once_and_a_cached_run_says_nothing():
+    r = subprocess.run([sys.executable, "-c", ANNOUNCE], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[0] == "before" and len(lines) == 2 and lines[1].startswith("compiling kernels (first run only")
+    quiet = subprocess.run([sys.executable, "-c", ANNOUNCE.split("print(")[0]], capture_output=True, text=True,
+                           timeout=300)
+    assert quiet.returncode == 0 and quiet.stdout == ""
+
+
+def test_every_command_announces_compiling(monkeypatch, capsys, model_file):
+    import surereach._cache as cache
+    calls = []
+    monkeypatch.setattr(cache, "announce_compiling", lambda *a: calls.append(a))
+    assert run(capsys, "info", model_file)[0] == 0
+    assert calls == [()]

@@ -58,3 +58,17 @@ def test_result_tables_in_the_documents_come_from_the_databases(rebuilt, doc):
     assert rows, f"{doc} shows no result table"
     for line in rows:
         assert line in lines, f"{doc}: a row in no report of results/*.db or benchmarks/*.md:\n{line}"
+
+
+def test_the_straight_report_holds_out_the_seeds_its_controller_was_tuned_on():
+    import importlib
+    import re
+    import sys
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        script = importlib.import_module("straight_report")
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+    assert not set(script.REPORT_SEEDS) & set(script.TUNING_SEEDS)
+    committed = re.search(r"learning seeds \[([\d, ]+)\]", (ROOT / "benchmarks" / "straight_report.md").read_text())
+    assert committed and not {int(s) for s in committed.group(1).split(",")} & set(script.TUNING_SEEDS)

@@ -393,3 +393,63 @@ def test_exploration_and_body_change_run_and_report(tmp_path, capsys):
                                arm=sr.PlanarArm([1.0, 0.5, 0.3])), db, serial=True, progress=False)
     with pytest.raises(sr.SurereachError, match="separate databases"):
         report(db, tmp_path / "mixed")
+
+
+def _aged(db) -> None:
+    """Make db look written by an older version: its configurations under other hashes,
+    the way a parameter added since moves today's hash."""
+    con = sqlite3.connect(db)
+    with con:
+        con.execute("UPDATE experiments SET config_hash = 'old-' || config_hash")
+        con.execute("UPDATE runs SET config_hash = 'old-' || config_hash")
+    con.close()
+
+
+def test_report_only_reads_its_database_and_upgrade_rekeys_it(tmp_path, capsys):
+    import hashlib
+    import shutil
+    from surereach.cli import main
+    db = tmp_path / "r.db"
+    run_experiment(Table1(**TINY), db, serial=True, progress=False)
+    md_new, _ = report(db, tmp_path / "new")
+    _aged(db)
+    before = hashlib.sha256(db.read_bytes()).hexdigest()
+    md_old, _ = report(db, tmp_path / "old")
+    assert hashlib.sha256(db.read_bytes()).hexdigest() == before, "report wrote to the database it read"
+    assert md_old == md_new
+    assert {r["config_hash"][:4] for r in ResultStore(db, readonly=True).results()} == {"old-"}
+    store = ResultStore(db, readonly=True)
+    with pytest.raises(sqlite3.OperationalError, match="readonly"):
+        store._db.execute("DELETE FROM runs")
+    store.close()
+    copy = tmp_path / "copy.db"
+    shutil.copy(db, copy)
+    assert main(["db", "upgrade", str(copy)]) == 0
+    assert "1 configuration(s) re-keyed" in capsys.readouterr().out
+    assert not any(r["config_hash"].startswith("old-") for r in ResultStore(copy, readonly=True).results())
+    assert main(["db", "upgrade", str(copy)]) == 0 and "nothing changed" in capsys.readouterr().out
+    assert main(["db", "upgrade", str(tmp_path / "none.db")]) == 2
+    assert "does not exist" in capsys.readouterr().err and not (tmp_path / "none.db").exists()
+
+
+def test_the_rows_already_under_todays_hash_win_as_the_upgrade_keeps_them(tmp_path):
+    from surereach.experiments.config import config_hash
+    from surereach.experiments.report import _rekeyed
+    db = tmp_path / "r.db"
+    run_experiment(Table1(**TINY), db, serial=True, progress=False)
+    con = sqlite3.connect(db)
+    with con:      # the same configuration stored once more, under an old hash, with other numbers
+        con.execute("INSERT INTO experiments SELECT experiment, 'old', description, config, created - 1 FROM "
+                    "experiments")
+        con.execute("INSERT INTO runs SELECT experiment, 'old', seed, '{\"marker\": 1}', finished FROM runs")
+    con.close()
+    rows = ResultStore(db, readonly=True).results()
+    assert len(rows) == 2 * TINY["runs"]
+    kept = _rekeyed(rows)
+    store = ResultStore(db)
+    store.rekey(config_hash)
+    upgraded = store.results()
+    store.close()
+    assert [(r["config_hash"], r["seed"], r["result"]) for r in kept] == \
+        [(r["config_hash"], r["seed"], r["result"]) for r in upgraded]
+    assert not any("marker" in r["result"] for r in kept)

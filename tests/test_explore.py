@@ -137,6 +137,7 @@ BAD = [
     ("/api/reach", {"start": START, "target": TARGET, "params": {"tau": -1}}, 400, "tau"),
     ("/api/reach", {"start": START, "target": TARGET, "params": [1]}, 400, "params must be"),
     ("/api/reach", {"start": START, "target": TARGET, "obstacles": [[0, 0, 1]]}, 400, "obstacles"),
+    ("/api/reach", {"start": START, "target": TARGET, "obstacles": [[2.0, 2.0, 2.1, 2.1]] * 51}, 400, "at most 50"),
     ("/api/reach", {"start": START, "target": TARGET, "seed": -3}, 400, "seed"),
     ("/api/reach", b"x" * (2 << 20), 413, "larger"),
     ("/api/reach_batch", {"starts": [START] * 2001, "targets": [TARGET] * 2001}, 400, "at most 2000"),

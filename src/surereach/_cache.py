@@ -1,4 +1,4 @@
-"""Guard against stale Numba caches.
+"""Numba's disk cache: a guard against stale kernels, and a word when kernels compile.
 
 Numba keys a cached kernel on its own source file only: a kernel in simulator.py that
 calls one from planning.py or a controller keeps the old machine code after that file
@@ -60,3 +60,32 @@ def clear_stale_numba_cache() -> None:
     digest = _digest(sorted(f for d in pkg for f in d.glob("*.py")))
     _refresh(_cache_dirs(pkg), digest)
 
+
+_ANNOUNCING: list = []
+
+
+def announce_compiling(stream=None) -> None:
+    """From now on, say once, on `stream` (default stderr), that Numba is compiling: the
+    first run of an installation compiles for a minute or more, silently otherwise; later
+    runs load the kernels from the disk cache and say nothing. Idempotent."""
+    import sys
+    from numba.core import event
+
+    if _ANNOUNCING:
+        return
+
+    class Announcer(event.Listener):
+        said = False
+
+        def on_start(self, ev):
+            if not self.said:
+                self.said = True
+                from tqdm import tqdm
+                tqdm.write("compiling kernels (first run only; later runs load them from the cache) ...",
+                           file=stream if stream is not None else sys.stderr)
+
+        def on_end(self, ev):
+            pass
+
+    _ANNOUNCING.append(Announcer())
+    event.register("numba:compile", _ANNOUNCING[0])

@@ -383,6 +383,21 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_db(args) -> int:
+    from .experiments.config import config_hash
+    from .experiments.store import ResultStore
+    if not Path(args.path).is_file():
+        raise SurereachError(f"results database {args.path} does not exist")
+    store = ResultStore(args.path)
+    try:
+        moved = store.rekey(config_hash)
+    finally:
+        store.close()
+    print(f"{args.path}: {moved} configuration(s) re-keyed to this version's hashes"
+          if moved else f"{args.path}: already keyed as this version keys it; nothing changed")
+    return 0
+
+
 def cmd_figure(args) -> int:
     from . import plots
     from .params import ReachParams
@@ -553,6 +568,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--db", default="surereach-results.db")
     p.add_argument("--out", default="surereach-results")
     p.set_defaults(func=cmd_report)
+    p = sub.add_parser("db", help="maintain a results database: upgrade re-keys it for this version",
+                       description="upgrade: store each configuration under this version's hash of it (a "
+                       "parameter added since completes older configurations with its default), so that "
+                       "experiments resume from the rows already there. `surereach report` needs no upgrade: it "
+                       "re-keys in memory and never writes to the database.")
+    p.add_argument("action", choices=("upgrade",))
+    p.add_argument("path", help="the results database")
+    p.set_defaults(func=cmd_db)
     from .params import MODES as _FIGURE_MODES
     p = sub.add_parser("figure", help="draw a figure: goal manifold, propagated activity or learning curves",
                        description="manifold: the hand location network with the posture nodes a target "
@@ -604,6 +627,8 @@ def main(argv: list[str] | None = None) -> int:
     args, extra = parser.parse_known_args(argv)
     if extra:       # said by the command's own parser, so that the hint names its --help
         parser.commands[args.command].error("unrecognized arguments: " + " ".join(extra))
+    from ._cache import announce_compiling
+    announce_compiling()
     try:
         return args.func(args)
     except SurereachError as exc:

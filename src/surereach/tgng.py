@@ -50,21 +50,21 @@ def tgng_fit(X, M, nodes, src, dst, code, count, out_head, out_next,
 
     Writes each step's winner into winners and returns how many inputs were consumed:
     fewer than T when node, edge or tree capacity ran out (the caller grows and resumes).
-    `tree` is the network's box tree, or a placeholder of capacity 0 where the grid is used.
+    `tree` is the network's box tree, or None where the grid is used: Numba then compiles
+    the grid's variant alone (every `tree is None` test below is decided at compile time).
     """
     theta2 = theta * theta
     dim = X.shape[1]
-    use_tree = tree.box.shape[0] > 0
     for t in range(X.shape[0]):
         n = state[N_NODES]
         if n >= nodes.shape[0] or state[N_EDGES] >= src.shape[0]:
             return t
-        if use_tree and tree.size[0] + 2 > tree.box.shape[0]:
+        if tree is not None and tree.size[0] + 2 > tree.box.shape[0]:
             return t
         x = X[t]
         w = -1
         if n > 0:
-            if use_tree:
+            if tree is not None:
                 w, d2 = tree_nearest(x, nodes[:n], tree, state[PREV], theta2)
             else:
                 w, d2 = grid_nearest(x, nodes[:n], cell_head, node_next, lo, cell, shape, strides, theta2)
@@ -75,7 +75,7 @@ def tgng_fit(X, M, nodes, src, dst, code, count, out_head, out_next,
             for i in range(dim):
                 nodes[w, i] = x[i]
             out_head[w] = -1
-            if use_tree:
+            if tree is not None:
                 tree_insert(w, nodes, tree)
             else:
                 grid_push(w, cell_of(x, lo, cell, shape, strides), cell_head, node_next, node_cell)
@@ -83,7 +83,7 @@ def tgng_fit(X, M, nodes, src, dst, code, count, out_head, out_next,
         else:
             for i in range(dim):
                 nodes[w, i] += eps * (x[i] - nodes[w, i])
-            if use_tree:
+            if tree is not None:
                 tree_move(w, nodes, tree)
             else:
                 flat = cell_of(nodes[w], lo, cell, shape, strides)
@@ -223,7 +223,8 @@ class TGNG:
             done += tgng_fit(X[done:], M[done:], self._nodes, self._src, self._dst, self._code,
                              self._count, self._out_head, self._out_next, self._cell_head,
                              self._node_next, self._node_cell, self._state, self._lo, self._cell,
-                             self._shape, self._strides, self._tree, self.theta, self.eps, winners[done:])
+                             self._shape, self._strides, self._tree if self._use_tree else None, self.theta,
+                             self.eps, winners[done:])
             if done < X.shape[0]:
                 self._grow()
         return winners

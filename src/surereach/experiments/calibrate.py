@@ -244,9 +244,15 @@ class Calibration:
             raise SurereachError("sensitivity needs at least 2 values per unknown (or 0 for none)")
 
     def protocol(self) -> dict:
-        """What one setting's evaluation depends on, apart from the setting."""
+        """What one setting's evaluation depends on, apart from the setting. The babbling
+        fields every setting sets itself (`setting_learning`) are recorded at the first
+        initial setting's values, as the search was first stored: LearningParams' defaults
+        of them, which the calibration itself moved, are no part of it."""
+        first = INITIAL[0]
+        learning = self.learning.replace(babble_amplitude=first["babble_amplitude"],
+                                         babble_redraw=first["babble_redraw"])
         return {"steps": self.steps, "seeds": list(range(self.fit_seed, self.fit_seed + self.fit_runs)),
-                "sets": self.fit_sets, "set_seed": self.fit_seed, "learning": self.learning.to_dict(),
+                "sets": self.fit_sets, "set_seed": self.fit_seed, "learning": learning.to_dict(),
                 "reach": self.reach.to_dict()}
 
     def search_config(self) -> dict:

@@ -408,6 +408,19 @@ def _differences(configs: list[dict]) -> list[str]:
     return [k for k in keys if len({f.get(k) for f in flat}) > 1]
 
 
+def _rekeyed(rows: list[dict]) -> list[dict]:
+    """The rows keyed by today's hash of their configuration, in memory (what `surereach db
+    upgrade` writes into the file): a configuration stored under an older hashing rule
+    joins its equal of today; where both hold a seed, the row already under today's hash is
+    kept (as the upgrade keeps it), else the first."""
+    keyed = [((r["experiment"], config_hash(r["config"]), r["seed"]), r) for r in rows]
+    kept: dict = {}
+    for key, r in keyed:
+        if key not in kept or (r["config_hash"] == key[1] and kept[key]["config_hash"] != key[1]):
+            kept[key] = r
+    return [{**r, "config_hash": key[1]} for key, r in keyed if kept[key] is r]
+
+
 def report(db, out, experiment: str | None = None) -> tuple[str, list[Path]]:
     """Rebuild the tables (Markdown, CSV) and figures of every experiment in `db` (or of
     one) into directory `out`; returns the Markdown and the files written."""
@@ -418,14 +431,14 @@ def report(db, out, experiment: str | None = None) -> tuple[str, list[Path]]:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise SurereachError(f"cannot create output directory {out}: {exc.strerror}") from exc
-    store = ResultStore(db)
+    store = ResultStore(db, readonly=True)
     try:
-        store.rekey(config_hash)
         rows = store.results(experiment)
         if experiment == "calibrate":
             rows += store.results("calibrate-validate")
     finally:
         store.close()
+    rows = _rekeyed(rows)
     if not rows:
         raise SurereachError(f"{db} holds no finished runs" + (f" of experiment {experiment!r}" if experiment else ""))
     by_exp = defaultdict(list)

@@ -29,17 +29,24 @@ CREATE TABLE IF NOT EXISTS runs (
 
 
 class ResultStore:
-    """An SQLite results database at `path` (created if missing)."""
+    """An SQLite results database at `path` (created if missing; readonly: opened for
+    reading alone, never written, so a read-only file or one shared with others reads)."""
 
-    def __init__(self, path, timeout: float = 30.0) -> None:
+    def __init__(self, path, timeout: float = 30.0, readonly: bool = False) -> None:
         self.path = Path(path)
         parent = self.path.parent if str(self.path.parent) else Path(".")
         if not parent.is_dir():
             raise SurereachError(f"cannot open results database {self.path}: directory {parent} does not exist")
+        if readonly and not self.path.is_file():
+            raise SurereachError(f"results database {self.path} does not exist")
         try:
-            self._db = sqlite3.connect(self.path, timeout=timeout)
-            self._db.executescript(SCHEMA)
-            self._db.commit()
+            if readonly:
+                self._db = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", timeout=timeout, uri=True)
+                self._db.execute("SELECT COUNT(*) FROM runs JOIN experiments USING (experiment, config_hash)")
+            else:
+                self._db = sqlite3.connect(self.path, timeout=timeout)
+                self._db.executescript(SCHEMA)
+                self._db.commit()
         except sqlite3.DatabaseError as exc:
             raise self._error(exc) from exc
 
