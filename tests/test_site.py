@@ -1,5 +1,6 @@
 """The documentation site (docs/): it builds with warnings as errors, its reference has every
-public name with its docstring, and no internal link or anchor is broken."""
+public name with its docstring, no internal link or anchor is broken, and it works offline
+(nothing loaded from another host; formulas typeset by the MathJax shipped with it)."""
 
 from __future__ import annotations
 
@@ -102,3 +103,53 @@ def test_the_model_page_names_only_real_parameters():
     names = set(re.findall(r"`([a-z][a-z_]*)`", (ROOT / "docs" / "model.md").read_text()))
     assert len(names) >= 12
     assert names <= fields, names - fields
+
+
+def test_no_page_loads_anything_from_another_host(site):
+    """Scripts, styles, images and frames of every page come with the site (MathJax too)."""
+    pages = list(site.rglob("*.html"))
+    assert len(pages) > 10
+    for page in pages:
+        for tag, url in re.findall(r'<(script|link|img|iframe|source|audio|video)\b[^>]*?\b(?:src|href)="([^"]+)"',
+                                   page.read_text()):
+            assert not re.match(r"(https?:)?//", url), (page.name, tag, url)
+    for sheet in site.rglob("*.css"):
+        assert not re.search(r"(url\(|@import)\s*['\"]?(https?:)?//", sheet.read_text()), sheet.name
+
+
+def test_formulas_render_offline(site):
+    """The model page's formulas typeset in a browser that may fetch nothing from elsewhere."""
+    import functools
+    import http.server
+    import threading
+    from test_explore import chromium_path
+    sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is part of the test extra")
+    path = chromium_path()
+    if path is None:
+        pytest.skip("no Chromium on this machine and no way to install it (apt-get as root)")
+    handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(site))
+    handler.log_message = lambda *args: None
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    local = f"http://127.0.0.1:{server.server_address[1]}/"
+    elsewhere = []
+    try:
+        with sync_api.sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=path, args=["--no-sandbox"])
+            page = browser.new_page()
+
+            def route(r):
+                if r.request.url.startswith(local):
+                    r.continue_()
+                else:
+                    elsewhere.append(r.request.url)
+                    r.abort()
+            page.route("**/*", route)
+            page.goto(local + "model.html")
+            page.wait_for_selector("mjx-container", timeout=30_000)
+            n = page.evaluate("document.querySelectorAll('mjx-container').length")
+            raw = page.evaluate("document.querySelectorAll('.math:not(:has(mjx-container))').length")
+            browser.close()
+    finally:
+        server.shutdown()
+    assert n >= 3 and raw == 0 and elsewhere == [], (n, raw, elsewhere)
