@@ -467,7 +467,7 @@ def test_cli_no_token_only_on_loopback_and_says_what_it_gives_up(model, tmp_path
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert "no token: any program or web page running on this machine" in err
+    assert "no token: any program or user on this machine" in err
 
 
 def test_cli_warns_when_serving_beyond_this_machine(model, tmp_path):

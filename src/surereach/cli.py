@@ -613,8 +613,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "any other address prints a warning and always asks for the token)")
     p.add_argument("--no-browser", action="store_true", help="do not open a browser")
     p.add_argument("--no-token", action="store_true",
-                   help="loopback only: ask for no token, so any program or web page running on this machine can "
-                   "use the server (other sites' pages are still refused); by default the printed URL carries one")
+                   help="loopback only: ask for no token, so any program or user on this machine can use the "
+                   "server (web pages of other sites are still refused); by default the printed URL carries one")
     p.add_argument("--steps", type=int, default=100_000,
                    help="without a model: learning steps to run live (default 100,000)")
     p.set_defaults(func=cmd_explore)

@@ -44,7 +44,8 @@ from .params import MODES, ReachParams, check_mode
 from .planning import propagate
 from .validation import check_int, check_target
 
-__all__ = ["Explorer", "Guard", "create_app", "serve", "new_token", "is_loopback", "MAX_STEP_CAP", "MAX_BATCH", "MAX_BODY", "MAX_DRAWN", "LEARN_CHUNK"]
+__all__ = ["Explorer", "Guard", "create_app", "serve", "new_token", "is_loopback", "MAX_STEP_CAP", "MAX_BATCH",
+           "MAX_BODY", "MAX_DRAWN", "LEARN_CHUNK"]
 
 MAX_STEP_CAP = 5000
 """Most steps one reaching trial may take on the server."""
@@ -510,7 +511,7 @@ def serve(model_path=None, host: str = "127.0.0.1", port: int = 8765, open_brows
           learn_to: int = 100_000, ready=None, token: bool = True) -> None:
     """Run the explorer until Ctrl-C (port 0: any free port). `ready(url)` is called once
     the server listens, with the URL that carries the token. token=False (loopback only)
-    lets in any program on this machine without one."""
+    lets in any program or user on this machine without one."""
     try:
         import uvicorn
     except ImportError:
@@ -526,8 +527,8 @@ def serve(model_path=None, host: str = "127.0.0.1", port: int = 8765, open_brows
         print(f"surereach explore: warning: serving on {host}, reachable from other machines: anyone who has the "
               "URL can reach, learn and save model files here, over plain HTTP", file=sys.stderr, flush=True)
     elif secret is None:
-        print("surereach explore: no token: any program or web page running on this machine can use this server "
-              "(other sites' pages are still refused)", file=sys.stderr, flush=True)
+        print("surereach explore: no token: any program or user on this machine can use this server (web pages "
+              "of other sites are still refused)", file=sys.stderr, flush=True)
     explorer = Explorer(model, learn_to)
     config = uvicorn.Config(create_app(explorer, secret, host), host=host, port=port, log_level="warning")
     server = uvicorn.Server(config)
