@@ -165,12 +165,12 @@ class RefBabbler:
 
 
 def goal_babble(q, command, redraw_u, new_commands, noise, target_u, redraw, lo, hi, max_step, lengths,
-                nodes, mean_q, hand_x, hand_jac, known, q_lo, q_hi, targets, cum, path, hint, speed, expand,
+                nodes, mean_q, hand_x, hand_jac, known, q_lo, q_hi, step, targets, cum, path, hint, speed, expand,
                 explore, damping, limit_weight):
     """Step-by-step twin of babbling.goal_babble (brute-force nearest node, lowest index on
     ties); returns postures, commands, errors, q, command, path, hint."""
     q, command, path = np.array(q, float), np.array(command, float), np.array(path, float)
-    max_step = np.asarray(max_step, float)
+    max_step, step = np.asarray(max_step, float), np.asarray(step, float)
     c = int(hint)
     nj = len(q)
 
@@ -199,11 +199,11 @@ def goal_babble(q, command, redraw_u, new_commands, noise, target_u, redraw, lo,
             def dls(w):
                 return w * (J.T @ np.linalg.solve((J * w) @ J.T + damping ** 2 * np.eye(2), e))
             dq = dls(np.ones(nj))
-            pressed = ((dq < 0) & (q - q_lo < max_step)) | ((dq > 0) & (q_hi - q < max_step))
+            pressed = ((dq < 0) & (q - q_lo < step)) | ((dq > 0) & (q_hi - q < step))
             if pressed.any():
                 dq = dls(np.where(pressed, limit_weight, 1.0))
-            dq = dq * min(1.0, np.min(max_step / np.maximum(np.abs(dq), 1e-300)))
-            cmd = (1.0 - explore) * dq + explore * np.clip(command, -max_step, max_step)
+            dq = dq * min(1.0, np.min(step / np.maximum(np.abs(dq), 1e-300)))
+            cmd = (1.0 - explore) * dq + explore * np.clip(command, -step, step)
         q = arm_step(q, cmd, noise[t], lo, hi, max_step)
         P.append(q.copy())
         C.append(np.clip(cmd, -max_step, max_step))

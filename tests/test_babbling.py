@@ -147,6 +147,7 @@ def test_goal_babble_kernel_equals_reference(rng):
         arm = PlanarArm([0.8] * nj, joint_limits=(-2.5, 2.5), max_step=0.09, noise=0.01)
         nodes, mean_q, hand_x, hand_jac, known, targets, cum = _snapshot(rng, n_nodes, nj, n_targets)
         q_lo, q_hi = rng.uniform(-2.6, -1.0, nj), rng.uniform(1.0, 2.6, nj)     # the learned ranges
+        step = arm.max_step * rng.uniform(0.4, 0.9, nj)     # the learned steps: not the arm's
         net = TGNG.from_arrays({"nodes": nodes, "src": np.zeros(0, np.int32), "dst": np.zeros(0, np.int32),
                                 "code": np.zeros((0, nj)), "count": np.zeros(0, np.int64), "prev": np.array(-1)},
                                nj, 0.4, 0.0, arm.joint_limits, nj)
@@ -157,12 +158,13 @@ def test_goal_babble_kernel_equals_reference(rng):
         hint0 = int(np.argmin(((nodes - q0) ** 2).sum(axis=1))) if n_nodes else 0
         lo, hi = arm.joint_limits[:, 0].copy(), arm.joint_limits[:, 1].copy()
         want = ref.goal_babble(q0, c0, u, new, noise, target_u, 0.2, lo, hi, arm.max_step, arm.lengths, nodes,
-                               mean_q, hand_x, hand_jac, known, q_lo, q_hi, targets, cum, np.zeros(5), hint0, 0.1,
+                               mean_q, hand_x, hand_jac, known, q_lo, q_hi, step, targets, cum, np.zeros(5), hint0, 0.1,
                                0.3, 0.4, DAMPING, LIMIT_WEIGHT)
         q, c, path, hint = q0.copy(), c0.copy(), np.zeros(5), np.array([hint0])
         P, C, E = np.empty((T, nj)), np.empty((T, nj)), np.empty(T)
         goal_babble(q, c, u, new, noise, target_u, 0.2, lo, hi, arm.max_step, arm.lengths, net.node_index(),
-                    mean_q, hand_x, hand_jac, known, q_lo, q_hi, targets, cum, path, hint, 0.1, 0.3, 0.4, P, C, E)
+                    mean_q, hand_x, hand_jac, known, q_lo, q_hi, step, targets, cum, path, hint, 0.1, 0.3, 0.4, P, C,
+                    E)
         assert np.allclose(P, want[0], atol=1e-9) and np.allclose(C, want[1], atol=1e-9)
         assert np.allclose(E, want[2], atol=1e-9, equal_nan=True)
         assert np.allclose(q, want[3], atol=1e-9) and np.array_equal(c, want[4])
@@ -236,7 +238,7 @@ def test_curiosity_prefers_regions_whose_error_falls():
     b.region = {"sum": np.zeros(3), "count": np.zeros(3), "fast": np.array([0.1, 0.3, 0.2]),
                 "slow": np.array([0.1, 0.5, 0.2])}
     b._set_snapshot(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2)), np.zeros((0, 2, 3)), np.zeros(0, bool),
-                    np.zeros(3), targets)
+                    np.zeros(3), np.zeros(3), targets)
     w = np.diff(np.concatenate([[0.0], b._cum]))
     # region 1 learns (error 0.5 -> 0.3); regions 0, 2 do not; region 3 was never visited
     assert np.isclose(w.sum(), 1.0)
@@ -245,7 +247,7 @@ def test_curiosity_prefers_regions_whose_error_falls():
     b.region = {"sum": np.zeros(4), "count": np.zeros(4), "fast": np.array([0.1, 0.3, 0.2, np.nan]),
                 "slow": np.array([0.1, 0.5, 0.2, np.nan])}
     b._set_snapshot(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2)), np.zeros((0, 2, 3)), np.zeros(0, bool),
-                    np.zeros(3), np.vstack([targets, [[0.7, 0.7]]]))
+                    np.zeros(3), np.zeros(3), np.vstack([targets, [[0.7, 0.7]]]))
     w = np.diff(np.concatenate([[0.0], b._cum]))
     assert np.isclose(w[3], w[1]) and np.isclose(w[4], w[1]) and w[1] > 0.25 and np.isclose(w[0], 0.04)
     # falling errors recorded step by step move a region's fast mean below its slow one
@@ -258,3 +260,24 @@ def test_curiosity_prefers_regions_whose_error_falls():
     b.record(np.array([2]))
     b._update_regions()
     assert b.region["slow"][2] - b.region["fast"][2] > 0.2
+
+
+def test_the_explorer_moves_within_the_step_it_learned_and_old_states_keep_the_arms():
+    """The snapshot carries the forward model's learned step (what the explorer's inverse step
+    is scaled to); a state saved before it existed loads with the arm's, which it was using."""
+    arm = PlanarArm(max_step=0.5)       # beyond every babbling command: the learned step is smaller
+    model = sr.BodyModel(arm, _goal_params(), seed=3).learn_more(1500)
+    b = model._babbler
+    assert np.all(b.snapshot["step"] > 0.2) and np.all(b.snapshot["step"] <= model.forward.step)
+    assert np.all(b.snapshot["step"] < arm.max_step)
+    # the explorer's commands stay within it: no joint ever moves faster than random babbling did
+    model.learn_more(4000)
+    assert np.all(model.forward.step <= model.params.babble_amplitude)
+    state = b.state()
+    del state["snapshot/step"]
+    old = GoalBabbler(model.arm, model.params, 3)
+    old.set_state(state)
+    np.testing.assert_array_equal(old.snapshot["step"], model.arm.max_step)
+    state["snapshot/step"] = np.zeros(2)
+    with pytest.raises(sr.SurereachError, match="invalid"):
+        GoalBabbler(model.arm, model.params, 3).set_state(state)

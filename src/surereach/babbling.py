@@ -169,16 +169,18 @@ def inverse_step(J, ex, ey, q, q_lo, q_hi, max_step, w, dq):
 
 @nb.njit(cache=True)
 def goal_babble(q, command, redraw_u, new_commands, noise, target_u, redraw, lo, hi, max_step, lengths,
-                index, mean_q, hand_x, hand_jac, known, q_lo, q_hi, targets, cum, path, hint, speed, expand, explore,
-                postures, commands, errors):
+                index, mean_q, hand_x, hand_jac, known, q_lo, q_hi, step, targets, cum, path, hint, speed, expand,
+                explore, postures, commands, errors):
     """Goal babbling for len(redraw_u) steps: the goal moves along straight paths (`speed` per
     step) to targets drawn by `cum` among `targets`; each step mixes the inverse step the learned
     hand model gives toward the goal with the held random command (weight `explore`).
 
-    The body model is the snapshot (index, mean_q, hand_x, hand_jac, known, q_lo, q_hi) of
-    the posture nodes' learned local models and the joint ranges seen: the step at posture q
-    is `inverse_step` with the hand Jacobian of q's nearest node, toward the goal from the
-    sensed hand. path = [goal x, goal y, target x, target y, has goal]; hint[0] is the
+    The body model is the snapshot (index, mean_q, hand_x, hand_jac, known, q_lo, q_hi, step)
+    of the posture nodes' learned local models, the joint ranges seen and the largest step
+    each joint was seen to take: the step at posture q is `inverse_step` with the hand
+    Jacobian of q's nearest node, toward the goal from the sensed hand, within that learned
+    step (the explorer knows its body from what it learned, not from the arm: lo, hi and
+    max_step are the plant's, which moves the arm). path = [goal x, goal y, target x, target y, has goal]; hint[0] is the
     nearest node of q. errors[t]: the snapshot's hand prediction error at the posture after
     step t (NaN where its node has no samples or there is no snapshot). q, command, path and
     hint are updated in place.
@@ -213,9 +215,9 @@ def goal_babble(q, command, redraw_u, new_commands, noise, target_u, redraw, lo,
                 path[0] += gx / dist * speed
                 path[1] += gy / dist * speed
             inverse_step(hand_jac[c], path[0] - pts[nj - 1, 0], path[1] - pts[nj - 1, 1], q, q_lo, q_hi,
-                         max_step, w, dq)
+                         step, w, dq)
             for j in range(nj):
-                held = min(max(command[j], -max_step[j]), max_step[j])
+                held = min(max(command[j], -step[j]), step[j])
                 cmd[j] = (1.0 - explore) * dq[j] + explore * held
         arm_step(q, cmd, noise[t], lo, hi, max_step)
         for j in range(nj):
@@ -264,7 +266,7 @@ class GoalBabbler(Babbler):
         self.hint = np.zeros(1, np.int64)
         nj = arm.n_joints
         self._set_snapshot(np.zeros((0, nj)), np.zeros((0, nj)), np.zeros((0, 2)), np.zeros((0, 2, nj)),
-                           np.zeros(0, bool), np.zeros((nj, 2)), np.zeros((0, 2)))
+                           np.zeros(0, bool), np.zeros((nj, 2)), np.zeros(nj), np.zeros((0, 2)))
         # curiosity: per hand location node (region), this refresh's error sum and count,
         # the fast and slow running means of its errors (NaN: never visited)
         self.region = {"sum": np.zeros(0), "count": np.zeros(0), "fast": np.zeros(0), "slow": np.zeros(0)}
@@ -274,9 +276,10 @@ class GoalBabbler(Babbler):
         super().change_arm(arm, bounds)
         self.bounds = np.array(bounds, np.float64)
         s = self.snapshot
-        self._set_snapshot(s["nodes"], s["mean_q"], s["hand_x"], s["hand_jac"], s["known"], s["range"], s["targets"])
+        self._set_snapshot(s["nodes"], s["mean_q"], s["hand_x"], s["hand_jac"], s["known"], s["range"], s["step"],
+                           s["targets"])
 
-    def _set_snapshot(self, nodes, mean_q, hand_x, hand_jac, known, joint_range, targets, net=None) -> None:
+    def _set_snapshot(self, nodes, mean_q, hand_x, hand_jac, known, joint_range, step, targets, net=None) -> None:
         """The snapshot's arrays and its nodes' nearest-node index: a copy of the posture network
         `net`, or (net None) one built for `nodes` (any exact index answers the same)."""
         nj = self.arm.n_joints
@@ -289,7 +292,7 @@ class GoalBabbler(Babbler):
         self.snapshot = {"nodes": np.array(nodes, np.float64), "mean_q": np.array(mean_q, np.float64),
                          "hand_x": np.array(hand_x, np.float64), "hand_jac": np.array(hand_jac, np.float64),
                          "known": np.array(known, bool), "range": np.array(joint_range, np.float64),
-                         "targets": np.array(targets, np.float64)}
+                         "step": np.array(step, np.float64), "targets": np.array(targets, np.float64)}
         self._cum = self._weights()
 
     def _weights(self) -> np.ndarray:
@@ -323,7 +326,7 @@ class GoalBabbler(Babbler):
         # the forward model's local models of the hand alone (it has a row per posture node)
         mean_x = f.mean_x[:n]
         self._set_snapshot(net.nodes, f.mean_q[:n], mean_x[:, 2 * nj - 2:], hinge_jacobians(mean_x, hand_only=True),
-                           f.count[:n] > 0, np.stack([f.q_lo, f.q_hi], axis=1), model.location_net.nodes,
+                           f.count[:n] > 0, np.stack([f.q_lo, f.q_hi], axis=1), f.step, model.location_net.nodes,
                            net.copy())
         self.hint[0] = int(self._net.nearest(self.posture)[0])
 
@@ -368,7 +371,8 @@ class GoalBabbler(Babbler):
         goal_babble(self.posture, self.command, u, new, noise, target_u, self.redraw,
                     np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1]), self.arm.max_step,
                     self.arm.lengths, self._net.node_index(), s["mean_q"], s["hand_x"], s["hand_jac"], s["known"],
-                    np.ascontiguousarray(s["range"][:, 0]), np.ascontiguousarray(s["range"][:, 1]), s["targets"],
+                    np.ascontiguousarray(s["range"][:, 0]), np.ascontiguousarray(s["range"][:, 1]), s["step"],
+                    s["targets"],
                     self._cum, self.path, self.hint, p.goal_speed, p.goal_expand, p.explore_noise,
                     postures, commands, errors)
         self._errors = errors
@@ -389,13 +393,15 @@ class GoalBabbler(Babbler):
             self._goal_rng.bit_generator.state = json.loads(str(state["goal_rng"]))
             path = np.array(state["path"], np.float64)
             hint = np.array(state["hint"], np.int64)
-            snap = {k: np.asarray(state[f"snapshot/{k}"]) for k in self.snapshot}
+            # a file of surereach <= 0.2.0 has no learned step: its explorer used the arm's, and goes on so
+            snap = {k: np.asarray(state[f"snapshot/{k}"]) if f"snapshot/{k}" in state or k != "step"
+                    else np.array(self.arm.max_step) for k in self.snapshot}
             region = {k: np.array(state[f"region/{k}"], np.float64) for k in self.region}
         except KeyError as exc:
             raise SurereachError(f"the saved goal babbling state lacks {exc}") from exc
         n, nj = snap["nodes"].shape[0], self.arm.n_joints
         shapes = {"nodes": (n, nj), "mean_q": (n, nj), "hand_x": (n, 2), "hand_jac": (n, 2, nj), "known": (n,),
-                  "range": (nj, 2)}
+                  "range": (nj, 2), "step": (nj,)}
         if (any(snap[k].shape != v for k, v in shapes.items()) or snap["targets"].ndim != 2
                 or snap["targets"].shape[1] != 2 or path.shape != (5,) or hint.shape != (1,)
                 or not (0 <= hint[0] < max(n, 1)) or len({v.shape for v in region.values()}) != 1):
@@ -404,7 +410,7 @@ class GoalBabbler(Babbler):
         self._set_snapshot(snap["nodes"].astype(np.float64), snap["mean_q"].astype(np.float64),
                            snap["hand_x"].astype(np.float64), snap["hand_jac"].astype(np.float64),
                            snap["known"].astype(bool), snap["range"].astype(np.float64),
-                           snap["targets"].astype(np.float64))
+                           snap["step"].astype(np.float64), snap["targets"].astype(np.float64))
 
 
 def babbler(arm: PlanarArm, params, seed: int) -> Babbler:
