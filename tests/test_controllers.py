@@ -249,3 +249,29 @@ def test_register_refuses_what_is_not_a_controller():
     with pytest.raises(sr.SurereachError, match="already belongs to another controller"):
         register(Controller("toy2", ToyConfig, toy_build, toy_moved, toy_command, toy_moved))
     assert "plain" not in sr.controllers.names() and "toy2" not in sr.controllers.names()
+
+
+def test_the_seam_inlines_a_kernel_itself_or_through_a_wrapper_named_as_the_seam():
+    """A kernel whose parameters are named as the seam's is inlined as it is; one named
+    otherwise (Numba's overloads must match the stub's names) through a wrapper that calls it."""
+    from surereach import simulator
+
+    @nb.njit
+    def renamed(posture, points, goal, model, config, memory, out):
+        return CONTINUE
+
+    class Cfg(NamedTuple):
+        x: float
+
+    simulator.KERNELS[Cfg] = (toy_start, renamed, toy_moved)
+    try:
+        typ = nb.typeof(Cfg(1.0))
+        assert simulator._kernel(typ, 0, simulator.controller_start) is toy_start.py_func
+        wrapped = simulator._kernel(typ, 1, simulator.controller_command)
+        assert wrapped is not renamed.py_func
+        import inspect
+        assert list(inspect.signature(wrapped).parameters) == list(inspect.signature(
+            simulator.controller_command).parameters)
+        assert wrapped(*range(7)) == CONTINUE
+    finally:
+        del simulator.KERNELS[Cfg]

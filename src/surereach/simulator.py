@@ -22,6 +22,7 @@ index, arm), a controller's config and state.
 
 from __future__ import annotations
 
+import inspect
 import math
 import types
 from enum import IntEnum
@@ -130,29 +131,38 @@ def controller_moved(q, qp, pts, task, body, cfg, state):
     raise NotImplementedError("a controller kernel runs inside compiled code only")
 
 
-def _kernel(cfg, which: int):
+def _kernel(cfg, which: int, stub):
+    """The registered kernel for the config's type, as the seam inlines it: the kernel's own
+    Python function where its parameters are named as the stub's (one level of inlining less
+    for Numba to compile, about a tenth of a controller loop's compile time), else a wrapper
+    calling it."""
     try:
-        return KERNELS[cfg.instance_class][which]
+        k = KERNELS[cfg.instance_class][which]
     except (AttributeError, KeyError):
         raise TypeError(f"no controller is registered for a config of type {cfg}") from None
+    if list(inspect.signature(k.py_func).parameters) == list(inspect.signature(stub).parameters):
+        return k.py_func
+    return _WRAPPERS[which](k)
+
+
+_WRAPPERS = (lambda k: lambda q, pts, task, body, cfg, state: k(q, pts, task, body, cfg, state),
+             lambda k: lambda q, pts, task, body, cfg, state, cmd: k(q, pts, task, body, cfg, state, cmd),
+             lambda k: lambda q, qp, pts, task, body, cfg, state: k(q, qp, pts, task, body, cfg, state))
 
 
 @overload(controller_start, inline="always")
 def _start_impl(q, pts, task, body, cfg, state):
-    k = _kernel(cfg, 0)
-    return lambda q, pts, task, body, cfg, state: k(q, pts, task, body, cfg, state)
+    return _kernel(cfg, 0, controller_start)
 
 
 @overload(controller_command, inline="always")
 def _command_impl(q, pts, task, body, cfg, state, cmd):
-    k = _kernel(cfg, 1)
-    return lambda q, pts, task, body, cfg, state, cmd: k(q, pts, task, body, cfg, state, cmd)
+    return _kernel(cfg, 1, controller_command)
 
 
 @overload(controller_moved, inline="always")
 def _moved_impl(q, qp, pts, task, body, cfg, state):
-    k = _kernel(cfg, 2)
-    return lambda q, qp, pts, task, body, cfg, state: k(q, qp, pts, task, body, cfg, state)
+    return _kernel(cfg, 2, controller_moved)
 
 
 @nb.njit(cache=True)
