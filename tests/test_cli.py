@@ -389,3 +389,18 @@ def test_every_command_announces_compiling(monkeypatch, capsys, model_file):
     monkeypatch.setattr(cache, "announce_compiling", lambda *a: calls.append(a))
     assert run(capsys, "info", model_file)[0] == 0
     assert calls == [()]
+
+
+def test_the_demo_compiles_the_straight_controller_with_a_model_of_a_learned_ones_types(small_model):
+    """`surereach demo` compiles the straight controller's loops beside itself on the tiny
+    shipped model (surereach._warm): that only helps if the kernels it compiles are the ones
+    a learned model calls, i.e. every array and tuple the loops take has the same Numba type."""
+    import numba as nb
+    from surereach import _warm
+    from surereach.control import prepare
+    from surereach.evaluation import FIG3_OBSTACLES
+    params = sr.ReachParams(controller="straight")
+    tiny, learned = (prepare(m, "STD", FIG3_OBSTACLES, params) for m in (_warm.model(), small_model))
+    for part in ("planner", "body", "cfg", "state", "rects"):
+        assert nb.typeof(getattr(tiny, part)) == nb.typeof(getattr(learned, part)), part
+    assert _warm.model().arm == sr.PlanarArm() and _warm.model().params == sr.LearningParams()

@@ -213,10 +213,6 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    from .body import learn
-    from .evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET, PAPER_TABLE1, evaluate, table1
-    from .params import ReachParams
-    from .plots import plot_networks, plot_trajectories
     for name in ("runs", "sets", "steps"):
         if getattr(args, name) < 1:
             raise SurereachError(f"--{name} must be a positive integer, got {getattr(args, name)}")
@@ -224,6 +220,21 @@ def cmd_demo(args) -> int:
         raise SurereachError(f"--seed must be a non-negative integer, got {args.seed}")
     out = _make_dir(args.out)
     t0 = time.perf_counter()
+    from . import _warm
+    warm = _warm.beside()      # a first run compiles the straight controller on the second core meanwhile
+    try:
+        return _demo(args, out, t0, warm)
+    finally:
+        if warm is not None and warm.poll() is None:
+            warm.kill()
+
+
+def _demo(args, out, t0, warm) -> int:
+    from . import _warm
+    from .body import learn
+    from .evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET, PAPER_TABLE1, evaluate, table1
+    from .params import ReachParams
+    from .plots import plot_networks, plot_trajectories
     print(f"learning {args.runs} body model(s) of {args.steps:,} babbling steps (seeds {args.seed}..."
           f"{args.seed + args.runs - 1}) and evaluating each on {args.sets} set(s) of 702 trials in every mode ...")
     res = table1(args.runs, args.steps, args.sets, args.seed, progress=not args.quiet)
@@ -240,19 +251,20 @@ def cmd_demo(args) -> int:
              "location goals, tolerance 0.1, STD": evaluate(model, "STD", sets=args.sets, seed=args.seed,
                                                             params=ReachParams(tolerance=0.1)),
              "location goals, motor='node', extra_transitions=10": evaluate(
-                 model, "STD", sets=args.sets, seed=args.seed, params=ReachParams(motor="node", extra_transitions=10)),
-             "location goals, controller='straight' (learned forward model)": evaluate(
-                 model, "STD", sets=args.sets, seed=args.seed, params=ReachParams(controller="straight")),
-             "location goals, tolerance 0.05, controller='straight'": evaluate(
-                 model, "STD", sets=args.sets, seed=args.seed, params=ReachParams(controller="straight",
-                                                                                  tolerance=0.05))}
+                 model, "STD", sets=args.sets, seed=args.seed, params=ReachParams(motor="node", extra_transitions=10))}
+    _warm.joined(warm)          # the straight controller's loops: compiled beside, loaded from the cache here
+    straight = ReachParams(controller="straight")
+    extra |= {"location goals, controller='straight' (learned forward model)": evaluate(
+                  model, "STD", sets=args.sets, seed=args.seed, params=straight),
+              "location goals, tolerance 0.05, controller='straight'": evaluate(
+                  model, "STD", sets=args.sets, seed=args.seed, params=straight.replace(tolerance=0.05))}
     for name, r in extra.items():
         print(f"  {name}: {r['reached']:.1f} of 702 reached, QoP {r['qop']:.2f}, mean steps {r['mean_steps']:.1f}")
     start, target, obstacles = FIG3_START, FIG3_TARGET, FIG3_OBSTACLES
     free = model.reach(start, target)
     blocked = model.reach(start, target, obstacles=obstacles)
-    straight = model.reach(start, target, obstacles=obstacles, params=ReachParams(controller="straight"))
-    fig3 = plot_trajectories(model, [free, blocked, straight],
+    direct = model.reach(start, target, obstacles=obstacles, params=straight)
+    fig3 = plot_trajectories(model, [free, blocked, direct],
                              ["(a) without obstacles", "(b) with two obstacles",
                               "(c) with two obstacles, controller='straight'"],
                              out / "fig3_trajectories.png", suptitle="Reaching the same target (cf. the paper's Fig. 3)")
