@@ -34,11 +34,16 @@ def compile_straight() -> None:
 def beside():
     """Start `compile_straight` in a second process (its output discarded); None if it
     cannot start. Wait for it before the first use of the straight controller."""
+    import os
     import subprocess
     import sys
+    # LLVM's -O1 compiles these loops in a sixth less time than Numba's default -O3 and runs
+    # them as fast (measured: 3 and 7 joints, graph and straight controllers); the numbers are
+    # the same bits, as no fast-math is ever enabled
+    env = {**os.environ, "NUMBA_OPT": os.environ.get("NUMBA_OPT", "1")}
     try:
         return subprocess.Popen([sys.executable, "-m", "surereach._warm"], stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL)
+                                stderr=subprocess.DEVNULL, env=env)
     except OSError:
         return None
 
