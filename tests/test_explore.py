@@ -422,15 +422,36 @@ def test_the_page_fetches_nothing_from_elsewhere():
         assert "http://" not in text and "https://" not in text and "//cdn" not in text, p.name
 
 
+class CliServer:
+    """`surereach explore MODEL --no-browser --port 0 FLAGS` in a subprocess: its URL on
+    entering; Ctrl-C on leaving, then its exit status and stderr in `code` and `err`."""
+
+    def __init__(self, model_path, *flags) -> None:
+        self.argv = [sys.executable, "-m", "surereach", "explore", str(model_path), "--no-browser", "--port", "0",
+                     *flags]
+
+    def __enter__(self) -> str:
+        self.proc = subprocess.Popen(self.argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        line = self.proc.stdout.readline()
+        if "serving on http://127.0.0.1:" not in line:
+            self.proc.kill()
+            raise AssertionError(line + self.proc.stderr.read())
+        return line.split("serving on ")[1].split()[0]
+
+    def __exit__(self, *exc) -> None:
+        import signal
+        try:
+            self.proc.send_signal(signal.SIGINT)
+            _, self.err = self.proc.communicate(timeout=30)
+            self.code = self.proc.returncode
+        finally:
+            if self.proc.poll() is None:
+                self.proc.kill()
+
+
 def test_cli_serves_the_page_and_stops_cleanly_on_ctrl_c(model, tmp_path):
-    import signal
-    path = model.save(tmp_path / "m.npz")
-    proc = subprocess.Popen([sys.executable, "-m", "surereach", "explore", str(path), "--no-browser", "--port", "0"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        line = proc.stdout.readline()
-        assert "serving on http://127.0.0.1:" in line, line + proc.stderr.read()
-        url = line.split("serving on ")[1].split()[0]
+    server = CliServer(model.save(tmp_path / "m.npz"))
+    with server as url:
         base, _, token = url.partition("/?token=")
         assert len(token) == 48, url
         with urllib.request.urlopen(url, timeout=30) as r:
@@ -440,50 +461,27 @@ def test_cli_serves_the_page_and_stops_cleanly_on_ctrl_c(model, tmp_path):
         with pytest.raises(urllib.error.HTTPError) as refused:
             urllib.request.urlopen(f"{base}/api/state", timeout=30)
         assert refused.value.code == 403
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 0, err
-    assert "Traceback" not in err
+    assert server.code == 0, server.err
+    assert "Traceback" not in server.err
 
 
 def test_cli_no_token_only_on_loopback_and_says_what_it_gives_up(model, tmp_path):
-    import signal
     r = subprocess.run([sys.executable, "-m", "surereach", "explore", "--no-browser", "--no-token", "--host", "0.0.0.0",
                         "--port", "0"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "loopback only" in r.stderr and len(r.stderr.splitlines()) == 1, r.stderr
-    path = model.save(tmp_path / "m.npz")
-    proc = subprocess.Popen([sys.executable, "-m", "surereach", "explore", str(path), "--no-browser", "--port", "0",
-                             "--no-token"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        url = proc.stdout.readline().split("serving on ")[1].split()[0]
+    server = CliServer(model.save(tmp_path / "m.npz"), "--no-token")
+    with server as url:
         assert "token" not in url
         with urllib.request.urlopen(url + "api/state", timeout=30) as r:
             assert json.loads(r.read())["steps"] == model.steps
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert "no token: any program or user on this machine" in err
+    assert "no token: any program or user on this machine" in server.err
 
 
 def test_cli_warns_when_serving_beyond_this_machine(model, tmp_path):
-    import signal
-    path = model.save(tmp_path / "m.npz")
-    proc = subprocess.Popen([sys.executable, "-m", "surereach", "explore", str(path), "--no-browser", "--port", "0",
-                             "--host", "0.0.0.0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        url = proc.stdout.readline().split("serving on ")[1].split()[0]
+    server = CliServer(model.save(tmp_path / "m.npz"), "--host", "0.0.0.0")
+    with server as url:
         assert "?token=" in url
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert "warning: serving on 0.0.0.0, reachable from other machines" in err
+    assert "warning: serving on 0.0.0.0, reachable from other machines" in server.err
 
 
 def test_cli_refuses_a_bad_model_file_before_serving(tmp_path):
