@@ -828,3 +828,33 @@ def test_cli_malformed_scheduler_address(tmp_path, capsys, monkeypatch, address)
     cli_error(capsys, ["experiment", "table1", *TINY_EXPERIMENT, "--scheduler", address, "--db", db, "--out", out],
               "scheduler", address)
     assert not out.exists()
+
+
+def test_a_file_that_is_no_model_is_refused_without_numpys_pickle_advice(tmp_path):
+    from surereach.cli import main
+    text = tmp_path / "README.md"
+    text.write_text("# not a model\n")
+    png = tmp_path / "figure.png"
+    png.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(100))
+    broken = tmp_path / "broken.npz"
+    broken.write_bytes(b"PK\x03\x04" + bytes(100))
+    for path in (text, png, broken):
+        with pytest.raises(sr.SurereachError) as exc:
+            sr.BodyModel.load(path)
+        msg = str(exc.value)
+        assert "pickle" not in msg and "unsafe" not in msg and "\n" not in msg, msg
+        assert "not a" in msg and str(path) in msg
+        assert main(["info", str(path)]) == 2
+
+
+def test_learning_nothing_is_refused_in_the_words_of_the_caller(tmp_path, capsys):
+    from surereach.cli import main
+    with pytest.raises(sr.SurereachError, match="steps must be at least 1"):
+        sr.learn(steps=0)
+    with pytest.raises(sr.SurereachError, match=r"give the number of steps by name: learn\(steps=100000\)"):
+        sr.learn(100000)
+    assert main(["learn", "--steps", "0", "--out", str(tmp_path / "m.npz")]) == 2
+    err = capsys.readouterr().err
+    assert "--steps must be at least 1" in err and "learn_more" not in err
+    assert not (tmp_path / "m.npz").exists()
+

@@ -264,6 +264,8 @@ def test_demo_writes_everything(tmp_path, capsys):
     assert m.steps == 20000 and m.seed == 0
     assert t["runs"][0]["STD"] == json.loads(json.dumps(sr.evaluate(m, "STD", seed=0)))
     assert "Table 1" in stdout and "676.7" in stdout
+    from surereach.cli import ALLACT_NOTE
+    assert ALLACT_NOTE in stdout and "allact_readings" in ALLACT_NOTE     # where ALLACT's gap is explained
 
 
 # --------------------------------------------------------------------------------------

@@ -248,7 +248,15 @@ def test_register_refuses_what_is_not_a_controller():
         register(Controller("plain", ToyConfig, toy_build, toy_start.py_func, toy_command, toy_moved))
     with pytest.raises(sr.SurereachError, match="already belongs to another controller"):
         register(Controller("toy2", ToyConfig, toy_build, toy_moved, toy_command, toy_moved))
-    assert "plain" not in sr.controllers.names() and "toy2" not in sr.controllers.names()
+    import dataclasses
+
+    @dataclasses.dataclass
+    class DCConfig:
+        gain: float
+    for config in (DCConfig, tuple, DCConfig(1.0)):
+        with pytest.raises(sr.SurereachError, match="config must be a typing.NamedTuple class"):
+            register(Controller("dc", config, toy_build, toy_start, toy_command, toy_moved))
+    assert not {"plain", "toy2", "dc"} & set(sr.controllers.names())
 
 
 def test_the_seam_inlines_a_kernel_itself_or_through_a_wrapper_named_as_the_seam():

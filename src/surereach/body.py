@@ -430,6 +430,15 @@ class BodyModel:
         unreadable = f"{path} is not a readable surereach model file"
         damaged = (OSError, ValueError, EOFError, KeyError, NotImplementedError, zipfile.BadZipFile, zlib.error)
         try:
+            with open(path, "rb") as f:
+                head = f.read(6)
+        except OSError as exc:
+            raise SurereachError(f"{unreadable} ({exc.strerror})") from exc
+        if not head.startswith(b"PK") and head != b"\x93NUMPY":
+            # anything else NumPy would take for pickled data and advise loading unsafely: never
+            raise SurereachError(f"{unreadable}: a model is a .npz archive written by `surereach learn` or "
+                                 "BodyModel.save")
+        try:
             z = np.load(path, allow_pickle=False)
         except damaged as exc:
             raise SurereachError(f"{unreadable} ({exc})") from exc
@@ -540,6 +549,11 @@ def learn(arm: PlanarArm | None = None, steps: int = 100_000, params: LearningPa
           seed: int = 0, progress: bool = True, threads: int | None = None) -> BodyModel:
     """Learn a body model from scratch by `steps` steps of random motor babbling (Sec. 3);
     threads as in :meth:`BodyModel.learn_more`."""
+    if isinstance(arm, (int, np.integer)) and not isinstance(arm, bool):
+        raise SurereachError(f"learn's first argument is the arm; give the number of steps by name: "
+                             f"learn(steps={arm})")
+    if isinstance(steps, (int, np.integer)) and not isinstance(steps, bool) and steps == 0:
+        raise SurereachError("steps must be at least 1: a model that has learned nothing cannot reach")
     steps = check_int("steps", steps)
     return BodyModel(arm, params, seed).learn_more(steps, progress=progress, threads=threads)
 

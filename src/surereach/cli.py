@@ -105,6 +105,8 @@ def cmd_learn(args) -> int:
                           seed=args.seed if args.seed is not None else 0)
         if args.steps is None:
             args.steps = 100_000
+        if args.steps == 0:
+            raise SurereachError("--steps must be at least 1: a model that has learned nothing cannot reach")
     ckpt = None
     if args.checkpoint_every:
         ckpt = out.with_name(out.name[: -len(".npz")] if out.name.endswith(".npz") else out.name)
@@ -212,6 +214,12 @@ def cmd_evaluate(args) -> int:
     return 0
 
 
+ALLACT_NOTE = ("ALLACT's path and steps are far from the paper's: they depend on how broad its goal set is, which "
+               "the paper leaves open; none of the readings tried gives its QoP 10.50 (README, \"Table 1\"; "
+               "benchmarks/allact_readings.md)")
+"""The line under the demo's Table 1 that says where ALLACT's difference is explained."""
+
+
 def cmd_demo(args) -> int:
     for name in ("runs", "sets", "steps"):
         if getattr(args, name) < 1:
@@ -242,6 +250,7 @@ def _demo(args, out, t0, warm) -> int:
           f"learning run(s); paper: 100 runs x 20 sets)")
     from .evaluation import markdown_table1
     print(markdown_table1(res["summary"], PAPER_TABLE1))
+    print(ALLACT_NOTE)
     model = learn(steps=args.steps, seed=args.seed, progress=False)
     s = model.summary()["networks"]
     print(f"\nmodel of seed {args.seed}: {s['posture']['nodes']} posture nodes, "

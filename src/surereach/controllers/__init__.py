@@ -63,6 +63,11 @@ def register(controller: Controller) -> Controller:
     """Make a controller usable as ``ReachParams(controller=name)``."""
     if not isinstance(controller, Controller):
         raise SurereachError(f"register takes a Controller, got {type(controller).__name__}")
+    cfg = controller.config
+    if not (isinstance(cfg, type) and issubclass(cfg, tuple) and hasattr(cfg, "_fields")):
+        what = cfg.__name__ if isinstance(cfg, type) else type(cfg).__name__
+        raise SurereachError(f"controller {controller.name!r}: its config must be a typing.NamedTuple class (the "
+                             f"kernels take it, and Numba compiles for NamedTuples), got {what}")
     for which in ("start", "command", "moved"):
         if not hasattr(getattr(controller, which), "py_func"):
             raise SurereachError(f"controller {controller.name!r}: {which} must be a Numba kernel (@numba.njit)")
