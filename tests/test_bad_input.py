@@ -858,3 +858,12 @@ def test_learning_nothing_is_refused_in_the_words_of_the_caller(tmp_path, capsys
     assert "--steps must be at least 1" in err and "learn_more" not in err
     assert not (tmp_path / "m.npz").exists()
 
+
+
+def test_a_target_an_obstacle_covers_is_refused_with_that_reason(small_model):
+    box = sr.Obstacle(0.3, 1.0, 0.6, 1.3)
+    with pytest.raises(sr.SurereachError, match=r"lies inside the obstacle .*the hand cannot get there"):
+        small_model.reach([0.3, 0.5, 0.5], [0.45, 1.15], obstacles=[box])
+    with pytest.raises(sr.SurereachError, match="lies inside the obstacle"):   # its edge counts
+        small_model.reach([0.3, 0.5, 0.5], [0.6, 1.15], obstacles=[box])
+    assert small_model.reach([0.3, 0.5, 0.5], [0.65, 1.15], obstacles=[box]).steps >= 0

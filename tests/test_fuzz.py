@@ -220,6 +220,11 @@ def covers(arm, q, obs) -> bool:
     return bool(obs) and bool(arm_hits(arm.forward(q), obstacles_array(obs)))
 
 
+def inside(point, obs) -> bool:
+    """Whether a (non-degenerate) obstacle covers a location target: reach refuses it."""
+    return any(x0 <= point[0] <= x1 and y0 <= point[1] <= y1 for x0, y0, x1, y1 in obs)
+
+
 def check_weights(model: BodyModel) -> None:
     """Every mapping weight in [0, 1] (and finite); at most max_weights per posture node."""
     n_p = model.posture_net.n_nodes
@@ -380,7 +385,7 @@ def test_reaching(data, arm, lparams, steps, seed):
             target = data.draw(targets(arm, node_list), label=f"target{k}")
             far = bool(np.hypot(*target) > arm.reach + 1e-9)
             traj = expect(lambda: model.reach(start, target, mode, obs, params, seed=noise_seed),
-                          bad_obstacles or bad_start or far)
+                          bad_obstacles or bad_start or far or inside(target, obs))
             if traj is not None:
                 check_trajectory(arm, traj, start, obs, params, target, "location")
         else:

@@ -172,6 +172,12 @@ def _reach(model, start, goal, goal_kind, mode, obstacles, params, seed) -> Traj
     seeds = trial_seeds(seed, 1)
     su = prepare(model, mode, obstacles, params)
     q0 = _check_start(model, start, su.rects)
+    if goal_kind == GoalKind.LOCATION:
+        covered = [r for r in su.rects if r[0] <= goal[0] <= r[2] and r[1] <= goal[1] <= r[3]]
+        if covered:
+            raise SurereachError(f"the target {np.round(goal, 4).tolist()} lies inside the obstacle "
+                                 f"{np.round(covered[0], 4).tolist()} (x0, y0, x1, y1): the hand cannot get there; "
+                                 "move the target or the obstacle")
     act = np.zeros(su.body.index.nodes.shape[0])
     goal_node, fallback = plan(goal, int(goal_kind), su.planner, su.body.graph, su.body.index, act,
                                 su.controller.reads_activity)
