@@ -72,3 +72,13 @@ def test_the_straight_report_holds_out_the_seeds_its_controller_was_tuned_on():
     assert not set(script.REPORT_SEEDS) & set(script.TUNING_SEEDS)
     committed = re.search(r"learning seeds \[([\d, ]+)\]", (ROOT / "benchmarks" / "straight_report.md").read_text())
     assert committed and not {int(s) for s in committed.group(1).split(",")} & set(script.TUNING_SEEDS)
+
+
+def test_the_readme_says_what_planning_graph_returns(small_model):
+    """The README names the types the kernels' NamedTuples come in: they are what the code returns."""
+    from surereach.planning import MappingColumns, PlanningGraph, PostureGraph
+    text = " ".join((ROOT / "README.md").read_text().split())
+    assert "`BodyModel.planning_graph()` (a `PlanningGraph` holding the `PostureGraph` as `.arrays`" in text
+    g = small_model.planning_graph()
+    assert isinstance(g, PlanningGraph) and isinstance(g.arrays, PostureGraph)
+    assert all(isinstance(c, MappingColumns) for c in g.cols.values())

@@ -39,10 +39,13 @@ class Controller:
     config: type
     """The NamedTuple class of the config its builder makes (the kernels are chosen by it)."""
     build: Callable[[Any, Any, str, Any], tuple]
-    """build(model, params, mode, rects) -> (config, state)."""
+    """The builder, called as ``build(model, params, mode, rects)``; returns (config, state)."""
     start: Any
+    """The kernel that begins a movement (``start(q, pts, task, body, cfg, state)``)."""
     command: Any
+    """The kernel that decides each step's command (``command(q, pts, task, body, cfg, state, cmd)``)."""
     moved: Any
+    """The kernel told that the arm moved (``moved(q, qp, pts, task, body, cfg, state)``)."""
     summary: str = ""
     """One line saying what it does."""
     reads_activity: bool = True
