@@ -332,3 +332,32 @@ def test_collides_hand_made():
     assert not arm.collides(q, [Obstacle(1.1, 0.2, 1.5, 0.8), Obstacle(-1, 0.5, 0.5, 2)])
     with pytest.raises(SurereachError):
         arm.collides([0.0, 4.0], [Obstacle(0, 0, 1, 1)])
+
+
+@pytest.mark.parametrize("lengths,limits", [((1.01, 0.42, 0.31), (-2.9, 2.9)), ((1.0, 0.8, 0.6), (-3.0, 3.0)),
+                                            ((0.5, 0.9, 0.3), (-1.0, 2.0)), ((1.0, 0.5), (-2.0, 2.0)),
+                                            ((0.6, 0.6), (0.5, 3.0))])
+def test_the_inner_reach_is_a_tight_lower_bound_of_the_hands_distance(lengths, limits):
+    arm = PlanarArm(list(lengths), joint_limits=limits)
+    q = np.random.default_rng(0).uniform(*limits, (200_000, len(lengths)))
+    q[:, 1:] = np.where(np.random.default_rng(1).random(q[:, 1:].shape) < 0.05, np.array(limits)[
+        np.random.default_rng(2).integers(0, 2, q[:, 1:].shape)], q[:, 1:])      # the limits themselves too
+    nearest = np.hypot(*arm.hand(q).T).min()
+    assert arm.inner_reach <= nearest
+    assert arm.inner_reach >= nearest - 0.03 and arm.inner_reach >= max(0.0, 2 * max(lengths) - sum(lengths))
+
+
+def test_the_inner_reach_beyond_three_joints_and_for_one():
+    assert PlanarArm([0.5]).inner_reach == 0.5
+    assert PlanarArm([2.0, 0.3, 0.3, 0.3]).inner_reach == pytest.approx(1.1)
+    assert PlanarArm([1.0, 1.0, 1.0, 1.0]).inner_reach == 0.0
+
+
+def test_a_target_in_the_ring_around_the_base_is_refused_as_one_beyond_the_reach(small_model):
+    import surereach as sr
+    inner = small_model.arm.inner_reach
+    assert inner > 0.25
+    for target in ([0.0, 0.5 * inner], [0.1, 0.0]):
+        with pytest.raises(sr.SurereachError, match="inside the ring around the base the arm cannot reach"):
+            small_model.reach([0.3, 0.5, 0.5], target)
+    assert small_model.reach([0.3, 0.5, 0.5], [0.0, inner + 0.05]).steps >= 0

@@ -383,7 +383,7 @@ def test_reaching(data, arm, lparams, steps, seed):
         noise_seed = data.draw(st.integers(0, 2 ** 32), label=f"seed{k}")
         if data.draw(st.booleans(), label=f"location{k}"):
             target = data.draw(targets(arm, node_list), label=f"target{k}")
-            far = bool(np.hypot(*target) > arm.reach + 1e-9)
+            far = bool(np.hypot(*target) > arm.reach + 1e-9 or np.hypot(*target) < arm.inner_reach - 1e-9)
             traj = expect(lambda: model.reach(start, target, mode, obs, params, seed=noise_seed),
                           bad_obstacles or bad_start or far or inside(target, obs))
             if traj is not None:

@@ -15,6 +15,7 @@ closest to the paper's, on learning seeds and trial sets kept apart from the eva
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Iterable, NamedTuple, Sequence
@@ -279,6 +280,30 @@ class PlanarArm:
     def reach(self) -> float:
         """Largest distance of the hand from the base."""
         return float(self.lengths.sum())
+
+    @functools.cached_property
+    def inner_reach(self) -> float:
+        """A lower bound of the hand's distance from the base within the joint limits: no
+        target nearer than this can be reached. Up to 3 joints the smallest distance over a
+        grid of postures (the first joint turns the arm only), less what the grid can miss
+        (half its spacing times the lengths each joint moves); beyond, the lengths' bound
+        2 max(l) - sum(l), which holds whatever the limits."""
+        n, lengths = self.n_joints, self.lengths
+        bound = max(0.0, 2.0 * float(lengths.max()) - float(lengths.sum()))
+        if n == 1:
+            return float(lengths[0])
+        if n > 3:
+            return bound
+        points = 301 if n == 3 else 20001
+        axes = [np.linspace(lo, hi, points) for lo, hi in self.joint_limits[1:]]
+        q = np.zeros((points ** (n - 1), n))
+        q[:, 1:] = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, n - 1)
+        out = np.empty((q.shape[0], n, 2))
+        forward_many(q, lengths, out)
+        nearest = float(np.sqrt((out[:, -1, 0] ** 2 + out[:, -1, 1] ** 2).min()))
+        spacing = (self.joint_limits[1:, 1] - self.joint_limits[1:, 0]) / (points - 1)
+        missed = float(np.sum(0.5 * spacing * np.cumsum(lengths[::-1])[::-1][1:]))
+        return max(bound, nearest - missed)
 
     @property
     def point_names(self) -> tuple[str, ...]:

@@ -197,7 +197,7 @@ def _reach(model, start, goal, goal_kind, mode, obstacles, params, seed) -> Traj
 def reach(model, start_posture, target_xy, mode: str = "STD", obstacles=(), params=None,
           seed: int = 0) -> Trajectory:
     """Reach for a hand location target from a start posture (Sec. 2.2)."""
-    target = check_target(model.arm.reach, target_xy)
+    target = check_target(model.arm.reach, target_xy, inner=model.arm.inner_reach)
     return _reach(model, start_posture, target, GoalKind.LOCATION, mode, obstacles, params, seed)
 
 
@@ -227,7 +227,7 @@ def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode
     seeds = trial_seeds(seed, starts.shape[0])
     su = prepare(model, mode, obstacles, params)
     if kind == GoalKind.LOCATION:
-        goals = check_targets(arm.reach, goals, "location goal")
+        goals = check_targets(arm.reach, goals, "location goal", arm.inner_reach)
         if goals.shape != (starts.shape[0], 2):
             raise SurereachError(f"location goals must have shape ({starts.shape[0]}, 2), got {goals.shape}")
     else:

@@ -212,7 +212,7 @@ class PlanarReachEnv(Env):
         self._q = np.array(q, dtype=np.float64)
         forward_one(self._q, self.arm.lengths, self._pts)
         if options.get("target") is not None:
-            t = check_target(self.arm.reach, options["target"])
+            t = check_target(self.arm.reach, options["target"], inner=self.arm.inner_reach)
             self._target = t
         else:
             for _ in range(1000):

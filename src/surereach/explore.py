@@ -270,7 +270,9 @@ class Explorer:
     def plan(self, body: dict) -> dict:
         mode, params, rects = self._params(body)
         with self.lock.read():
-            target = check_target(self.model.arm.reach, _array("target", _field(body, "target", required=True), (2,)))
+            arm = self.model.arm
+            target = check_target(arm.reach, _array("target", _field(body, "target", required=True), (2,)),
+                                  inner=arm.inner_reach)
             return self._plan_view(target, mode, params, rects)
 
     def _learned(self) -> BodyModel:
@@ -284,7 +286,8 @@ class Explorer:
         with self.lock.read():
             m = self._learned()
             start = _array("start", _field(body, "start", required=True), (m.arm.n_joints,))
-            target = check_target(m.arm.reach, _array("target", _field(body, "target", required=True), (2,)))
+            target = check_target(m.arm.reach, _array("target", _field(body, "target", required=True), (2,)),
+                                  inner=m.arm.inner_reach)
             t = reach(m, start, target, mode, rects, params, seed)
             out = {"points": np.round(m.arm.forward(t.postures), 5).tolist(), "success": t.success,
                    "reason": t.reason, "steps": t.steps,

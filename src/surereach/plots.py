@@ -223,7 +223,7 @@ def goal_activation(model, target, mode: str = "STD", params=None, obstacles=())
     from .validation import check_target
 
     su = prepare(model, mode, obstacles, params)
-    target = check_target(model.arm.reach, target)
+    target = check_target(model.arm.reach, target, inner=model.arm.inner_reach)
     graph = model.planning_graph()
     l_star = int(model.location_net.nearest(target)[0])
     indptr, col_p, col_w = graph.cols["hand"]

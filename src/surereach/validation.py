@@ -29,9 +29,9 @@ def check_int(name: str, value, minimum: int = 0, kind: str | None = None) -> in
     return int(value)
 
 
-def check_targets(reach: float, targets, name: str = "target") -> np.ndarray:
+def check_targets(reach: float, targets, name: str = "target", inner: float = 0.0) -> np.ndarray:
     """Location targets (x, y) as a finite float array (..., 2), each within `reach` of
-    the arm's base at (0, 0)."""
+    the arm's base at (0, 0) and no nearer to it than `inner` (PlanarArm.inner_reach)."""
     try:
         x = np.array(targets, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -47,12 +47,20 @@ def check_targets(reach: float, targets, name: str = "target") -> np.ndarray:
         if x.ndim == 1:
             raise SurereachError(f"{name} {first} is outside the workspace: {where}")
         raise SurereachError(f"{int(far.sum())} {name}(s) lie outside the workspace ({where}), the first {first}")
+    near = np.hypot(x[..., 0], x[..., 1]) < inner - 1e-9
+    if near.any():
+        first = x[near][0].tolist()
+        where = f"the hand cannot come nearer than {inner:.3g} to the base at (0, 0) within the joint limits"
+        if x.ndim == 1:
+            raise SurereachError(f"{name} {first} is inside the ring around the base the arm cannot reach: {where}")
+        raise SurereachError(f"{int(near.sum())} {name}(s) lie inside the ring around the base the arm cannot reach "
+                             f"({where}), the first {first}")
     return x
 
 
-def check_target(reach: float, target, name: str = "target") -> np.ndarray:
-    """One location target as a finite (2,) array within `reach` of the base."""
-    x = check_targets(reach, target, name)
+def check_target(reach: float, target, name: str = "target", inner: float = 0.0) -> np.ndarray:
+    """One location target as a finite (2,) array within `reach` of the base and no nearer than `inner`."""
+    x = check_targets(reach, target, name, inner)
     if x.shape != (2,):
         raise SurereachError(f"{name} must be two numbers (x, y), got shape {x.shape}")
     return x
