@@ -109,9 +109,13 @@ REACH = sr.PlanarArm().reach
 postures3 = st.lists(st.floats(-LIMIT, LIMIT), min_size=3, max_size=3)
 
 
+INNER = sr.PlanarArm().inner_reach
+
+
 @st.composite
-def targets(draw, reach=REACH):
-    r = draw(st.floats(0.0, reach))
+def targets(draw, reach=REACH, inner=INNER):
+    """A location target the arm can reach: between its inner ring and its reach."""
+    r = draw(st.floats(inner, reach))
     a = draw(st.floats(-math.pi, math.pi))
     return [r * math.cos(a), r * math.sin(a)]
 
@@ -164,7 +168,8 @@ def test_posture_trajectories_are_physical(start, goal, mode, params, seed):
 
 
 @settings(max_examples=15)
-@given(start=st.lists(st.floats(-2.5, 2.5), min_size=2, max_size=2), target=targets(1.7),
+@given(start=st.lists(st.floats(-2.5, 2.5), min_size=2, max_size=2),
+       target=targets(1.7, sr.PlanarArm(lengths=(1.0, 0.7), joint_limits=(-2.5, 2.5)).inner_reach),
        mode=st.sampled_from(sr.MODES), params=reach_params())
 def test_two_joint_arm_trajectories_are_physical(start, target, mode, params):
     model = model_2joint()
@@ -210,8 +215,10 @@ def test_collisions_are_detected_and_end_the_trial():
         q = model.arm.random_postures(1, rng)[0]
         if model.arm.collides(q, FIG3_OBSTACLES):
             continue
-        r, a = rng.uniform(0.2, REACH), rng.uniform(-np.pi, np.pi)
+        r, a = rng.uniform(INNER, REACH), rng.uniform(-np.pi, np.pi)
         t = [r * np.cos(a), r * np.sin(a)]
+        if any(x0 <= t[0] <= x1 and y0 <= t[1] <= y1 for x0, y0, x1, y1 in obstacles_array(FIG3_OBSTACLES)):
+            continue            # a target an obstacle covers is refused
         traj = reach(model, q, t, obstacles=FIG3_OBSTACLES, params=params, seed=i)
         check_trajectory(model, traj, q, t, "location", params, FIG3_OBSTACLES)
         reasons.append(traj.reason)
