@@ -120,6 +120,11 @@ def targets(draw, reach=REACH, inner=INNER):
     return [r * math.cos(a), r * math.sin(a)]
 
 
+def _covered(target, obstacles) -> bool:
+    """Whether an obstacle covers a location target (reach refuses such a target)."""
+    return any(x0 <= target[0] <= x1 and y0 <= target[1] <= y1 for x0, y0, x1, y1 in obstacles_array(obstacles))
+
+
 def _reach_fields():
     return {f.name for f in dataclasses.fields(sr.ReachParams)}
 
@@ -188,6 +193,7 @@ def _obstacle_sets():
 def test_trajectories_with_obstacles_never_pass_through_them(start, target, mode, params, obstacles, seed):
     model = model_20k()
     assume(not model.arm.collides(start, obstacles))
+    assume(not _covered(target, obstacles))        # refused (tests/test_bad_input.py)
     traj = reach(model, start, target, mode, obstacles, params, seed=seed)
     check_trajectory(model, traj, start, target, "location", params, obstacles)
     np.testing.assert_array_equal(traj.obstacles, obstacles_array(obstacles))
@@ -217,7 +223,7 @@ def test_collisions_are_detected_and_end_the_trial():
             continue
         r, a = rng.uniform(INNER, REACH), rng.uniform(-np.pi, np.pi)
         t = [r * np.cos(a), r * np.sin(a)]
-        if any(x0 <= t[0] <= x1 and y0 <= t[1] <= y1 for x0, y0, x1, y1 in obstacles_array(FIG3_OBSTACLES)):
+        if _covered(t, FIG3_OBSTACLES):
             continue            # a target an obstacle covers is refused
         traj = reach(model, q, t, obstacles=FIG3_OBSTACLES, params=params, seed=i)
         check_trajectory(model, traj, q, t, "location", params, FIG3_OBSTACLES)
