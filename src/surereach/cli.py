@@ -238,7 +238,7 @@ def cmd_demo(args) -> int:
 
 
 def _demo(args, out, t0, warm) -> int:
-    from . import _warm
+    from ._warm import joined
     from .body import learn
     from .evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET, PAPER_TABLE1, evaluate, table1
     from .params import ReachParams
@@ -261,7 +261,7 @@ def _demo(args, out, t0, warm) -> int:
                                                             params=ReachParams(tolerance=0.1)),
              "location goals, motor='node', extra_transitions=10": evaluate(
                  model, "STD", sets=args.sets, seed=args.seed, params=ReachParams(motor="node", extra_transitions=10))}
-    _warm.joined(warm)          # the straight controller's loops: compiled beside, loaded from the cache here
+    joined(warm)                # the straight controller's loops: compiled beside, loaded from the cache here
     straight = ReachParams(controller="straight")
     extra |= {"location goals, controller='straight' (learned forward model)": evaluate(
                   model, "STD", sets=args.sets, seed=args.seed, params=straight),

@@ -40,14 +40,15 @@ def check_targets(reach: float, targets, name: str = "target", inner: float = 0.
         raise SurereachError(f"{name} must be two numbers (x, y), got shape {x.shape}")
     if not np.all(np.isfinite(x)):
         raise SurereachError(f"{name} must be finite, got {targets!r}")
-    far = np.hypot(x[..., 0], x[..., 1]) > reach + 1e-9
+    dist = np.hypot(x[..., 0], x[..., 1])
+    far = dist > reach + 1e-9
     if far.any():
         first = x[far][0].tolist()
         where = f"the arm reaches at most {reach:g} from its base at (0, 0)"
         if x.ndim == 1:
             raise SurereachError(f"{name} {first} is outside the workspace: {where}")
         raise SurereachError(f"{int(far.sum())} {name}(s) lie outside the workspace ({where}), the first {first}")
-    near = np.hypot(x[..., 0], x[..., 1]) < inner - 1e-9
+    near = dist < inner - 1e-9
     if near.any():
         first = x[near][0].tolist()
         where = f"the hand cannot come nearer than {inner:.3g} to the base at (0, 0) within the joint limits"
