@@ -21,7 +21,7 @@ from bench_core import print_report  # noqa: E402  (benchmarks/ is the script's 
 STEPS = (5_000, 10_000, 20_000, 50_000, 100_000)
 SETTINGS = {
     "graph STD": dict(controller="graph"),
-    "graph best (motor=node, approach 60)": dict(controller="graph", motor="node", approach_steps=60),
+    "graph best (motor=node, approach 60)": dict(controller="approach", motor="node", approach_steps=60),
     "straight": dict(controller="straight"),
     "straight, tolerance 0.05": dict(controller="straight", tolerance=0.05),
 }

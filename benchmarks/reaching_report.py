@@ -34,9 +34,10 @@ VARIANTS = {
         modes=("STD",), params=sr.ReachParams(motor="node", extra_transitions=10, tolerance=0.1)),
     "posture goals": dict(modes=("STD", "NNEM"), goal="posture"),
     "posture goals, motor='node'": dict(modes=("STD",), goal="posture", params=sr.ReachParams(motor="node")),
-    "motor='node', approach_steps=60": dict(modes=("STD",), params=sr.ReachParams(motor="node", approach_steps=60)),
+    "motor='node', approach_steps=60": dict(
+        modes=("STD",), params=sr.ReachParams(controller="approach", motor="node", approach_steps=60)),
     "motor='node', approach_steps=60, tolerance 0.1": dict(
-        modes=("STD",), params=sr.ReachParams(motor="node", approach_steps=60, tolerance=0.1)),
+        modes=("STD",), params=sr.ReachParams(controller="approach", motor="node", approach_steps=60, tolerance=0.1)),
     "two obstacles": dict(modes=("STD",), obstacles=OBSTACLES),
     "two obstacles, motor='node', extra_transitions=10": dict(
         modes=("STD",), obstacles=OBSTACLES, params=sr.ReachParams(motor="node", extra_transitions=10)),

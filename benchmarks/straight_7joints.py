@@ -25,7 +25,7 @@ from bench_core import print_report  # noqa: E402  (benchmarks/ is the script's 
 SETTINGS = {
     "straight (hinge slopes, the default)": dict(controller="straight"),
     "straight (fitted slopes)": dict(controller="straight", slopes="fit"),
-    "graph best (motor=node, approach 60)": dict(controller="graph", motor="node", approach_steps=60),
+    "graph best (motor=node, approach 60)": dict(controller="approach", motor="node", approach_steps=60),
 }
 
 

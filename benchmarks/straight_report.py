@@ -107,7 +107,7 @@ ORDER = ["graph STD", "graph best", "straight", "true kinematics", "SAC", "PPO"]
 
 SETTINGS = {
     "graph STD": dict(controller="graph"),
-    "graph best (motor=node, approach 60)": dict(controller="graph", motor="node", approach_steps=60),
+    "graph best (motor=node, approach 60)": dict(controller="approach", motor="node", approach_steps=60),
     "straight": dict(controller="straight"),
 }
 

@@ -622,9 +622,10 @@ def _sq(v) -> float:
 
 def ref_reach(body, q0, goal, goal_kind, inhibited, params, mode, rects, seed):
     """One trial of the graph controller (with the approach phase when
-    params.approach_steps > 0) in the plant: (postures, reason). Written from the rules
+    params.controller == "approach") in the plant: (postures, reason). Written from the rules
     in the controllers' docstrings, one decision at a time."""
     p = params
+    budget = p.approach_steps if p.controller == "approach" else 0
     nnem = mode == "NNEM" or p.transition == "nnem"
     if goal_kind == "location":
         a_ext, _ = ref_goal_activation(body, goal, mode, p.tau, p.xi)
@@ -664,17 +665,17 @@ def ref_reach(body, q0, goal, goal_kind, inhibited, params, mode, rects, seed):
         if approaching:
             if at_goal(q, cur):
                 return np.array(postures), "reached"
-            cmd = _dls_step(body, q, hand_of(q), goal, cur) if approach_used < p.approach_steps else None
+            cmd = _dls_step(body, q, hand_of(q), goal, cur) if approach_used < budget else None
             if cmd is None:
-                approach_used, approaching, in_edge, new_node = p.approach_steps, False, False, True
+                approach_used, approaching, in_edge, new_node = budget, False, False, True
             else:
                 approach_used += 1
-        elif (not in_edge and new_node and goal_kind == "location" and approach_used < p.approach_steps
+        elif (not in_edge and new_node and goal_kind == "location" and approach_used < budget
               and act[cur] >= 1.0 and not at_goal(q, cur)):
             approaching = True
             cmd = _dls_step(body, q, hand_of(q), goal, cur)
             if cmd is None:
-                approach_used, approaching, in_edge, new_node = p.approach_steps, False, False, True
+                approach_used, approaching, in_edge, new_node = budget, False, False, True
             else:
                 approach_used += 1
         if cmd is None:

@@ -140,6 +140,8 @@ LEARNING_CHOICES = {"decay_count": ("trace", "updates"), "location_activity": ("
 REACH_CHOICES = {"stop_rule": ("global", "local"), "transition": ("distance", "nnem"), "motor": ("code", "node"),
                  "obstacle_rule": ("points", "segments"), "controller": ("graph", "approach"),
                  "slopes": ("hinge", "fit")}
+OWN_CONTROLLER = {"approach_steps": "approach", "slopes": "straight"}
+"""The controller whose own field it is, where that is not the default (graph) controller."""
 WRONG_TYPES = (True, False, "0.1", None, NAN, INF, -INF, [0.1])
 
 
@@ -163,15 +165,51 @@ def _param_cases():
 
 @pytest.mark.parametrize("cls, name, value, fragments", list(_param_cases()))
 def test_parameter_out_of_range_or_of_the_wrong_type(cls, name, value, fragments):
-    msg = api_error(lambda: cls(**{name: value}), name, *fragments)
+    kw = {"controller": OWN_CONTROLLER[name]} if cls is sr.ReachParams and name in OWN_CONTROLLER else {}
+    msg = api_error(lambda: cls(**kw, **{name: value}), name, *fragments)
     assert msg.startswith(name), msg                   # the message names the field first
 
 
 def test_every_parameter_field_is_covered():
     import dataclasses
-    for cls, ranges, choices in ((sr.LearningParams, LEARNING_RANGES, LEARNING_CHOICES),
-                                 (sr.ReachParams, REACH_RANGES, REACH_CHOICES)):
-        assert {f.name for f in dataclasses.fields(cls)} == set(ranges) | set(choices)
+    from surereach import controllers
+    assert {f.name for f in dataclasses.fields(sr.LearningParams)} == set(LEARNING_RANGES) | set(LEARNING_CHOICES)
+    reach = {f.name for f in dataclasses.fields(sr.ReachParams)} - {"controller_params"}
+    for c in controllers.REGISTRY.values():
+        if c.params.__module__.startswith("surereach."):     # not a test's own controller
+            reach |= {f.name for f in dataclasses.fields(c.params)}
+    assert reach == set(REACH_RANGES) | set(REACH_CHOICES)
+
+
+@pytest.mark.parametrize("controller, kw", [("straight", {"inhibition": 0.3}), ("straight", {"motor": "node"}),
+                                            ("straight", {"approach_steps": 30}), ("graph", {"slopes": "fit"}),
+                                            ("graph", {"approach_steps": 30}), ("approach", {"slopes": "fit"})])
+def test_a_parameter_the_controller_does_not_read_is_refused(controller, kw):
+    (name, value), = kw.items()
+    msg = api_error(lambda: sr.ReachParams(controller=controller, **kw), f"the {controller} controller",
+                    f"does not read {name}", "it is a parameter of the")
+    assert "\n" not in msg
+    # also at its default, when given: the user asked for something the controller ignores
+    default = sr.ReachParams.describe("approach" if name == "approach_steps" else
+                                      "straight" if name == "slopes" else "graph")
+    at_default = next(d["default"] for d in default if d["name"] == name)
+    api_error(lambda: sr.ReachParams(controller=controller, **{name: at_default}), f"does not read {name}")
+    # and when the controller changes under a changed value
+    owner = sr.ReachParams(controller="approach" if name == "approach_steps" else "straight" if name == "slopes"
+                           else "graph", **kw)
+    api_error(lambda: owner.replace(controller=controller), f"does not read {name}")
+
+
+def test_reading_a_field_the_controller_does_not_have_names_it():
+    p = sr.ReachParams(controller="straight")
+    with pytest.raises(AttributeError, match="the straight controller does not read inhibition"):
+        p.inhibition
+    assert sr.ReachParams(inhibition=0.3).inhibition == 0.3
+
+
+def test_an_unknown_reach_parameter_lists_the_known_ones():
+    api_error(lambda: sr.ReachParams(inhibiton=0.3), "unknown ReachParams field 'inhibiton'", "known fields are",
+              "inhibition")
 
 
 @pytest.mark.parametrize("lam, cutoff", [(1e-300, 1e-2), (1e-9, 1e-2), (1e-4, 1e-300), (5e-324, 0.5)])
@@ -214,6 +252,10 @@ def test_cli_learn_bad_parameters(tmp_path, capsys, argv, fragments):
     (["evaluate", "--tolerance", "nan"], ("tolerance", "finite")),
     (["evaluate", "--sets", "0"], ("sets", "got 0")),
     (["evaluate", "--seed", "-3"], ("seed", "-3")),
+    (["reach", "--controller", "straight", "--inhibition", "0.3"],
+     ("the straight controller does not read inhibition", "graph and approach controllers")),
+    (["evaluate", "--approach-steps", "30"], ("the graph controller does not read approach_steps", "approach")),
+    (["evaluate", "--controller", "approach", "--slopes", "fit"], ("the approach controller does not read slopes",)),
 ], ids=lambda v: " ".join(v) if isinstance(v, list) else None)
 def test_cli_reach_and_evaluate_bad_parameters(model_file, capsys, argv, fragments):
     before = snapshot(model_file.parent)

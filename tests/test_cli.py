@@ -3,6 +3,8 @@ surereach` once as a subprocess, and bad input answered with one line and status
 
 from __future__ import annotations
 
+import dataclasses
+
 import json
 import subprocess
 import sys
@@ -59,6 +61,28 @@ def test_help_via_python_m():
     for cmd in ("learn", "info", "plot", "reach", "evaluate", "demo"):
         assert cmd in p.stdout
     assert "Traceback" not in p.stderr
+
+
+@pytest.mark.parametrize("command", ["reach", "evaluate", "experiment"])
+def test_the_reaching_options_are_grouped_by_the_controllers_that_read_them(capsys, command):
+    from surereach import controllers
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    out = capsys.readouterr().out
+    groups = {}
+    for block in out.split("\n\n"):
+        head, *rest = block.strip().splitlines() or [""]
+        groups[head] = " ".join(rest)
+    own = {name: next(v for k, v in groups.items() if f"the {name} controller's own" in k)
+           for name in ("approach", "straight")}
+    shared = next(v for k, v in groups.items() if "every controller's" in k)
+    graph = next(v for k, v in groups.items() if "the graph and approach controllers' own" in k)
+    for f in sr.params.SHARED:
+        assert "--" + f.replace("_", "-") in shared
+    for f in dataclasses.fields(controllers.get("graph").params):
+        assert "--" + f.name.replace("_", "-") + " " in graph + " " and f.name not in shared
+    assert "--approach-steps" in own["approach"] and "--inhibition" not in own["approach"]
+    assert "--slopes" in own["straight"] and "--slopes" not in graph
 
 
 def test_no_command_is_a_usage_error(capsys):

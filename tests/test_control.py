@@ -3,7 +3,6 @@ loop, avoid obstacles, and bad input is answered with a SurereachError."""
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import json
 import math
@@ -125,10 +124,6 @@ def _covered(target, obstacles) -> bool:
     return any(x0 <= target[0] <= x1 and y0 <= target[1] <= y1 for x0, y0, x1, y1 in obstacles_array(obstacles))
 
 
-def _reach_fields():
-    return {f.name for f in dataclasses.fields(sr.ReachParams)}
-
-
 @st.composite
 def reach_params(draw):
     kw = {}
@@ -144,13 +139,12 @@ def reach_params(draw):
                   max_edge_steps=draw(st.integers(1, 30)),
                   step_cap=draw(st.integers(1, 600)),
                   obstacle_margin=draw(st.floats(0.0, 0.3)))
-        if "obstacle_rule" in _reach_fields():
-            kw["obstacle_rule"] = draw(st.sampled_from(["points", "segments"]))
-        if "inhibition" in _reach_fields():
-            kw["inhibition"] = draw(st.floats(0.0, 1.0))
-        if "smoothing" in _reach_fields():
-            kw["smoothing"] = draw(st.floats(0.0, 0.9))
-        kw["approach_steps"] = draw(st.sampled_from([0, 0, 5, 60]))
+        kw["obstacle_rule"] = draw(st.sampled_from(["points", "segments"]))
+        kw["inhibition"] = draw(st.floats(0.0, 1.0))
+        kw["smoothing"] = draw(st.floats(0.0, 0.9))
+        steps = draw(st.sampled_from([0, 0, 5, 60]))
+        if steps:
+            kw.update(controller="approach", approach_steps=steps)
     return sr.ReachParams(**kw)
 
 
@@ -213,7 +207,7 @@ def test_collisions_are_detected_and_end_the_trial():
     paper's point rule) the arm runs into them sometimes: those trials end with
     "collision", and no posture before the end touches an obstacle."""
     model = model_20k()
-    kw = {"obstacle_rule": "points"} if "obstacle_rule" in _reach_fields() else {}
+    kw = {"obstacle_rule": "points"}
     params = sr.ReachParams(obstacle_margin=0.0, tau=0.6, **kw)
     rng = np.random.default_rng(0)
     reasons = []
@@ -315,7 +309,7 @@ def test_single_reach_equals_trial_0_of_the_batch(mode, obstacles):
 
 
 @pytest.mark.parametrize("mode, kw", [("STD", {}), ("1ACT", {}), ("ALLACT", {}), ("NNEM", {}),
-                                      ("STD", {"approach_steps": 30, "motor": "node"}),
+                                      ("STD", {"controller": "approach", "approach_steps": 30, "motor": "node"}),
                                       ("STD", {"controller": "straight", "tolerance": 0.1})],
                          ids=["STD", "1ACT", "ALLACT", "NNEM", "approach", "straight"])
 @pytest.mark.parametrize("obstacles", [(), FIG3_OBSTACLES], ids=["free", "obstacles"])
@@ -635,7 +629,7 @@ def test_approach_phase_reaches_at_least_as_many_goals():
     starts, goal_postures = sr.start_goal_set(model.arm, 4)
     targets = model.arm.hand(goal_postures)
     plain = sr.ReachParams(motor="node")
-    with_approach = sr.ReachParams(motor="node", approach_steps=40)
+    with_approach = sr.ReachParams(controller="approach", motor="node", approach_steps=40)
     a = b = 0
     for i in range(0, 702, 13):
         a += model.reach(starts[i], targets[i], params=plain).success

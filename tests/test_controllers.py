@@ -5,6 +5,7 @@ and the controller seam takes a new controller with one registry line."""
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numba as nb
@@ -14,6 +15,8 @@ import pytest
 import surereach as sr
 import reference as ref
 from surereach.controllers import Controller, register
+from surereach.params import Params, param
+from surereach.validation import Interval
 from surereach.simulator import CONTINUE, Reason, at_goal
 from surereach.control import trial_seeds
 from surereach.evaluation import FIG3_OBSTACLES
@@ -109,7 +112,7 @@ def test_approach_phase_moves_as_its_twin(kw):
     hand), so postures agree to 1e-9 rather than bit for bit; every decision must agree."""
     starts, goal_postures = trials(12, seed=3)
     goals = model().arm.hand(goal_postures)
-    outcomes = compare("STD", sr.ReachParams(**kw), "location", starts, goals, exact=False)
+    outcomes = compare("STD", sr.ReachParams(controller="approach", **kw), "location", starts, goals, exact=False)
     assert "reached" in outcomes
 
 
@@ -119,13 +122,21 @@ class ToyConfig(NamedTuple):
     gain: float
 
 
+@dataclass(frozen=True)
+class ToyParams(Params):
+    """The toy's own parameter (ReachParams(controller="toy", gain=...))."""
+
+    gain: float = param(0.5, Interval(0.0, 1.0, "right"))
+    """The share of the way to its aim it commands per step."""
+
+
 class ToyState(NamedTuple):
     aim: np.ndarray
     """The posture the toy steps toward: the node with the highest activity."""
 
 
 def toy_build(model, params, mode, rects):
-    return ToyConfig(0.5), ToyState(np.zeros(model.arm.n_joints))
+    return ToyConfig(params.gain), ToyState(np.zeros(model.arm.n_joints))
 
 
 @nb.njit(cache=True)
@@ -159,10 +170,10 @@ def toy_moved(q, qp, pts, task, body, cfg, state):
     pass
 
 
-register(Controller("toy", ToyConfig, toy_build, toy_start, toy_command, toy_moved))
+register(Controller("toy", ToyConfig, toy_build, toy_start, toy_command, toy_moved, params=ToyParams))
 
 
-def toy_twin(m, q0, goal, seed):
+def toy_twin(m, q0, goal, seed, gain=0.5):
     """The toy in plain NumPy in the reference plant: (postures, reason)."""
     body = twin_body()
     a_ext, _ = ref.ref_goal_activation(body, goal, "STD", 0.15, 0.3)
@@ -173,7 +184,7 @@ def toy_twin(m, q0, goal, seed):
         h = ref.forward_one(q, body.lengths)[-1]
         if (h[0] - goal[0]) * (h[0] - goal[0]) + (h[1] - goal[1]) * (h[1] - goal[1]) <= 0.2 * 0.2:
             return np.array(out), "reached"
-        cmd = 0.5 * (aim - q)
+        cmd = gain * (aim - q)
         r = np.max(np.abs(cmd) / body.max_step)
         if r < 1e-3:
             return np.array(out), "stuck"
@@ -216,6 +227,39 @@ def test_a_registered_controller_runs_through_reach_evaluate_and_the_policy():
     r = np.max(np.abs(cmd) / body.max_step)
     expected = cmd / max(r, 1.0) / m.arm.max_step
     np.testing.assert_allclose(a, np.clip(expected, -1, 1).astype(np.float32), rtol=1e-6)
+
+
+def test_a_registered_controller_owns_its_parameters():
+    m = model()
+    starts, goal_postures = trials(3, seed=7)
+    goals = m.arm.hand(goal_postures)
+    slow = sr.ReachParams(controller="toy", gain=0.25)
+    assert slow.gain == 0.25 and slow.controller_params == ToyParams(gain=0.25)
+    for k in range(len(starts)):
+        tr = m.reach(starts[k], goals[k], params=slow, seed=k)
+        postures, reason = toy_twin(m, starts[k], goals[k], int(trial_seeds(k, 1)[0]), gain=0.25)
+        assert tr.reason == reason
+        np.testing.assert_array_equal(tr.postures, postures)
+    with pytest.raises(sr.SurereachError, match="gain must be in"):
+        sr.ReachParams(controller="toy", gain=2.0)
+    with pytest.raises(sr.SurereachError, match="the toy controller does not read inhibition: it is a parameter of"):
+        sr.ReachParams(controller="toy", inhibition=0.3)
+    with pytest.raises(sr.SurereachError, match="the graph controller does not read gain: it is a parameter of the toy"):
+        sr.ReachParams(gain=0.3)
+    assert [d["name"] for d in sr.ReachParams.describe("toy")][-1] == "gain"
+
+
+def test_a_controller_without_a_params_dataclass_is_refused():
+    class Loose:
+        gain = 0.5
+    with pytest.raises(sr.SurereachError, match="its params must be a frozen dataclass subclassing"):
+        register(Controller("loose", ToyConfig, toy_build, toy_start, toy_command, toy_moved, params=Loose))
+
+    @dataclass(frozen=True)
+    class Clashing(Params):
+        tolerance: float = param(0.1, Interval(0.0, 1.0))
+    with pytest.raises(sr.SurereachError, match="may not redefine the shared field"):
+        register(Controller("clash", ToyConfig, toy_build, toy_start, toy_command, toy_moved, params=Clashing))
 
 
 def test_an_unknown_controller_is_refused_with_the_known_ones():

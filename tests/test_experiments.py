@@ -303,11 +303,11 @@ def test_rows_of_an_older_configuration_format_stay_valid(tmp_path):
     exp = Table1(**{**TINY, "runs": 2})
     run_experiment(exp, db, serial=True, progress=False)
     before = _rows(db)
-    # rewrite the store as an older version wrote it: no approach_steps, hash of the raw config
+    # rewrite the store as an older version wrote it: no obstacle_rule, hash of the raw config
     store = ResultStore(db)
     for _, h, cfg in store._execute("SELECT experiment, config_hash, config FROM experiments"):
         old = json.loads(cfg)
-        del old["reach"]["approach_steps"]
+        del old["reach"]["obstacle_rule"]
         old_hash = hashlib.sha256(json.dumps(old, sort_keys=True).encode()).hexdigest()[:16]
         store._execute("UPDATE experiments SET config_hash = ?, config = ? WHERE config_hash = ?",
                        (old_hash, json.dumps(old, sort_keys=True), h))

@@ -93,6 +93,24 @@ def test_state_and_networks_describe_the_model(server, model):
     np.testing.assert_allclose(a["points"], model.arm.forward(np.array(START)), atol=1e-5)
 
 
+@pytest.mark.parametrize("controller", ["graph", "approach", "straight"])
+def test_the_server_says_which_parameters_a_controller_reads(server, controller):
+    status, r = server.call("/api/params", {"controller": controller})
+    assert status == 200 and r["controller"] == controller
+    assert r["params"] == json.loads(json.dumps(sr.ReachParams.describe(controller)))
+    names = [p["name"] for p in r["params"]]
+    assert names[:len(sr.params.SHARED)] == list(sr.params.SHARED)
+    assert ("inhibition" in names) == (controller != "straight") and ("slopes" in names) == (controller == "straight")
+
+
+def test_a_parameter_the_controller_does_not_read_is_refused_by_the_server(server):
+    status, r = server.call("/api/params", {"controller": "curved"})
+    assert status == 400 and "controller must be one of" in r["error"]
+    status, r = server.call("/api/reach", {"start": START, "target": TARGET,
+                                           "params": {"controller": "straight", "inhibition": 0.3}})
+    assert status == 400 and r["error"].startswith("the straight controller does not read inhibition")
+
+
 @pytest.mark.parametrize("mode,controller", [("STD", "graph"), ("NNEM", "graph"), ("STD", "straight")])
 def test_reach_is_the_librarys(server, model, mode, controller):
     body = {"start": START, "target": TARGET, "mode": mode, "params": {"controller": controller, "tolerance": 0.1},
@@ -408,6 +426,32 @@ def test_page_reaches_for_a_clicked_target_and_an_obstacle_changes_the_path(serv
     with capsys.disabled():
         print(f"\nexplorer page: first paint {first_paint:.0f} ms after navigation, reach answered and animation "
               f"started {latency:.0f} ms after pressing Reach")
+    page.close()
+
+
+def test_the_page_shows_the_chosen_controllers_parameters(server, model, browser):
+    page = browser.new_page(viewport={"width": 1100, "height": 800})
+    page.goto(server.page_url)
+    page.wait_for_function("document.body.dataset.firstPaintMs !== undefined", timeout=30_000)
+    shown = lambda: page.evaluate("[...document.querySelectorAll('#params [id^=p-]')].map(e => e.id.slice(2))")
+    assert shown() == [p["name"] for p in sr.ReachParams.describe("graph")]
+    page.fill("#p-tolerance", "0.1")
+    page.fill("#p-inhibition", "0.3")
+    assert page.evaluate("requestBody().params") == {"controller": "graph", "tolerance": 0.1, "inhibition": 0.3}
+    page.select_option("#controller", "straight")
+    page.wait_for_function("document.getElementById('p-slopes') !== null", timeout=30_000)
+    assert shown() == [p["name"] for p in sr.ReachParams.describe("straight")]
+    # what both controllers read is kept; what the straight one does not read is not sent
+    assert page.evaluate("requestBody().params") == {"controller": "straight", "tolerance": 0.1}
+    page.select_option("#p-slopes", "fit")
+    page.mouse.click(*_canvas_xy(page, TARGET))
+    page.wait_for_function("view.plan !== null", timeout=30_000)
+    page.click("#reach")
+    page.wait_for_function("document.body.dataset.anim === 'done'", timeout=60_000)
+    t = reach(model, page.evaluate("view.start"), page.evaluate("view.target"), "STD",
+              params=sr.ReachParams(controller="straight", tolerance=0.1, slopes="fit"), seed=0)
+    assert page.inner_text("#outcome").startswith(f"{t.reason}: {t.steps} steps")
+    assert page.inner_text("#error") == ""
     page.close()
 
 

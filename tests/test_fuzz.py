@@ -138,13 +138,15 @@ def learning_params(draw, extreme: bool = True, min_theta_p: float = 0.02) -> sr
 
 @st.composite
 def reach_params(draw, max_step_cap: int) -> sr.ReachParams:
-    return sr.ReachParams(
+    steps = draw(st.integers(0, 10))
+    approach = dict(controller="approach", approach_steps=steps) if steps else {}
+    return sr.ReachParams(**approach,
         tau=draw(st.floats(0.0, 0.5) | unit_open(False, False)), xi=draw(st.floats(0.0, 5.0)), gamma=draw(unit_open(True, True)),
         tolerance=draw(st.floats(1e-3, 0.4)), posture_tolerance=draw(st.floats(1e-3, 0.4)),
         stop_rule=draw(st.sampled_from(["global", "local"])), extra_transitions=draw(st.integers(0, 5)),
         transition=draw(st.sampled_from(["distance", "nnem"])), motor=draw(st.sampled_from(["code", "node"])),
         inhibition=draw(unit_open(False, False)), smoothing=draw(unit_open(False, True)),
-        approach_steps=draw(st.integers(0, 10)), max_edge_steps=draw(st.integers(1, 30)),
+        max_edge_steps=draw(st.integers(1, 30)),
         step_cap=draw(st.integers(1, max_step_cap)), obstacle_margin=draw(st.floats(0.0, 0.5)),
         obstacle_rule=draw(st.sampled_from(["points", "segments"])),
     )

@@ -36,7 +36,7 @@ METRICS = {
     ("STD", "location", "straight"): (702.0, 1.0433072664829446, 42.611111111111114, 38.0, 28.70403133716148),
     ("STD", "location", "straight-fit"): (702.0, 1.0707208275610687, 44.99287749287749, 38.0, 35.58691788001129),
 }
-PARAMS = {None: None, "node+approach": sr.ReachParams(motor="node", approach_steps=60),
+PARAMS = {None: None, "node+approach": sr.ReachParams(controller="approach", motor="node", approach_steps=60),
           "straight": sr.ReachParams(controller="straight"),
           "straight-fit": sr.ReachParams(controller="straight", slopes="fit")}
 

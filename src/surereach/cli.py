@@ -20,21 +20,60 @@ from .params import LearningParams
 from .validation import Options
 
 
+def _add_field_option(g, f, prefix: str) -> None:
+    # Types and choices come from the field's constraint; the constraint itself checks
+    # the value (argparse's own choices would answer with the whole usage text).
+    c = f.metadata["constraint"]
+    metavar = "{" + ",".join(c.values()) + "}" if isinstance(c, Options) else f.name.upper()
+    g.add_argument("--" + f.name.replace("_", "-"), dest=f"{prefix}.{f.name}", type=c.type,
+                   default=None, metavar=metavar,
+                   help=f"default {f.default!r}" + ("" if isinstance(c, Options) else f", in {c.describe()}"))
+
+
 def _add_dataclass_options(p: argparse.ArgumentParser, cls, title: str) -> None:
     g = p.add_argument_group(title)
     for f in dataclasses.fields(cls):
-        # Types and choices come from the field's constraint; the constraint itself checks
-        # the value (argparse's own choices would answer with the whole usage text).
-        c = f.metadata["constraint"]
-        metavar = "{" + ",".join(c.values()) + "}" if isinstance(c, Options) else f.name.upper()
-        g.add_argument("--" + f.name.replace("_", "-"), dest=f"{cls.__name__}.{f.name}", type=c.type,
-                       default=None, metavar=metavar,
-                       help=f"default {f.default!r}" + ("" if isinstance(c, Options) else f", in {c.describe()}"))
+        _add_field_option(g, f, cls.__name__)
 
 
 def _dataclass_from_args(cls, args):
     changes = {f.name: getattr(args, f"{cls.__name__}.{f.name}") for f in dataclasses.fields(cls)}
     return cls(**{k: v for k, v in changes.items() if v is not None})
+
+
+def _reach_fields() -> dict[str, tuple]:
+    """Every reaching option: field name -> (field, the controllers that read it), the
+    shared fields first, then each registered controller's own, as they declare them."""
+    from . import controllers
+    from .params import SHARED, ReachParams
+    out = {f.name: (f, ()) for f in dataclasses.fields(ReachParams) if f.name in SHARED or f.name == "controller"}
+    for c in controllers.REGISTRY.values():
+        for f in dataclasses.fields(c.params):
+            field_, owners = out.get(f.name, (f, ()))
+            out[f.name] = (field_, owners + (c.name,))
+    return out
+
+
+def _add_reach_options(p: argparse.ArgumentParser, title: str) -> None:
+    """The reaching options, grouped by the controllers that read them (from their declarations)."""
+    groups: dict[tuple, list] = {}
+    for f, owners in _reach_fields().values():
+        groups.setdefault(owners, []).append(f)
+    for owners, fs in groups.items():
+        if not owners:
+            g = p.add_argument_group(f"{title}: every controller's (ReachParams)")
+        else:
+            names = owners[0] if len(owners) == 1 else ", ".join(owners[:-1]) + " and " + owners[-1]
+            whose = "controllers'" if len(owners) > 1 else "controller's"
+            g = p.add_argument_group(f"{title}: the {names} {whose} own "
+                                     f"(with --controller {' or '.join(owners)})")
+        for f in fs:
+            _add_field_option(g, f, "reach")
+
+
+def _reach_given(args) -> dict:
+    return {name: getattr(args, f"reach.{name}") for name in _reach_fields()
+            if getattr(args, f"reach.{name}") is not None}
 
 
 ARM_OPTIONS = ("lengths", "joint_limit", "max_step", "noise")
@@ -157,7 +196,7 @@ def cmd_plot(args) -> int:
 
 def _reach_params(args):
     from .params import ReachParams
-    return _dataclass_from_args(ReachParams, args)
+    return ReachParams(**_reach_given(args))
 
 
 def _obstacles(args):
@@ -307,7 +346,7 @@ def _experiment_from_args(args):
             if args.name != name:
                 raise SurereachError(f"--{o} belongs to `surereach experiment {name}`")
             kw[o] = tuple(value)
-    if _reach_options_given(args):
+    if _reach_given(args):
         kw["reach"] = _reach_params(args)
     if any(getattr(args, a) is not None for a in ARM_OPTIONS):
         kw["arm"] = _arm_from_args(args)
@@ -316,12 +355,6 @@ def _experiment_from_args(args):
     if learning:  # over the experiment's own learning defaults (the large run's thresholds)
         kw["learning"] = cls.__dataclass_fields__["learning"].default_factory().replace(**learning)
     return cls(**kw)
-
-
-def _reach_options_given(args) -> list[str]:
-    from .params import ReachParams
-    return ["--" + f.name.replace("_", "-") for f in dataclasses.fields(ReachParams)
-            if getattr(args, f"ReachParams.{f.name}") is not None]
 
 
 def _check_dir(path) -> Path:
@@ -352,7 +385,7 @@ def _calibration_from_args(args):
             or any(getattr(args, o) is not None for o in ("strategies", "joints", "changes", "recovery"))):
         raise SurereachError("--param, --values, --checkpoints, --strategies, --joints, --changes and --recovery do "
                              "not belong to `surereach experiment calibrate`")
-    given = _reach_options_given(args) + [f"--{f.name.replace('_', '-')}" for f in dataclasses.fields(LearningParams)
+    given = [f"--{k.replace('_', '-')}" for k in _reach_given(args)] + [f"--{f.name.replace('_', '-')}" for f in dataclasses.fields(LearningParams)
                                           if getattr(args, f"LearningParams.{f.name}") is not None]
     given += [f"--{a.replace('_', '-')}" for a in ARM_OPTIONS if getattr(args, a) is not None]
     if given:
@@ -514,7 +547,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--animate", metavar="GIF", help="animate the movement")
     p.add_argument("--json", action="store_true", help="print the trajectory summary as JSON")
     p.add_argument("--check", action="store_true", help="exit with status 1 when the goal is not reached")
-    _add_dataclass_options(p, ReachParams, "reaching parameters (ReachParams)")
+    _add_reach_options(p, "reaching parameters")
     p.set_defaults(func=cmd_reach)
 
     p = sub.add_parser("evaluate", help="the 702 start-goal trials (Table 1 metrics)")
@@ -526,7 +559,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the first set (default 0)")
     p.add_argument("--obstacle", type=float, nargs=4, action="append", metavar=("X0", "Y0", "X1", "Y1"))
     p.add_argument("--json", action="store_true")
-    _add_dataclass_options(p, ReachParams, "reaching parameters (ReachParams)")
+    _add_reach_options(p, "reaching parameters")
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("demo", help="learn, evaluate all four configurations, print Table 1, write figures")
@@ -577,8 +610,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_arm_options(p)
     _add_dataclass_options(p, LearningParams, "learning parameters of every run (LearningParams, over the "
                            "experiment's own; not for calibrate)")
-    _add_dataclass_options(p, ReachParams, "reaching parameters of every evaluation (ReachParams; not for "
-                           "calibrate), e.g. --controller straight")
+    _add_reach_options(p, "reaching parameters of every evaluation (not for calibrate)")
     p.add_argument("--workers", type=int, default=None, help="local Dask workers (default: one per core)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="use the Dask cluster at tcp://host:port")
     p.add_argument("--serial", action="store_true", help="run in this process, without Dask")

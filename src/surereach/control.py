@@ -31,7 +31,7 @@ from .arm import arm_hits, obstacles_array
 from .errors import SurereachError
 from .parallel import resolve_threads
 from .params import ReachParams, check_mode
-from .planning import MODE_CODES, GoalKind, Planner, obstacle_inhibition, plan
+from .planning import MODE_CODES, GoalKind, Planner, plan
 from .simulator import REASONS, Body, Reason, Task, trajectory_metrics
 from .validation import Options, check_int, check_target, check_targets
 
@@ -93,14 +93,6 @@ class Setup:
         return self.params.tolerance if goal_kind == GoalKind.LOCATION else self.params.posture_tolerance
 
 
-def controller_name(params: ReachParams) -> str:
-    """The controller that runs: ReachParams.controller, where "graph" with
-    approach_steps > 0 is "approach"."""
-    if params.controller == "graph" and params.approach_steps > 0:
-        return "approach"
-    return params.controller
-
-
 def prepare(model, mode: str = "STD", obstacles=(), params: ReachParams | None = None) -> Setup:
     """Check a reaching call's arguments and gather what its kernels read: the plan's
     inputs, the body, obstacle inhibition, the controller's config and state."""
@@ -113,11 +105,12 @@ def prepare(model, mode: str = "STD", obstacles=(), params: ReachParams | None =
         raise SurereachError("the model has not learned anything yet: call learn_more(steps) first")
     rects = obstacles_array(obstacles)
     g = model.planning_graph()
-    inhibited = obstacle_inhibition(model, g, rects, params.tau, params.obstacle_margin, params.obstacle_rule)
+    ctrl = controllers.get(params.controller)
+    inhibited = (ctrl.inhibit(model, g, rects, params) if ctrl.inhibit is not None and len(rects)
+                 else np.zeros(g.n_nodes, np.bool_))
     index = model.posture_net.node_index()
     planner = Planner(MODE_CODES[mode], params.tau, params.xi, params.gamma, inhibited,
                       model.location_net.node_index(), g.cols["hand"])
-    ctrl = controllers.get(controller_name(params))
     cfg, state = ctrl.build(model, params, mode, rects)
     return Setup(mode, params, rects, ctrl, planner, Body(g.arrays, index, model.arm.spec()), cfg, state)
 

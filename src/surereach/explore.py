@@ -204,7 +204,14 @@ class Explorer:
                 "arm": {"lengths": m.arm.lengths.tolist(), "limits": m.arm.joint_limits.tolist(),
                         "reach": float(m.arm.reach), "n_joints": m.arm.n_joints},
                 "modes": list(MODES), "controllers": list(controller_names()),
-                "reach_params": ReachParams().to_dict(), "max_step_cap": MAX_STEP_CAP}
+                "max_step_cap": MAX_STEP_CAP}
+
+    def params(self, body: dict) -> dict:
+        """The parameters the chosen controller reads (ReachParams.describe), for the page's form."""
+        name = _field(body, "controller", "graph")
+        if name not in controller_names():
+            raise BadRequest(f"controller must be one of {', '.join(map(repr, controller_names()))}, got {name!r}")
+        return {"controller": name, "params": ReachParams.describe(name)}
 
     def _drawn(self) -> np.ndarray:
         n = self.model.posture_net.n_nodes
@@ -497,6 +504,7 @@ def create_app(explorer: Explorer, token: str | None, host: str = "127.0.0.1"):
 
     routes = [Route("/", index), Route("/api/state", get(explorer.state)), Route("/api/networks", get(explorer.networks)),
               Route("/api/arm", post(explorer.arm_points), methods=["POST"]),
+              Route("/api/params", post(explorer.params), methods=["POST"]),
               Route("/api/plan", post(explorer.plan), methods=["POST"]),
               Route("/api/reach", post(explorer.reach), methods=["POST"]),
               Route("/api/reach_batch", post(explorer.reach_batch), methods=["POST"]),

@@ -13,10 +13,9 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from .errors import SurereachError
-from .forward import SLOPES
 from .validation import Interval, Options
 
-__all__ = ["LearningParams", "ReachParams", "SurereachError", "MODES"]
+__all__ = ["LearningParams", "ReachParams", "Params", "param", "SurereachError", "MODES", "SHARED"]
 
 MODES = ("STD", "1ACT", "ALLACT", "NNEM")
 """The goal-activation configurations of Table 1."""
@@ -43,7 +42,7 @@ def _controller_names() -> tuple[str, ...]:
     return names()
 
 
-class _Params:
+class Params:
     """Shared behaviour of the frozen parameter dataclasses: every field is checked
     against the constraint declared beside it (integers are stored as int)."""
 
@@ -75,7 +74,7 @@ class _Params:
 
 
 @dataclass(frozen=True)
-class LearningParams(_Params):
+class LearningParams(Params):
     """Parameters of learning the body model by motor babbling (Sec. 2.1, 3.2).
 
     Paper defaults are those of footnote 1 of Sec. 3. The babbling and sparsity
@@ -167,9 +166,22 @@ class LearningParams(_Params):
         return int(math.ceil(steps)) + 2
 
 
-@dataclass(frozen=True)
-class ReachParams(_Params):
-    """Parameters of goal-directed reaching (Sec. 2.2, 3.1); paper defaults where it gives them."""
+SHARED = ("tau", "xi", "gamma", "tolerance", "posture_tolerance", "step_cap")
+"""The ReachParams fields every controller may read (a controller declares which it does:
+Controller.shared); the others are the chosen controller's own (Controller.params)."""
+
+
+@dataclass(frozen=True, init=False)
+class ReachParams(Params):
+    """Parameters of goal-directed reaching (Sec. 2.2, 3.1): the fields every controller
+    shares, the controller's name and the controller's own parameters.
+
+    Spelled flat: ``ReachParams(controller="graph", inhibition=0.3, tolerance=0.1)``; the
+    controller's own fields (here inhibition) go to its parameter dataclass
+    (``controller_params``, e.g. :class:`surereach.controllers.graph.GraphParams`) and read
+    back as attributes (``p.inhibition``). A parameter the chosen controller does not read
+    is refused, naming the controller and the parameter.
+    """
 
     tau: float = param(0.15, _RATE)
     """Correlation threshold of Eq. 1: posture nodes with w[p, l*] >= tau are goal nodes."""
@@ -183,59 +195,163 @@ class ReachParams(_Params):
     posture_tolerance: float = param(0.2, _POSITIVE)
     """A posture goal is reached when the arm's current node is a goal node or the
     posture is this close (rad, Euclidean) to the goal posture. Ours."""
-    stop_rule: str = param("global", Options(("global", "local")))
-    """When "the highest activated node in posture space is reached" (Sec. 3.1) and the
-    target is not, the trial fails. "global": the most active node of the whole
-    network (our reading of the paper); "local": any node none of whose non-inhibited
-    neighbours is more active."""
-    extra_transitions: int = param(0, Interval(0, 1_000_000, integer=True))
-    """Node transitions still allowed after the stop rule fired (0 = the paper). Ours."""
-    transition: str = param("distance", Options(("distance", "nnem")))
-    """When to search for a new current node (Sec. 2.2): "distance" after moving at
-    least the edge's length d; "nnem" after every movement (mode NNEM forces this)."""
-    motor: str = param("code", Options(("code", "node")))
-    """What is executed toward the chosen neighbour: "code" the edge's mean motor
-    command (the paper); "node" a step toward the neighbour's node position, scaled to
-    the maximum step (an option inside the architecture; benchmarks/reaching_report.md)."""
-    inhibition: float = param(0.5, _RATE)
-    """Inhibition of visited nodes (Sec. 2.2: a visited node becomes "less interesting
-    for the arm to aim at"): when the next neighbour is chosen, a node visited k times
-    counts with activity * inhibition**k. 0 means a visited node is never aimed at again
-    (a node whose neighbours were all visited is then a dead end); our default 0.5 makes
-    each visit halve a node's interest, so the arm goes back only when that is clearly
-    best and never loops for long. Obstacle-inhibited nodes are never chosen."""
-    smoothing: float = param(0.0, Interval(0.0, 1.0, "left"))
-    """Low-pass filter of executed commands, cmd <- s * previous + (1 - s) * cmd; the
-    paper suggests it (Sec. 3.2, "Low-pass filters in the motion generation may
-    alleviate this problem"). 0 = none (the paper's system)."""
-    approach_steps: int = param(0, Interval(0, 1_000_000, integer=True))
-    """A final approach phase for location goals (ours, benchmarks/reaching_report.md; 0 = none, the
-    paper): when the stop rule fires, up to this many damped least-squares steps move
-    the sensed hand toward the target, with a Jacobian fitted to learned data only (the
-    current node's neighbours and the hand positions the mapping expects for them)."""
-    max_edge_steps: int = param(20, Interval(1, 1_000_000, integer=True))
-    """At most this many steps are spent following one edge (guard; ours)."""
     step_cap: int = param(2000, Interval(1, 10_000_000, integer=True))
     """A trial that has not ended after this many steps fails ("step_cap")."""
-    obstacle_margin: float = param(0.2, _NON_NEGATIVE)
-    """Location nodes (and, with obstacle_rule="segments", predicted arm segments)
-    within this distance of an obstacle inhibit postures (Sec. 3.2, "neurons near and
-    within obstacles"). Ours: theta_L at the defaults; 0.1 let about 3x more trials
-    collide, 0.3 left most trials without a free path (benchmarks/reaching_report.py)."""
-
-    obstacle_rule: str = param("segments", Options(("points", "segments")))
-    """Which postures obstacles inhibit (Sec. 3.2): "points", those mapped (w >= tau) to
-    location nodes near an obstacle; "segments" (default) also those whose arm, as the
-    mapping predicts it (strongest location node per space, joined by segments), passes
-    near an obstacle: the paper's "postures that are possibly causing crashes"."""
-
     controller: str = param("graph", Options(_controller_names))
     """Which controller reaches (surereach.controllers): "graph", the paper's (Sec. 2.2);
-    "graph" with approach_steps > 0 runs "approach", the graph controller with the final
-    approach phase. Controllers registered later are accepted too."""
-    slopes: str = param("hinge", Options(SLOPES))
-    """Ours, the straight controller's: the learned forward model's slopes (surereach.forward.SLOPES),
-    "hinge" (the learned arm points as a chain of hinges) or "fit" (each node's least-squares fit)."""
+    "approach", the graph controller with a final approach phase; "straight", the hand
+    straight to the target from the learned forward model. Controllers registered later
+    are accepted too."""
+    controller_params: Params = field(default=None, metadata={"constraint": None, "optional": False})
+    """The controller's own parameters (its Controller.params dataclass), built from the
+    flat keywords; its fields read back as attributes of the ReachParams."""
+
+    def __init__(self, **kw) -> None:
+        self._build(kw, set(kw))
+
+    def _build(self, flat: dict, explicit: set) -> None:
+        """Fill the fields from flat keywords. A keyword the controller does not read is refused
+        when it was given explicitly (`explicit`) or differs from its default; one at its default
+        in stored data (older files held every controller's fields) is dropped."""
+        from . import controllers
+        flat = dict(flat)
+        name = Options(_controller_names()).check("controller", flat.pop("controller", "graph"))
+        ctrl = controllers.get(name)
+        given = flat.pop("controller_params", None)
+        own_names = {f.name for f in fields(ctrl.params)}
+        if given is not None and not isinstance(given, ctrl.params):
+            raise SurereachError(f"controller_params of the {name} controller must be a {ctrl.params.__name__}, "
+                                 f"got {type(given).__name__}")
+        own = {}
+        for key, value in flat.items():
+            if key in own_names:
+                own[key] = value
+            elif key in SHARED:
+                if key not in ctrl.shared and (key in explicit or value != _default(ReachParams, key)):
+                    raise SurereachError(_not_read(name, key, ctrl))
+            elif _default_anywhere(key) is _NO_DEFAULT:
+                known = sorted({f.name for c in controllers.REGISTRY.values() for f in fields(c.params)}
+                               | set(SHARED) | {"controller"})
+                raise SurereachError(f"unknown ReachParams field {key!r}; known fields are {', '.join(known)}")
+            elif key in explicit or value != _default_anywhere(key):
+                raise SurereachError(_not_read(name, key, ctrl))
+        base = given if given is not None else ctrl.params()
+        object.__setattr__(self, "controller", name)
+        object.__setattr__(self, "controller_params", base.replace(**own) if own else base)
+        for f in fields(self):
+            if f.name in SHARED:
+                value = flat.get(f.name, f.default)
+                object.__setattr__(self, f.name, f.metadata["constraint"].check(f.name, value))
+
+    def __getattr__(self, name: str):
+        # only reached when normal lookup fails: a field of the controller's own parameters
+        if name.startswith("__") or name == "controller_params":
+            raise AttributeError(name)
+        own = self.controller_params
+        if any(f.name == name for f in fields(own)):
+            return getattr(own, name)
+        raise AttributeError(f"ReachParams: {_not_read(self.controller, name, None)}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Flat: the shared fields, the controller, and its own fields."""
+        return {**{k: getattr(self, k) for k in SHARED}, "controller": self.controller,
+                **self.controller_params.to_dict()}
+
+    def stored(self) -> dict[str, Any]:
+        return {**{k: getattr(self, k) for k in SHARED}, "controller": self.controller,
+                **self.controller_params.stored()}
+
+    @classmethod
+    def fields_of(cls, controller: str = "graph") -> list:
+        """The dataclass fields a controller reads: the shared ones it uses, then its own."""
+        from . import controllers
+        ctrl = controllers.get(controller)
+        shared = [f for f in fields(cls) if f.name in ctrl.shared]
+        return shared + list(fields(ctrl.params))
+
+    @classmethod
+    def describe(cls, controller: str = "graph") -> list[dict[str, Any]]:
+        """The fields a controller reads as plain data (name, default, owner "shared" or the
+        controller, and the constraint: kind "choice" with choices, or "integer"/"number" with
+        lo, hi and the interval written out), for forms such as the explorer's."""
+        out = []
+        for f in cls.fields_of(controller):
+            c = f.metadata["constraint"]
+            d = {"name": f.name, "default": f.default, "owner": "shared" if f.name in SHARED else controller}
+            if isinstance(c, Options):
+                d.update(kind="choice", choices=list(c.values()))
+            else:
+                d.update(kind="integer" if c.integer else "number", lo=c.lo if math.isfinite(c.lo) else None,
+                         hi=c.hi if math.isfinite(c.hi) else None, interval=c.describe())
+            out.append(d)
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "ReachParams":
+        """From stored data: every field at its default that the controller does not read is
+        dropped (older results and files hold every controller's fields); the graph controller
+        with approach_steps > 0 (the spelling of surereach 0.2) becomes "approach"."""
+        if not isinstance(d, dict):
+            raise SurereachError(f"ReachParams.from_dict takes a dict, got {type(d).__name__}")
+        d = dict(d)
+        if d.get("controller", "graph") == "graph" and d.get("approach_steps", 0) not in (0, None):
+            d["controller"] = "approach"
+        if d.get("controller") != "approach" and d.get("approach_steps", None) == 0:
+            del d["approach_steps"]
+        self = cls.__new__(cls)
+        self._build(d, set())
+        return self
+
+    def replace(self, **changes) -> "ReachParams":
+        """A copy with some fields changed (validated again; changing the controller keeps the
+        other fields the new controller reads and refuses changed ones it does not)."""
+        flat = {**self.to_dict(), **changes}
+        if "controller" in changes and changes["controller"] != self.controller:
+            own = self.controller_params
+            flat = {k: v for k, v in flat.items()
+                    if k in changes or k in SHARED or k == "controller" or not _at_default(own, k)}
+        new = type(self).__new__(type(self))
+        new._build(flat, set(changes))
+        return new
+
+    def __reduce__(self):
+        return (_reach_params_from_dict, (self.to_dict(),))
+
+
+def _reach_params_from_dict(d):
+    return ReachParams.from_dict(d)
+
+
+def _default(cls, name: str):
+    return next(f.default for f in fields(cls) if f.name == name)
+
+
+def _at_default(params, name: str) -> bool:
+    return any(f.name == name and getattr(params, name) == f.default for f in fields(params))
+
+
+def _default_anywhere(name: str):
+    """The default of a field some registered controller declares (a sentinel if none does)."""
+    from . import controllers
+    for c in controllers.REGISTRY.values():
+        for f in fields(c.params):
+            if f.name == name:
+                return f.default
+    return _NO_DEFAULT
+
+
+_NO_DEFAULT = object()
+
+
+def _not_read(name: str, key: str, ctrl) -> str:
+    from . import controllers
+    owners = [c.name for c in controllers.REGISTRY.values()
+              if any(f.name == key for f in fields(c.params)) or (key in SHARED and key in c.shared)]
+    if not owners:
+        return f"no controller has a parameter {key!r}"
+    listed = owners[0] if len(owners) == 1 else ", ".join(owners[:-1]) + " and " + owners[-1]
+    return f"the {name} controller does not read {key}: it is a parameter of the {listed} controller" + (
+        "s" if len(owners) > 1 else "")
 
 
 def check_mode(mode) -> str:

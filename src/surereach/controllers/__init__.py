@@ -1,9 +1,10 @@
 """Reaching controllers, one module each, and the registry that makes them usable.
 
 A controller is a :class:`Controller`: a name (the value of ``ReachParams.controller``),
-the NamedTuple class of its config, a builder that turns (model, params, mode,
-obstacles as an (n, 4) array of rectangles) into that config and the controller's initial state, and three Numba kernels with fixed
-signatures, run by the loops of :mod:`surereach.simulator` (the simulator, the batch
+its own parameters (a frozen :class:`surereach.params.Params` dataclass, e.g.
+:class:`graph.GraphParams`), the NamedTuple class of its config, a builder that turns
+(model, params, mode, obstacles as an (n, 4) array of rectangles) into that config and the
+controller's initial state, and three Numba kernels with fixed signatures, run by the loops of :mod:`surereach.simulator` (the simulator, the batch
 evaluation and the Gymnasium policy alike)::
 
     start(q, pts, task, body, cfg, state)             # a movement begins at posture q
@@ -22,13 +23,19 @@ read only). A new controller is a module here plus one `register` line at the en
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, is_dataclass
 from typing import Any, Callable
 
 from .. import simulator
 from ..errors import SurereachError
+from ..params import SHARED, Params
 
-__all__ = ["Controller", "register", "get", "names", "REGISTRY"]
+__all__ = ["Controller", "NoParams", "register", "get", "names", "REGISTRY"]
+
+
+@dataclass(frozen=True)
+class NoParams(Params):
+    """The parameters of a controller that has none of its own."""
 
 
 @dataclass(frozen=True)
@@ -51,6 +58,16 @@ class Controller:
     reads_activity: bool = True
     """Whether its kernels read task.act and task.act_max, the activity propagated over the
     posture graph; if not, the loops skip the propagation (task.act is then all 0)."""
+    params: type = NoParams
+    """Its own parameters: a frozen dataclass of surereach.params.param fields (a Params
+    subclass); ReachParams(controller=name, field=value) fills it in, and any other field is
+    refused for this controller."""
+    shared: tuple = SHARED
+    """The shared ReachParams fields (params.SHARED) it reads; one of the others set is refused."""
+    inhibit: Any = None
+    """``inhibit(model, graph, rects, params) -> (n_nodes,) bool``: the posture nodes obstacles
+    inhibit for it (task.inhibited; propagation skips them); None: none (a controller that
+    keeps clear of obstacles its own way, or not at all)."""
 
     @property
     def loops(self) -> simulator.Loops:
@@ -71,6 +88,18 @@ def register(controller: Controller) -> Controller:
         what = cfg.__name__ if isinstance(cfg, type) else type(cfg).__name__
         raise SurereachError(f"controller {controller.name!r}: its config must be a typing.NamedTuple class (the "
                              f"kernels take it, and Numba compiles for NamedTuples), got {what}")
+    p = controller.params
+    if not (isinstance(p, type) and issubclass(p, Params) and is_dataclass(p)):
+        raise SurereachError(f"controller {controller.name!r}: its params must be a frozen dataclass subclassing "
+                             f"surereach.params.Params (fields made with surereach.params.param), got {p!r}")
+    clash = {f.name for f in fields(p)} & (set(SHARED) | {"controller", "controller_params"})
+    if clash:
+        raise SurereachError(f"controller {controller.name!r}: its params may not redefine the shared field(s) "
+                             f"{', '.join(sorted(clash))}")
+    unknown = set(controller.shared) - set(SHARED)
+    if unknown:
+        raise SurereachError(f"controller {controller.name!r}: shared names unknown field(s) {', '.join(sorted(unknown))}"
+                             f"; the shared ReachParams fields are {', '.join(SHARED)}")
     for which in ("start", "command", "moved"):
         if not hasattr(getattr(controller, which), "py_func"):
             raise SurereachError(f"controller {controller.name!r}: {which} must be a Numba kernel (@numba.njit)")

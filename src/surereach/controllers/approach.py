@@ -1,4 +1,4 @@
-"""The graph controller with a final approach phase (ours; ReachParams.approach_steps > 0).
+"""The graph controller with a final approach phase (ours; ReachParams(controller="approach")).
 
 The paper's controller brings the arm to the goal manifold; there the hand is often
 still a tolerance or two from the target. When the current node is on the manifold
@@ -13,6 +13,7 @@ controller, whose stop rule then decides.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from enum import IntEnum
 from typing import NamedTuple
 
@@ -22,14 +23,27 @@ import numpy as np
 from ..planning import GoalKind
 from ..simulator import CONTINUE, Reason, at_goal
 from ..nearest import index_nearest
+from ..params import param
+from ..validation import Interval
 from . import graph
 from .graph import Slot
 
-__all__ = ["ApproachSlot", "ApproachConfig", "ApproachState", "build", "start", "command", "moved",
+__all__ = ["ApproachParams", "ApproachSlot", "ApproachConfig", "ApproachState", "build", "start", "command", "moved",
            "approach_command", "CONTROLLER"]
 
 TO_GRAPH = -2
 """approach_step's answer when control returns to the graph controller."""
+
+
+@dataclass(frozen=True)
+class ApproachParams(graph.GraphParams):
+    """The approach controller's parameters: the graph controller's and its budget."""
+
+    approach_steps: int = param(60, Interval(1, 1_000_000, integer=True))
+    """The final approach phase's step budget per trial, for location goals (ours: 60, the
+    budget of benchmarks/reaching_report.md): when the stop rule fires, up to this many damped least-squares steps move
+    the sensed hand toward the target, with a Jacobian fitted to learned data only (the
+    current node's neighbours and the hand positions the mapping expects for them)."""
 
 
 class ApproachSlot(IntEnum):
@@ -199,7 +213,8 @@ def moved(q, qp, pts, task, body, cfg, state):
 def _controller():
     from . import Controller
     return Controller("approach", ApproachConfig, build, start, command, moved,
-                      "the graph controller with a final damped least-squares approach (approach_steps)")
+                      "the graph controller with a final damped least-squares approach (approach_steps)",
+                      params=ApproachParams, inhibit=graph.inhibit)
 
 
 CONTROLLER = _controller()

@@ -13,16 +13,73 @@ rule) and the target has not, the trial fails ("stuck").
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from enum import IntEnum
 from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 
+from ..params import Params, param
+from ..planning import obstacle_inhibition
 from ..simulator import CONTINUE, Reason, at_goal
+from ..validation import Interval, Options
 from ..nearest import WALK_SKIN, Walk, index_nearest, index_nearest_from, index_nearest_walk, new_walk
 
-__all__ = ["Slot", "GraphConfig", "GraphState", "build", "start", "command", "moved", "CONTROLLER"]
+__all__ = ["GraphParams", "inhibit", "Slot", "GraphConfig", "GraphState", "build", "start", "command", "moved", "CONTROLLER"]
+
+
+_RATE = Interval(0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class GraphParams(Params):
+    """The graph controller's own parameters (ReachParams(controller="graph", ...)): how it
+    moves along the posture graph (Sec. 2.2) and how obstacles inhibit nodes (Sec. 3.2)."""
+
+    stop_rule: str = param("global", Options(("global", "local")))
+    """When "the highest activated node in posture space is reached" (Sec. 3.1) and the
+    target is not, the trial fails. "global": the most active node of the whole
+    network (our reading of the paper); "local": any node none of whose non-inhibited
+    neighbours is more active."""
+    extra_transitions: int = param(0, Interval(0, 1_000_000, integer=True))
+    """Node transitions still allowed after the stop rule fired (0 = the paper). Ours."""
+    transition: str = param("distance", Options(("distance", "nnem")))
+    """When to search for a new current node (Sec. 2.2): "distance" after moving at
+    least the edge's length d; "nnem" after every movement (mode NNEM forces this)."""
+    motor: str = param("code", Options(("code", "node")))
+    """What is executed toward the chosen neighbour: "code" the edge's mean motor
+    command (the paper); "node" a step toward the neighbour's node position, scaled to
+    the maximum step (an option inside the architecture; benchmarks/reaching_report.md)."""
+    inhibition: float = param(0.5, _RATE)
+    """Inhibition of visited nodes (Sec. 2.2: a visited node becomes "less interesting
+    for the arm to aim at"): when the next neighbour is chosen, a node visited k times
+    counts with activity * inhibition**k. 0 means a visited node is never aimed at again
+    (a node whose neighbours were all visited is then a dead end); our default 0.5 makes
+    each visit halve a node's interest, so the arm goes back only when that is clearly
+    best and never loops for long. Obstacle-inhibited nodes are never chosen."""
+    smoothing: float = param(0.0, Interval(0.0, 1.0, "left"))
+    """Low-pass filter of executed commands, cmd <- s * previous + (1 - s) * cmd; the
+    paper suggests it (Sec. 3.2, "Low-pass filters in the motion generation may
+    alleviate this problem"). 0 = none (the paper's system)."""
+    max_edge_steps: int = param(20, Interval(1, 1_000_000, integer=True))
+    """At most this many steps are spent following one edge (guard; ours)."""
+    obstacle_margin: float = param(0.2, Interval(0.0, float("inf"), "left"))
+    """Location nodes (and, with obstacle_rule="segments", predicted arm segments)
+    within this distance of an obstacle inhibit postures (Sec. 3.2, "neurons near and
+    within obstacles"). Ours: theta_L at the defaults; 0.1 let about 3x more trials
+    collide, 0.3 left most trials without a free path (benchmarks/reaching_report.py)."""
+
+    obstacle_rule: str = param("segments", Options(("points", "segments")))
+    """Which postures obstacles inhibit (Sec. 3.2): "points", those mapped (w >= tau) to
+    location nodes near an obstacle; "segments" (default) also those whose arm, as the
+    mapping predicts it (strongest location node per space, joined by segments), passes
+    near an obstacle: the paper's "postures that are possibly causing crashes"."""
+
+
+def inhibit(model, graph, rects, params) -> np.ndarray:
+    """The posture nodes obstacles inhibit (planning.obstacle_inhibition by the margin and rule)."""
+    return obstacle_inhibition(model, graph, rects, params.tau, params.obstacle_margin, params.obstacle_rule)
 
 
 class Slot(IntEnum):
@@ -236,7 +293,8 @@ def moved(q, qp, pts, task, body, cfg, state):
 def _controller():
     from . import Controller
     return Controller("graph", GraphConfig, build, start, command, moved,
-                      "the paper's controller: most active neighbour over the posture graph (Sec. 2.2)")
+                      "the paper's controller: most active neighbour over the posture graph (Sec. 2.2)",
+                      params=GraphParams, inhibit=inhibit)
 
 
 CONTROLLER = _controller()

@@ -71,6 +71,7 @@ step would meet an obstacle; "stuck" after `MAX_STALLS` stalls; "collision" and
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from enum import IntEnum
 from typing import NamedTuple
 
@@ -78,15 +79,26 @@ import numba as nb
 import numpy as np
 
 from ..arm import arm_hits
-from ..forward import LocalModels, local_predict
+from ..forward import SLOPES, LocalModels, local_predict
 from ..nearest import WALK_SKIN, Walk, index_nearest, index_nearest_from, index_nearest_walk, new_walk
 from ..planning import MODE_CODES, GoalKind, Planner, activate_location, heap_pop, heap_push, predicted_hits
+from ..params import Params, param
 from ..simulator import CONTINUE, Reason, at_goal
+from ..validation import Options
 
-__all__ = ["StraightSlot", "StraightConfig", "StraightState", "build", "start", "command", "moved", "CONTROLLER",
+__all__ = ["StraightParams", "inhibit", "StraightSlot", "StraightConfig", "StraightState", "build", "start", "command", "moved", "CONTROLLER",
            "HAND_STEP", "NULL_GAIN", "LOOKAHEAD", "STALL_WINDOW", "STALL_PROGRESS", "ROLLOUT_STEPS", "MAX_STALLS",
            "DAMPING", "CLEARANCE", "NODE_CLEARANCE", "ROLLOUT_SLACK", "RECHECK", "SEED_WEIGHT",
            "DETOUR", "DROP_RADIUS", "line_is_free", "drop_seeds"]
+
+@dataclass(frozen=True)
+class StraightParams(Params):
+    """The straight controller's own parameters (ReachParams(controller="straight", ...))."""
+
+    slopes: str = param("hinge", Options(SLOPES))
+    """Ours: the learned forward model's slopes (surereach.forward.SLOPES), "hinge" (the
+    learned arm points as a chain of hinges) or "fit" (each node's least-squares fit)."""
+
 
 HAND_STEP = 0.05
 """Longest hand movement per step on the line (workspace units)."""
@@ -219,14 +231,11 @@ def build(model, params, mode: str, rects=None):
     lm = model.local_models(params.slopes)
     nodes = model.posture_net.nodes
     n, nj = nodes.shape
-    # every arm point the forward model predicts at each node's own posture, the hand last
-    points = lm.mean_x + np.einsum("nrj,nj->nr", lm.jac, nodes - lm.mean_q)
+    points = _node_points(model, lm)
     rects = np.zeros((0, 4)) if rects is None else np.asarray(rects, np.float64).reshape(-1, 4)
     grown = np.ascontiguousarray(rects + np.array([-CLEARANCE, -CLEARANCE, CLEARANCE, CLEARANCE]))
     g = model.planning_graph()
-    node_grown = rects + np.array([-NODE_CLEARANCE, -NODE_CLEARANCE, NODE_CLEARANCE, NODE_CLEARANCE])
-    inhibited = (predicted_hits(np.ascontiguousarray(points.reshape(n, -1, 2)), lm.known,
-                                 np.ascontiguousarray(node_grown)) if len(rects) else np.zeros(n, np.bool_))
+    inhibited = _inhibited(lm, points, rects)
     planner = Planner(MODE_CODES[mode], params.tau, params.xi, params.gamma, inhibited,
                       model.location_net.node_index(), g.cols["hand"])
     node_hand = np.ascontiguousarray(points[:, -2:])
@@ -238,6 +247,27 @@ def build(model, params, mode: str, rects=None):
                           np.zeros(n, np.bool_), np.zeros(n, np.bool_),
                           np.zeros((2, nj)), new_walk(nj, WALK_SKIN * model.params.theta_p))
     return cfg, state
+
+
+def _node_points(model, lm) -> np.ndarray:
+    """Every arm point the forward model predicts at each node's own posture, the hand last."""
+    nodes = model.posture_net.nodes
+    return lm.mean_x + np.einsum("nrj,nj->nr", lm.jac, nodes - lm.mean_q)
+
+
+def _inhibited(lm, points, rects) -> np.ndarray:
+    n = points.shape[0]
+    if not len(rects):
+        return np.zeros(n, np.bool_)
+    node_grown = rects + np.array([-NODE_CLEARANCE, -NODE_CLEARANCE, NODE_CLEARANCE, NODE_CLEARANCE])
+    return predicted_hits(np.ascontiguousarray(points.reshape(n, -1, 2)), lm.known, np.ascontiguousarray(node_grown))
+
+
+def inhibit(model, graph, rects, params) -> np.ndarray:
+    """The posture nodes whose arm, as the forward model predicts it at the node, comes within
+    NODE_CLEARANCE of an obstacle (the ones the distance field avoids)."""
+    lm = model.local_models(params.slopes)
+    return _inhibited(lm, _node_points(model, lm), np.asarray(rects, np.float64).reshape(-1, 4))
 
 
 # -- planning: the distance field ----------------------------------------------------------
@@ -736,7 +766,8 @@ def _controller():
     from . import Controller
     return Controller("straight", StraightConfig, build, start, command, moved,
                       "the hand straight to the target from the learned forward model; the graph's route "
-                      "where the line stalls or meets an obstacle", reads_activity=False)
+                      "where the line stalls or meets an obstacle", reads_activity=False, params=StraightParams,
+                      inhibit=inhibit)
 
 
 CONTROLLER = _controller()

@@ -3,7 +3,8 @@
 // all come from the server (surereach.explore).
 "use strict";
 
-const PARAMS = ["tau", "xi", "gamma", "inhibition", "tolerance", "step_cap"];
+// the fields of the chosen controller's ReachParams, as the server describes them (/api/params)
+let PARAMS = [];
 const $ = (id) => document.getElementById(id);
 const canvas = $("workspace");
 const ctx = canvas.getContext("2d");
@@ -120,9 +121,10 @@ function draw() {
 // -- talking to the server -------------------------------------------------------------
 function requestBody() {
   const params = {controller: $("controller").value};
-  for (const name of PARAMS) {
-    const v = $("p-" + name).value;
-    if (v !== "") params[name] = name === "step_cap" ? parseInt(v, 10) : parseFloat(v);
+  for (const p of PARAMS) {
+    const v = $("p-" + p.name).value;
+    if (v === "" || String(v) === String(p.default)) continue;   // the server fills in defaults
+    params[p.name] = p.kind === "choice" ? v : p.kind === "integer" ? parseInt(v, 10) : parseFloat(v);
   }
   return {mode: $("mode").value, params, obstacles: view.obstacles.map(normRect),
           seed: parseInt($("seed").value || "0", 10)};
@@ -196,17 +198,37 @@ async function setup(s) {
   for (const m of s.modes) $("mode").add(new Option(m, m));
   for (const c of s.controllers) $("controller").add(new Option(c, c));
   $("learn-to").value = s.learn_to;
-  const box = $("params");
-  for (const name of PARAMS) {
+  await showParams();
+  await setStart(Array(s.arm.n_joints).fill(0).map((_, j) => (j === 0 ? 0.3 : 0.5)));
+}
+
+// the form of the chosen controller's parameters; a value typed for a field the next
+// controller also reads is kept
+async function showParams() {
+  const r = await api("/api/params", {controller: $("controller").value});
+  const box = $("params"), kept = {};
+  for (const p of PARAMS) kept[p.name] = $("p-" + p.name).value;
+  box.replaceChildren();
+  PARAMS = r.params;
+  for (const p of PARAMS) {
     const label = document.createElement("label");
-    label.textContent = name + " ";
-    const input = document.createElement("input");
-    input.id = "p-" + name; input.type = "number"; input.step = "any"; input.value = s.reach_params[name];
-    if (name === "step_cap") input.max = s.max_step_cap;
+    label.textContent = p.name + " ";
+    label.title = p.owner === "shared" ? "every controller's" : "the " + p.owner + " controller's own";
+    let input;
+    if (p.kind === "choice") {
+      input = document.createElement("select");
+      for (const c of p.choices) input.add(new Option(c, c));
+    } else {
+      input = document.createElement("input");
+      input.type = "number"; input.step = p.kind === "integer" ? "1" : "any";
+      if (p.lo !== null) input.min = p.lo;
+      if (p.hi !== null) input.max = p.name === "step_cap" ? Math.min(p.hi, view.state.max_step_cap) : p.hi;
+    }
+    input.id = "p-" + p.name;
+    input.value = kept[p.name] !== undefined ? kept[p.name] : p.default;
     input.addEventListener("change", updatePlan);
     label.appendChild(input); box.appendChild(label);
   }
-  await setStart(Array(s.arm.n_joints).fill(0).map((_, j) => (j === 0 ? 0.3 : 0.5)));
 }
 
 // -- the user's input -----------------------------------------------------------------
@@ -255,7 +277,7 @@ canvas.addEventListener("mouseup", (e) => {
 
 $("reach").addEventListener("click", doReach);
 $("mode").addEventListener("change", updatePlan);
-$("controller").addEventListener("change", updatePlan);
+$("controller").addEventListener("change", () => showParams().then(updatePlan).catch(() => {}));
 for (const id of ["show-network", "show-activity", "show-ghosts", "show-inhibited"]) $(id).addEventListener("change", draw);
 $("clear-obstacles").addEventListener("click", () => { view.obstacles = []; updatePlan(); });
 $("set-start").addEventListener("click", () => {
