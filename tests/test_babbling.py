@@ -3,6 +3,8 @@ and curiosity."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -11,8 +13,20 @@ from hypothesis import strategies as st
 import reference as ref
 import surereach as sr
 from surereach import PlanarArm
-from surereach.babbling import DAMPING, LIMIT_WEIGHT, Babbler, GoalBabbler, babble, babbler, goal_babble
+from surereach.arm import ArmSpec
+from surereach.exploration import babbler
+from surereach.exploration.curiosity import CuriosityBabbler
+from surereach.exploration.goal import (DAMPING, LIMIT_WEIGHT, GoalBabbler, GoalConfig, GoalModel, Snapshot, Streams,
+                                        goal_babble)
+from surereach.exploration.random import Babbler, babble
+from surereach.params import Params, param
+from surereach.validation import Interval
 from surereach.tgng import TGNG
+
+
+def _random(arm, amplitude, redraw, seed):
+    """A random babbler of that command amplitude and redraw probability."""
+    return Babbler(arm, sr.LearningParams(babble_amplitude=amplitude, babble_redraw=redraw), seed)
 
 
 def test_babble_kernel_equals_reference(rng):
@@ -37,7 +51,7 @@ def test_babble_kernel_equals_reference(rng):
 
 def test_babbler_equals_step_by_step_reference():
     arm = PlanarArm([1.0, 0.7, 0.4, 0.3], joint_limits=(-2.0, 2.5), max_step=[0.1, 0.05, 0.1, 0.2], noise=0.01)
-    b = Babbler(arm, 0.15, 0.25, seed=42)
+    b = _random(arm, 0.15, 0.25, 42)
     P, C = b.run(2000)
     r = ref.RefBabbler(arm.lengths, arm.joint_limits, arm.max_step, arm.noise, 0.15, 0.25, 42)
     steps = [r.step() for _ in range(2000)]
@@ -47,8 +61,8 @@ def test_babbler_equals_step_by_step_reference():
 
 def test_chunking_does_not_change_the_babbling():
     arm = PlanarArm()
-    whole = Babbler(arm, 0.1, 0.2, seed=3).run(5000)
-    b = Babbler(arm, 0.1, 0.2, seed=3)
+    whole = _random(arm, 0.1, 0.2, 3).run(5000)
+    b = _random(arm, 0.1, 0.2, 3)
     parts = [b.run(k) for k in (1, 999, 2500, 0, 1500)]
     assert np.array_equal(whole[0], np.vstack([p[0] for p in parts]))
     assert np.array_equal(whole[1], np.vstack([p[1] for p in parts]))
@@ -56,11 +70,11 @@ def test_chunking_does_not_change_the_babbling():
 
 def test_state_roundtrip_continues_identically():
     arm = PlanarArm()
-    a = Babbler(arm, 0.1, 0.2, seed=9)
+    a = _random(arm, 0.1, 0.2, 9)
     a.run(1234)
     state = {k: v.copy() for k, v in a.state().items()}
     expect = a.run(777)
-    b = Babbler(arm, 0.1, 0.2, seed=123)       # another seed: the state must override it
+    b = _random(arm, 0.1, 0.2, 123)       # another seed: the state must override it
     b.set_state(state)
     got = b.run(777)
     assert np.array_equal(got[0], expect[0]) and np.array_equal(got[1], expect[1])
@@ -68,20 +82,20 @@ def test_state_roundtrip_continues_identically():
 
 def test_seeds():
     arm = PlanarArm()
-    a = Babbler(arm, 0.1, 0.2, seed=0).run(500)[0]
-    assert np.array_equal(a, Babbler(arm, 0.1, 0.2, seed=0).run(500)[0])
-    assert not np.array_equal(a, Babbler(arm, 0.1, 0.2, seed=1).run(500)[0])
+    a = _random(arm, 0.1, 0.2, 0).run(500)[0]
+    assert np.array_equal(a, _random(arm, 0.1, 0.2, 0).run(500)[0])
+    assert not np.array_equal(a, _random(arm, 0.1, 0.2, 1).run(500)[0])
 
 
 def test_starts_at_the_centre_of_the_joint_ranges():
     arm = PlanarArm([1.0, 1.0], joint_limits=[(-1.0, 2.0), (0.5, 1.5)])
-    assert np.array_equal(Babbler(arm, 0.1, 0.2, seed=0).posture, [0.5, 1.0])
+    assert np.array_equal(_random(arm, 0.1, 0.2, 0).posture, [0.5, 1.0])
 
 
 def test_commands_are_held_and_redrawn_at_the_given_rate():
     arm = PlanarArm(noise=0.0)
     T = 20000
-    P, C = Babbler(arm, 0.05, 0.2, seed=5).run(T)        # amplitude < max_step: never clipped
+    P, C = _random(arm, 0.05, 0.2, 5).run(T)        # amplitude < max_step: never clipped
     changes = np.any(C[1:] != C[:-1], axis=1).mean()
     assert abs(changes - 0.2) < 5 * np.sqrt(0.2 * 0.8 / T)
     assert np.all(np.abs(C) <= 0.05)
@@ -93,7 +107,7 @@ def test_commands_are_held_and_redrawn_at_the_given_rate():
 
 def test_babbling_explores_the_joint_space():
     arm = PlanarArm()
-    P, _ = Babbler(arm, 0.1, 0.2, seed=0).run(20000)
+    P, _ = _random(arm, 0.1, 0.2, 0).run(20000)
     assert np.all(P.max(axis=0) - P.min(axis=0) > 3.0)
 
 
@@ -114,7 +128,7 @@ def babbling_setups(draw):
 @given(babbling_setups())
 def test_babbling_respects_limits_and_max_step(setup):
     arm, amplitude, redraw, seed = setup
-    b = Babbler(arm, amplitude, redraw, seed)
+    b = _random(arm, amplitude, redraw, seed)
     q0 = b.posture.copy()
     P, C = b.run(400)
     lo, hi = arm.joint_limits[:, 0], arm.joint_limits[:, 1]
@@ -162,9 +176,9 @@ def test_goal_babble_kernel_equals_reference(rng):
                                0.3, 0.4, DAMPING, LIMIT_WEIGHT)
         q, c, path, hint = q0.copy(), c0.copy(), np.zeros(5), np.array([hint0])
         P, C, E = np.empty((T, nj)), np.empty((T, nj)), np.empty(T)
-        goal_babble(q, c, u, new, noise, target_u, 0.2, lo, hi, arm.max_step, arm.lengths, net.node_index(),
-                    mean_q, hand_x, hand_jac, known, q_lo, q_hi, step, targets, cum, path, hint, 0.1, 0.3, 0.4, P, C,
-                    E)
+        goal_babble(q, c, Streams(u, new, noise, target_u), 0.2, ArmSpec(arm.lengths, lo, hi, arm.max_step, 0.0),
+                    GoalModel(net.node_index(), mean_q, hand_x, hand_jac, known, q_lo, q_hi, step, targets, cum),
+                    GoalConfig(0.1, 0.3, 0.4), path, hint, P, C, E)
         assert np.allclose(P, want[0], atol=1e-9) and np.allclose(C, want[1], atol=1e-9)
         assert np.allclose(E, want[2], atol=1e-9, equal_nan=True)
         assert np.allclose(q, want[3], atol=1e-9) and np.array_equal(c, want[4])
@@ -181,9 +195,10 @@ def test_babbler_factory_and_random_babbling_unchanged():
     arm = PlanarArm()
     p = sr.LearningParams()
     assert type(babbler(arm, p, 0)) is Babbler
-    assert isinstance(babbler(arm, _goal_params(), 0), GoalBabbler)
+    assert type(babbler(arm, _goal_params(), 0)) is GoalBabbler
+    assert type(babbler(arm, _goal_params(exploration="curiosity"), 0)) is CuriosityBabbler
     # before any snapshot the goal babbler moves exactly as random babbling does
-    P0, C0 = Babbler(arm, p.babble_amplitude, p.babble_redraw, 4).run(700)
+    P0, C0 = Babbler(arm, p, 4).run(700)
     P1, C1 = babbler(arm, _goal_params(), 4).run(700)
     assert np.array_equal(P0, P1) and np.array_equal(C0, C1)
 
@@ -220,7 +235,7 @@ def test_goal_babbling_is_chunk_thread_and_save_invariant(exploration, tmp_path)
     parts = sr.BodyModel(params=p, seed=5).learn_more(500, threads=2).learn_more(1300).learn_more(800)
     assert whole.fingerprint() == parts.fingerprint()
     # the explorer took over from random babbling at its first snapshot
-    randomly = sr.BodyModel(params=p.replace(exploration="random"), seed=5).learn_more(2600)
+    randomly = sr.BodyModel(params=sr.LearningParams(), seed=5).learn_more(2600)
     assert np.array_equal(randomly.posture_net.nodes[:3], whole.posture_net.nodes[:3])
     assert randomly.posture_net.n_nodes != whole.posture_net.n_nodes
     half = sr.BodyModel(params=p, seed=5).learn_more(1234)
@@ -233,12 +248,12 @@ def test_goal_babbling_is_chunk_thread_and_save_invariant(exploration, tmp_path)
 
 def test_curiosity_prefers_regions_whose_error_falls():
     arm = PlanarArm()
-    b = GoalBabbler(arm, _goal_params(exploration="curiosity", curiosity_mix=0.2), 0)
+    b = CuriosityBabbler(arm, _goal_params(exploration="curiosity", curiosity_mix=0.2), 0)
     targets = np.array([[0.5, 0.0], [1.0, 0.0], [0.0, 1.0], [0.0, 0.5]])
     b.region = {"sum": np.zeros(3), "count": np.zeros(3), "fast": np.array([0.1, 0.3, 0.2]),
                 "slow": np.array([0.1, 0.5, 0.2])}
-    b._set_snapshot(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2)), np.zeros((0, 2, 3)), np.zeros(0, bool),
-                    np.zeros(3), np.zeros(3), targets)
+    b._set_snapshot(Snapshot(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2)), np.zeros((0, 2, 3)),
+                             np.zeros(0, bool), np.zeros((3, 2)), np.zeros(3), targets))
     w = np.diff(np.concatenate([[0.0], b._cum]))
     # region 1 learns (error 0.5 -> 0.3); regions 0, 2 do not; region 3 was never visited
     assert np.isclose(w.sum(), 1.0)
@@ -246,8 +261,8 @@ def test_curiosity_prefers_regions_whose_error_falls():
     # a region known but without errors yet (fast NaN) promises as much as the best one too
     b.region = {"sum": np.zeros(4), "count": np.zeros(4), "fast": np.array([0.1, 0.3, 0.2, np.nan]),
                 "slow": np.array([0.1, 0.5, 0.2, np.nan])}
-    b._set_snapshot(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2)), np.zeros((0, 2, 3)), np.zeros(0, bool),
-                    np.zeros(3), np.zeros(3), np.vstack([targets, [[0.7, 0.7]]]))
+    b._set_snapshot(Snapshot(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2)), np.zeros((0, 2, 3)),
+                             np.zeros(0, bool), np.zeros((3, 2)), np.zeros(3), np.vstack([targets, [[0.7, 0.7]]])))
     w = np.diff(np.concatenate([[0.0], b._cum]))
     assert np.isclose(w[3], w[1]) and np.isclose(w[4], w[1]) and w[1] > 0.25 and np.isclose(w[0], 0.04)
     # falling errors recorded step by step move a region's fast mean below its slow one
@@ -268,8 +283,8 @@ def test_the_explorer_moves_within_the_step_it_learned_and_old_states_keep_the_a
     arm = PlanarArm(max_step=0.5)       # beyond every babbling command: the learned step is smaller
     model = sr.BodyModel(arm, _goal_params(), seed=3).learn_more(1500)
     b = model._babbler
-    assert np.all(b.snapshot["step"] > 0.2) and np.all(b.snapshot["step"] <= model.forward.step)
-    assert np.all(b.snapshot["step"] < arm.max_step)
+    assert np.all(b.snapshot.step > 0.2) and np.all(b.snapshot.step <= model.forward.step)
+    assert np.all(b.snapshot.step < arm.max_step)
     # the explorer's commands stay within it: no joint ever moves faster than random babbling did
     model.learn_more(4000)
     assert np.all(model.forward.step <= model.params.babble_amplitude)
@@ -277,7 +292,57 @@ def test_the_explorer_moves_within_the_step_it_learned_and_old_states_keep_the_a
     del state["snapshot/step"]
     old = GoalBabbler(model.arm, model.params, 3)
     old.set_state(state)
-    np.testing.assert_array_equal(old.snapshot["step"], model.arm.max_step)
+    np.testing.assert_array_equal(old.snapshot.step, model.arm.max_step)
     state["snapshot/step"] = np.zeros(2)
     with pytest.raises(sr.SurereachError, match="invalid"):
         GoalBabbler(model.arm, model.params, 3).set_state(state)
+
+
+# -- a strategy plugged in from outside the package --------------------------------------
+
+@dataclass(frozen=True)
+class SlowParams(Params):
+    """The slow strategy's own parameter."""
+
+    slow: float = param(0.5, Interval(0.0, 1.0, "right"))
+    """The share of the babbling amplitude it commands."""
+
+
+class SlowBabbler(Babbler):
+    """Random babbling at a share of the amplitude."""
+
+    def __init__(self, arm, params, seed):
+        super().__init__(arm, params.replace(babble_amplitude=params.babble_amplitude * params.slow), seed)
+
+
+@pytest.fixture
+def slow_strategy():
+    from surereach import exploration
+    exploration.register(exploration.Strategy("slow", SlowBabbler, SlowParams, "random babbling, slower"))
+    yield
+    del exploration.REGISTRY["slow"]      # other tests count the registered strategies
+
+
+def test_a_strategy_registered_from_outside_learns_with_its_own_parameters(slow_strategy, tmp_path):
+    p = sr.LearningParams(exploration="slow", slow=0.25)
+    m = sr.BodyModel(params=p, seed=1).learn_more(2000)
+    same = sr.BodyModel(params=sr.LearningParams(babble_amplitude=0.34 * 0.25), seed=1).learn_more(2000)
+    np.testing.assert_array_equal(m.posture_net.nodes, same.posture_net.nodes)
+    again = sr.BodyModel.load(m.save(tmp_path / "slow.npz"))
+    assert again.params == p and again.learn_more(500).fingerprint() == m.learn_more(500).fingerprint()
+    with pytest.raises(sr.SurereachError, match="the slow strategy does not read goal_speed"):
+        sr.LearningParams(exploration="slow", goal_speed=0.1)
+    with pytest.raises(sr.SurereachError, match="the random strategy does not read slow: it is a parameter of the slow"):
+        sr.LearningParams(slow=0.5)
+
+
+def test_a_strategy_must_declare_its_parameters_as_a_params_dataclass():
+    from surereach import exploration
+    with pytest.raises(sr.SurereachError, match="its params must be a frozen dataclass"):
+        exploration.register(exploration.Strategy("loose", SlowBabbler, dict))
+    with pytest.raises(sr.SurereachError, match="may not redefine the shared field"):
+        @dataclass(frozen=True)
+        class Clash(Params):
+            theta_p: float = param(0.3, Interval(0.0, 1.0))
+        exploration.register(exploration.Strategy("clash", SlowBabbler, Clash))
+    assert "loose" not in exploration.names() and "clash" not in exploration.names()

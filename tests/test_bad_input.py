@@ -140,8 +140,12 @@ LEARNING_CHOICES = {"decay_count": ("trace", "updates"), "location_activity": ("
 REACH_CHOICES = {"stop_rule": ("global", "local"), "transition": ("distance", "nnem"), "motor": ("code", "node"),
                  "obstacle_rule": ("points", "segments"), "controller": ("graph", "approach"),
                  "slopes": ("hinge", "fit")}
-OWN_CONTROLLER = {"approach_steps": "approach", "slopes": "straight"}
-"""The controller whose own field it is, where that is not the default (graph) controller."""
+OWN_COMPONENT = {"approach_steps": {"controller": "approach"}, "slopes": {"controller": "straight"},
+                 "explore_every": {"exploration": "goal"}, "goal_speed": {"exploration": "goal"},
+                 "goal_expand": {"exploration": "goal"}, "explore_noise": {"exploration": "goal"},
+                 "curiosity_mix": {"exploration": "curiosity"}}
+"""The component whose own field it is, where that is not the default one (the graph
+controller, random babbling)."""
 WRONG_TYPES = (True, False, "0.1", None, NAN, INF, -INF, [0.1])
 
 
@@ -165,20 +169,20 @@ def _param_cases():
 
 @pytest.mark.parametrize("cls, name, value, fragments", list(_param_cases()))
 def test_parameter_out_of_range_or_of_the_wrong_type(cls, name, value, fragments):
-    kw = {"controller": OWN_CONTROLLER[name]} if cls is sr.ReachParams and name in OWN_CONTROLLER else {}
+    kw = OWN_COMPONENT.get(name, {})
     msg = api_error(lambda: cls(**kw, **{name: value}), name, *fragments)
     assert msg.startswith(name), msg                   # the message names the field first
 
 
 def test_every_parameter_field_is_covered():
     import dataclasses
-    from surereach import controllers
-    assert {f.name for f in dataclasses.fields(sr.LearningParams)} == set(LEARNING_RANGES) | set(LEARNING_CHOICES)
-    reach = {f.name for f in dataclasses.fields(sr.ReachParams)} - {"controller_params"}
-    for c in controllers.REGISTRY.values():
-        if c.params.__module__.startswith("surereach."):     # not a test's own controller
-            reach |= {f.name for f in dataclasses.fields(c.params)}
-    assert reach == set(REACH_RANGES) | set(REACH_CHOICES)
+    for cls, ranges, choices in ((sr.LearningParams, LEARNING_RANGES, LEARNING_CHOICES),
+                                 (sr.ReachParams, REACH_RANGES, REACH_CHOICES)):
+        names = {f.name for f in dataclasses.fields(cls)} - {cls._own}
+        for entry in cls._registry().values():
+            if entry.params.__module__.startswith("surereach."):     # not a test's own component
+                names |= {f.name for f in dataclasses.fields(entry.params)}
+        assert names == set(ranges) | set(choices)
 
 
 @pytest.mark.parametrize("controller, kw", [("straight", {"inhibition": 0.3}), ("straight", {"motor": "node"}),
@@ -198,6 +202,32 @@ def test_a_parameter_the_controller_does_not_read_is_refused(controller, kw):
     owner = sr.ReachParams(controller="approach" if name == "approach_steps" else "straight" if name == "slopes"
                            else "graph", **kw)
     api_error(lambda: owner.replace(controller=controller), f"does not read {name}")
+
+
+@pytest.mark.parametrize("strategy, kw", [("random", {"goal_speed": 0.1}), ("random", {"explore_every": 500}),
+                                          ("goal", {"curiosity_mix": 0.3})])
+def test_a_parameter_the_strategy_does_not_read_is_refused(strategy, kw):
+    (name, _), = kw.items()
+    msg = api_error(lambda: sr.LearningParams(exploration=strategy, **kw), f"the {strategy} strategy does not read "
+                    f"{name}: it is a parameter of the")
+    assert "\n" not in msg
+    owner = sr.LearningParams(exploration="curiosity", **kw)
+    assert getattr(owner, name) == kw[name]
+    api_error(lambda: owner.replace(exploration=strategy), f"does not read {name}")
+
+
+def test_stored_parameters_drop_what_their_component_never_read():
+    """Files and results of older versions held every component's fields: from_dict drops the
+    ones the chosen component does not read (it never read them); the constructor refuses them."""
+    old = {**sr.ReachParams(controller="straight").to_dict(), "inhibition": 0.3, "motor": "node"}
+    assert sr.ReachParams.from_dict(old) == sr.ReachParams(controller="straight")
+    old = {**sr.LearningParams().to_dict(), "explore_every": 500, "goal_speed": 0.05}
+    assert sr.LearningParams.from_dict(old) == sr.LearningParams()
+    # surereach 0.2's spelling of the approach controller
+    assert sr.ReachParams.from_dict({"approach_steps": 30, "motor": "node"}) == sr.ReachParams(
+        controller="approach", approach_steps=30, motor="node")
+    assert sr.ReachParams.from_dict({"approach_steps": 0}) == sr.ReachParams()
+    api_error(lambda: sr.ReachParams.from_dict({"inhibiton": 0.3}), "unknown ReachParams field 'inhibiton'")
 
 
 def test_reading_a_field_the_controller_does_not_have_names_it():

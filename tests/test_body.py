@@ -454,7 +454,7 @@ def test_change_arm_refuses_what_is_not_the_same_body():
 
 @pytest.mark.parametrize("exploration", ["random", "goal"])
 def test_after_a_joint_range_shrinks_no_movement_leaves_it(exploration):
-    p = LearningParams(exploration=exploration, explore_every=500)
+    p = LearningParams(exploration=exploration, **({"explore_every": 500} if exploration == "goal" else {}))
     m = BodyModel(params=p, seed=3).learn_more(6000)
     assert np.abs(m.forward.q_hi[1]) > 2.0            # the old body used the whole range
     new = _halved(m.arm)

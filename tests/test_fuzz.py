@@ -50,7 +50,7 @@ from hypothesis import strategies as st
 
 import surereach as sr
 from surereach.arm import arm_hits, obstacles_array
-from surereach.babbling import Babbler
+from surereach.exploration.random import Babbler
 from surereach.body import BodyModel
 from surereach.params import MAX_TRACE
 
@@ -308,7 +308,7 @@ def test_learning(arm, params, steps, seed):
     check_weights(model)
     check_networks(model)
     # babbling is physical too
-    P, C = Babbler(arm, params.babble_amplitude, params.babble_redraw, seed).run(min(steps, 500))
+    P, C = Babbler(arm, params, seed).run(min(steps, 500))
     q0 = arm.joint_limits.mean(axis=1)
     assert np.all(np.abs(np.diff(np.vstack([q0, P]), axis=0)) <= arm.max_step + 1e-12)
     assert np.all(P >= arm.joint_limits[:, 0]) and np.all(P <= arm.joint_limits[:, 1])

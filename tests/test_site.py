@@ -97,9 +97,12 @@ def test_no_internal_link_or_anchor_is_broken(site):
 
 def test_the_model_page_names_only_real_parameters():
     """Every bare lower-case name in code on the model page is a field of LearningParams or
-    ReachParams (a renamed parameter must not leave the page behind)."""
+    ReachParams or of a strategy's or controller's own (a renamed parameter must not leave the
+    page behind)."""
     import dataclasses
     fields = {f.name for cls in (sr.LearningParams, sr.ReachParams) for f in dataclasses.fields(cls)}
+    for cls in (sr.LearningParams, sr.ReachParams):           # the components' own parameters
+        fields |= {f.name for e in cls._registry().values() for f in dataclasses.fields(e.params)}
     names = set(re.findall(r"`([a-z][a-z_]*)`", (ROOT / "docs" / "model.md").read_text()))
     assert len(names) >= 12
     assert names <= fields, names - fields

@@ -11,14 +11,14 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import reference as ref
-from surereach import TGNG, PlanarArm, SurereachError
-from surereach.babbling import Babbler
+from surereach import TGNG, LearningParams, PlanarArm, SurereachError
+from surereach.exploration.random import Babbler
 from surereach.nearest import LEAF_SIZE, TREE_MIN_DIM, index_nearest_walk, new_walk
 
 
 def babbling_data(n_joints=3, steps=3000, seed=0):
     arm = PlanarArm([1.0, 0.8, 0.6, 0.5, 0.4, 0.3, 0.2][:n_joints], (-3.0, 3.0), 0.1, 0.005)
-    P, C = Babbler(arm, 0.1, 0.2, seed).run(steps)
+    P, C = Babbler(arm, LearningParams(babble_amplitude=0.1, babble_redraw=0.2), seed).run(steps)
     return arm, P, C
 
 

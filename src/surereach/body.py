@@ -26,7 +26,7 @@ from typing import Callable
 import numpy as np
 
 from .arm import PlanarArm
-from .babbling import babbler
+from .exploration import babbler
 from .errors import FileExists, SurereachError
 from .forward import ForwardModel
 from .mapping import ActivityTrace, HebbianMapping
@@ -157,8 +157,9 @@ class BodyModel:
         try:
             while self.steps < end:
                 n = min(CHUNK, end - self.steps)
-                if self.params.exploration != "random":   # the explorer's snapshots come at multiples
-                    n = min(n, self.params.explore_every - self.steps % self.params.explore_every)
+                every = self._babbler.refresh_every   # the strategy reads the model at multiples of it
+                if every:
+                    n = min(n, every - self.steps % every)
                 if checkpoint is not None:
                     n = min(n, checkpoint_every - self.steps % checkpoint_every)
                 self._learn_chunk(n, pool)
@@ -234,8 +235,8 @@ class BodyModel:
     def _learn_chunk(self, n: int, pool: ThreadPoolExecutor | None = None) -> None:
         self._planning = None
         self._local = None
-        exploring = self.params.exploration != "random"
-        if exploring and self.steps % self.params.explore_every == 0:
+        every = self._babbler.refresh_every
+        if every and self.steps % every == 0:
             self._babbler.refresh(self)
         postures, commands = self._babbler.run(n)
         points = self.arm.forward(postures)
@@ -277,8 +278,7 @@ class BodyModel:
                     f.exception()
             for f in futures:
                 f.result()
-        if exploring:
-            self._babbler.record(hand_winners[0])
+        self._babbler.record(hand_winners[0])
         self.steps += n
 
     # -- reaching (Sec. 2.2; control.py, simulator.py and controllers/) -------------------

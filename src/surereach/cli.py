@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 from .errors import SurereachError
-from .params import LearningParams
+from .params import LearningParams, ReachParams
 from .validation import Options
 
 
@@ -30,50 +30,41 @@ def _add_field_option(g, f, prefix: str) -> None:
                    help=f"default {f.default!r}" + ("" if isinstance(c, Options) else f", in {c.describe()}"))
 
 
-def _add_dataclass_options(p: argparse.ArgumentParser, cls, title: str) -> None:
-    g = p.add_argument_group(title)
-    for f in dataclasses.fields(cls):
-        _add_field_option(g, f, cls.__name__)
-
-
-def _dataclass_from_args(cls, args):
-    changes = {f.name: getattr(args, f"{cls.__name__}.{f.name}") for f in dataclasses.fields(cls)}
-    return cls(**{k: v for k, v in changes.items() if v is not None})
-
-
-def _reach_fields() -> dict[str, tuple]:
-    """Every reaching option: field name -> (field, the controllers that read it), the
-    shared fields first, then each registered controller's own, as they declare them."""
-    from . import controllers
-    from .params import SHARED, ReachParams
-    out = {f.name: (f, ()) for f in dataclasses.fields(ReachParams) if f.name in SHARED or f.name == "controller"}
-    for c in controllers.REGISTRY.values():
-        for f in dataclasses.fields(c.params):
+def _composed_fields(cls) -> dict[str, tuple]:
+    """Every option of a Composed parameter class (ReachParams, LearningParams): field name ->
+    (field, the components that read it; () for the shared ones), the shared fields first,
+    then each registered component's own, as they declare them."""
+    out = {f.name: (f, ()) for f in dataclasses.fields(cls) if f.name != cls._own}
+    for name, entry in cls._registry().items():
+        for f in dataclasses.fields(entry.params):
             field_, owners = out.get(f.name, (f, ()))
-            out[f.name] = (field_, owners + (c.name,))
+            out[f.name] = (field_, owners + (name,))
     return out
 
 
-def _add_reach_options(p: argparse.ArgumentParser, title: str) -> None:
-    """The reaching options, grouped by the controllers that read them (from their declarations)."""
+def _add_composed_options(p: argparse.ArgumentParser, cls, title: str) -> None:
+    """The options of a parameter class, grouped by the components that read them (from their
+    declarations): the shared ones, then one group per set of components."""
     groups: dict[tuple, list] = {}
-    for f, owners in _reach_fields().values():
+    for f, owners in _composed_fields(cls).values():
         groups.setdefault(owners, []).append(f)
+    kind, plural = cls._kind, cls._kind[:-1] + "ies" if cls._kind.endswith("y") else cls._kind + "s"
     for owners, fs in groups.items():
         if not owners:
-            g = p.add_argument_group(f"{title}: every controller's (ReachParams)")
+            g = p.add_argument_group(f"{title}: every {kind}'s ({cls.__name__})")
         else:
             names = owners[0] if len(owners) == 1 else ", ".join(owners[:-1]) + " and " + owners[-1]
-            whose = "controllers'" if len(owners) > 1 else "controller's"
+            whose = f"{plural}'" if len(owners) > 1 else f"{kind}'s"
             g = p.add_argument_group(f"{title}: the {names} {whose} own "
-                                     f"(with --controller {' or '.join(owners)})")
+                                     f"(with --{cls._choice} {' or '.join(owners)})")
         for f in fs:
-            _add_field_option(g, f, "reach")
+            _add_field_option(g, f, cls.__name__)
 
 
-def _reach_given(args) -> dict:
-    return {name: getattr(args, f"reach.{name}") for name in _reach_fields()
-            if getattr(args, f"reach.{name}") is not None}
+def _composed_given(cls, args) -> dict:
+    """The options of that class given on the command line."""
+    return {name: getattr(args, f"{cls.__name__}.{name}") for name in _composed_fields(cls)
+            if getattr(args, f"{cls.__name__}.{name}", None) is not None}
 
 
 ARM_OPTIONS = ("lengths", "joint_limit", "max_step", "noise")
@@ -125,8 +116,7 @@ def cmd_learn(args) -> int:
     out = _check_out(args.out)
     t0 = time.perf_counter()
     if args.resume:
-        given = [f for f in dataclasses.fields(LearningParams) if getattr(args, f"LearningParams.{f.name}") is not None]
-        if given or any(getattr(args, a) is not None for a in ARM_OPTIONS) \
+        if _composed_given(LearningParams, args) or any(getattr(args, a) is not None for a in ARM_OPTIONS) \
                 or args.seed is not None:
             raise SurereachError("--resume continues the checkpoint with its own arm, parameters and seed: "
                                  "give only --steps (the total), --out, --checkpoint-every and --threads")
@@ -140,7 +130,7 @@ def cmd_learn(args) -> int:
             raise SurereachError(f"the checkpoint {args.resume} has learned {model.steps:,} steps, more than "
                                  f"--steps {args.steps:,} (the total to reach)")
     else:
-        model = BodyModel(_arm_from_args(args), _dataclass_from_args(LearningParams, args),
+        model = BodyModel(_arm_from_args(args), LearningParams(**_composed_given(LearningParams, args)),
                           seed=args.seed if args.seed is not None else 0)
         if args.steps is None:
             args.steps = 100_000
@@ -195,8 +185,7 @@ def cmd_plot(args) -> int:
 
 
 def _reach_params(args):
-    from .params import ReachParams
-    return ReachParams(**_reach_given(args))
+    return ReachParams(**_composed_given(ReachParams, args))
 
 
 def _obstacles(args):
@@ -280,7 +269,6 @@ def _demo(args, out, t0, warm) -> int:
     from ._warm import joined
     from .body import learn
     from .evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET, PAPER_TABLE1, evaluate, table1
-    from .params import ReachParams
     from .plots import plot_networks, plot_trajectories
     print(f"learning {args.runs} body model(s) of {args.steps:,} babbling steps (seeds {args.seed}..."
           f"{args.seed + args.runs - 1}) and evaluating each on {args.sets} set(s) of 702 trials in every mode ...")
@@ -346,12 +334,11 @@ def _experiment_from_args(args):
             if args.name != name:
                 raise SurereachError(f"--{o} belongs to `surereach experiment {name}`")
             kw[o] = tuple(value)
-    if _reach_given(args):
+    if _composed_given(ReachParams, args):
         kw["reach"] = _reach_params(args)
     if any(getattr(args, a) is not None for a in ARM_OPTIONS):
         kw["arm"] = _arm_from_args(args)
-    learning = {f.name: getattr(args, f"LearningParams.{f.name}") for f in dataclasses.fields(LearningParams)}
-    learning = {k: v for k, v in learning.items() if v is not None}
+    learning = _composed_given(LearningParams, args)
     if learning:  # over the experiment's own learning defaults (the large run's thresholds)
         kw["learning"] = cls.__dataclass_fields__["learning"].default_factory().replace(**learning)
     return cls(**kw)
@@ -385,8 +372,7 @@ def _calibration_from_args(args):
             or any(getattr(args, o) is not None for o in ("strategies", "joints", "changes", "recovery"))):
         raise SurereachError("--param, --values, --checkpoints, --strategies, --joints, --changes and --recovery do "
                              "not belong to `surereach experiment calibrate`")
-    given = [f"--{k.replace('_', '-')}" for k in _reach_given(args)] + [f"--{f.name.replace('_', '-')}" for f in dataclasses.fields(LearningParams)
-                                          if getattr(args, f"LearningParams.{f.name}") is not None]
+    given = [f"--{k.replace('_', '-')}" for cls in (ReachParams, LearningParams) for k in _composed_given(cls, args)]
     given += [f"--{a.replace('_', '-')}" for a in ARM_OPTIONS if getattr(args, a) is not None]
     if given:
         raise SurereachError(f"{', '.join(given)}: the calibration searches the arm and babbling and evaluates the "
@@ -454,7 +440,6 @@ def cmd_db(args) -> int:
 
 def cmd_figure(args) -> int:
     from . import plots
-    from .params import ReachParams
     out = plots.output_path(args.out or f"{args.kind}.png")
     from .evaluation import FIG3_TARGET
     target = args.target if args.target is not None else list(FIG3_TARGET)
@@ -501,6 +486,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .experiments.config import CHANGES, NAMES as experiment_names, SWEEP_FIELDS
+    from .exploration import names as strategy_names
     parser = _Parser(
         prog="surereach", description="A planar arm that learns its body model from scratch and reaches with it.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
@@ -520,7 +507,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=None, metavar="N",
                    help="learning stages run at once (default: the CPUs available; the model is the same)")
     _add_arm_options(p)
-    _add_dataclass_options(p, LearningParams, "learning parameters (LearningParams)")
+    _add_composed_options(p, LearningParams, "learning parameters")
     p.set_defaults(func=cmd_learn)
 
     p = sub.add_parser("info", help="describe a model file")
@@ -533,7 +520,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="networks.png", help="image to write (default networks.png)")
     p.set_defaults(func=cmd_plot)
 
-    from .params import MODES, ReachParams
+    from .params import MODES
     p = sub.add_parser("reach", help="reach for a location (or posture) goal with a learned model")
     p.add_argument("model")
     p.add_argument("--start", type=float, nargs="+", required=True, metavar="ANGLE", help="start posture (rad)")
@@ -547,7 +534,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--animate", metavar="GIF", help="animate the movement")
     p.add_argument("--json", action="store_true", help="print the trajectory summary as JSON")
     p.add_argument("--check", action="store_true", help="exit with status 1 when the goal is not reached")
-    _add_reach_options(p, "reaching parameters")
+    _add_composed_options(p, ReachParams, "reaching parameters")
     p.set_defaults(func=cmd_reach)
 
     p = sub.add_parser("evaluate", help="the 702 start-goal trials (Table 1 metrics)")
@@ -559,7 +546,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the first set (default 0)")
     p.add_argument("--obstacle", type=float, nargs=4, action="append", metavar=("X0", "Y0", "X1", "Y1"))
     p.add_argument("--json", action="store_true")
-    _add_reach_options(p, "reaching parameters")
+    _add_composed_options(p, ReachParams, "reaching parameters")
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("demo", help="learn, evaluate all four configurations, print Table 1, write figures")
@@ -579,9 +566,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "reaching after a tool, a shorter segment, a joint range halved). "
                                    "Finished runs are stored in --db at "
                                    "once; rerunning skips them. The tables and figures are written into --out.")
-    p.add_argument("name", choices=("table1", "sweep", "obstacles", "large", "calibrate", "exploration",
-                                    "body-change"))
-    p.add_argument("--param", choices=("alpha", "lambda", "theta_p", "theta_l"), default=None,
+    p.add_argument("name", choices=experiment_names)
+    p.add_argument("--param", choices=tuple(SWEEP_FIELDS), default=None,
                    help="sweep: the parameter varied (Fig. 2 a-d; default alpha)")
     p.add_argument("--values", type=float, nargs="+", help="sweep: its values (default: the Fig. 2 grid)")
     p.add_argument("--runs", type=int, help="learning runs per setting (default 100; large: 5; exploration, "
@@ -598,19 +584,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--batch", type=int, help="calibrate: settings proposed and evaluated at once (default 8)")
     p.add_argument("--validate", type=int, help="calibrate: best settings validated on held-out seeds (default 3)")
     p.add_argument("--sensitivity", type=int, help="calibrate: values per unknown around the best (default 5; 0: none)")
-    p.add_argument("--strategies", nargs="+", choices=("random", "goal", "curiosity"),
-                   help="exploration: the strategies compared (default all three)")
+    p.add_argument("--strategies", nargs="+", choices=strategy_names(),
+                   help="exploration: the strategies compared (default all)")
     p.add_argument("--joints", type=int, nargs="+", help="exploration: the arms' numbers of joints (default 3 7)")
-    p.add_argument("--changes", nargs="+", choices=("tool", "shorter", "range"),
-                   help="body-change: the changes (default all three)")
+    p.add_argument("--changes", nargs="+", choices=CHANGES,
+                   help="body-change: the changes (default all)")
     p.add_argument("--recovery", type=float, nargs="+",
                    help="body-change: the values of alpha_recovery compared (default 0 0.5)")
     p.add_argument("--db", default="surereach-results.db", help="SQLite results database (default surereach-results.db)")
     p.add_argument("--out", default="surereach-results", help="directory for tables and figures")
     _add_arm_options(p)
-    _add_dataclass_options(p, LearningParams, "learning parameters of every run (LearningParams, over the "
+    _add_composed_options(p, LearningParams, "learning parameters of every run (over the "
                            "experiment's own; not for calibrate)")
-    _add_reach_options(p, "reaching parameters of every evaluation (not for calibrate)")
+    _add_composed_options(p, ReachParams, "reaching parameters of every evaluation (not for calibrate)")
     p.add_argument("--workers", type=int, default=None, help="local Dask workers (default: one per core)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="use the Dask cluster at tcp://host:port")
     p.add_argument("--serial", action="store_true", help="run in this process, without Dask")

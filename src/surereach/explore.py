@@ -244,7 +244,7 @@ class Explorer:
         raw = _field(body, "params", {})
         if not isinstance(raw, dict):
             raise BadRequest("params must be an object of ReachParams fields")
-        params = ReachParams.from_dict(raw)
+        params = ReachParams(**raw)     # refuses what the chosen controller does not read
         if params.step_cap > MAX_STEP_CAP:
             raise BadRequest(f"step_cap must be at most {MAX_STEP_CAP} here, got {params.step_cap}")
         obstacles = _field(body, "obstacles", [])

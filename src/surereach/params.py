@@ -15,7 +15,7 @@ from typing import Any
 from .errors import SurereachError
 from .validation import Interval, Options
 
-__all__ = ["LearningParams", "ReachParams", "Params", "param", "SurereachError", "MODES", "SHARED"]
+__all__ = ["LearningParams", "ReachParams", "Params", "NoParams", "Composed", "param", "SurereachError", "MODES", "SHARED"]
 
 MODES = ("STD", "1ACT", "ALLACT", "NNEM")
 """The goal-activation configurations of Table 1."""
@@ -39,6 +39,11 @@ _RATE = Interval(0.0, 1.0)
 
 def _controller_names() -> tuple[str, ...]:
     from .controllers import names
+    return names()
+
+
+def _strategy_names() -> tuple[str, ...]:
+    from .exploration import names
     return names()
 
 
@@ -74,11 +79,214 @@ class Params:
 
 
 @dataclass(frozen=True)
-class LearningParams(Params):
+class NoParams(Params):
+    """The own parameters of a component (controller, exploration strategy) that has none."""
+
+
+class Composed(Params):
+    """Parameters spelled flat that hold a chosen component's own parameters: a choice field
+    (`_choice`, e.g. ReachParams.controller) names a registered component, whose own frozen
+    dataclass (its `.params`) is kept in the `_own` field; the other fields are shared.
+
+    ``Cls(choice=name, shared=..., own_field=...)`` routes each keyword; the component's own
+    fields read back as attributes. A keyword the chosen component does not read is refused
+    in one line naming the component and the parameter; stored data (`from_dict`) may hold
+    other components' fields (older files held them all), which are dropped: the component
+    never read them.
+    """
+
+    _choice = ""
+    _own = ""
+    _kind = ""
+    """What the components are called in messages ("controller", "strategy")."""
+
+    @classmethod
+    def _registry(cls) -> dict:
+        raise NotImplementedError
+
+    @classmethod
+    def _reads(cls, entry) -> tuple[str, ...]:
+        """The shared fields a component reads (all, unless it says otherwise)."""
+        return cls._shared()
+
+    @classmethod
+    def _shared(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls) if f.name not in (cls._choice, cls._own))
+
+    def __init__(self, **kw) -> None:
+        self._build(kw, set(kw))
+
+    def _check(self) -> None:
+        """Checks across fields, after they are set."""
+
+    def _build(self, flat: dict, explicit: set) -> None:
+        flat = dict(flat)
+        registry = self._registry()
+        choice = next(f for f in fields(self) if f.name == self._choice)
+        name = choice.metadata["constraint"].check(self._choice, flat.pop(self._choice, choice.default))
+        entry = registry[name]
+        given = flat.pop(self._own, None)
+        own_names = {f.name for f in fields(entry.params)}
+        if given is not None and not isinstance(given, entry.params):
+            raise SurereachError(f"{self._own} of the {name} {self._kind} must be a {entry.params.__name__}, "
+                                 f"got {type(given).__name__}")
+        shared, reads = set(self._shared()), set(self._reads(entry))
+        own = {}
+        for key, value in flat.items():
+            if key in own_names:
+                own[key] = value
+            elif key in shared:
+                if key not in reads and key in explicit:
+                    raise SurereachError(self._not_read(name, key))
+            elif self._default_anywhere(key) is _NO_DEFAULT:
+                known = sorted({f.name for e in registry.values() for f in fields(e.params)} | shared | {self._choice})
+                raise SurereachError(f"unknown {type(self).__name__} field {key!r}; known fields are "
+                                     f"{', '.join(known)}")
+            elif key in explicit:
+                raise SurereachError(self._not_read(name, key))
+        base = given if given is not None else entry.params()
+        object.__setattr__(self, self._choice, name)
+        object.__setattr__(self, self._own, base.replace(**own) if own else base)
+        for f in fields(self):
+            if f.name in shared:
+                value = flat.get(f.name, f.default)
+                object.__setattr__(self, f.name, f.metadata["constraint"].check(f.name, value))
+        self._check()
+
+    def __getattr__(self, name: str):
+        # only reached when normal lookup fails: a field of the component's own parameters
+        if name.startswith("_"):
+            raise AttributeError(name)
+        own = getattr(self, self._own)
+        if any(f.name == name for f in fields(own)):
+            return getattr(own, name)
+        raise AttributeError(f"{type(self).__name__}: {self._not_read(getattr(self, self._choice), name)}")
+
+    def _flat(self, own: dict) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            if f.name == self._choice:
+                out[f.name] = getattr(self, f.name)
+                out.update(own)
+            elif f.name != self._own:
+                out[f.name] = getattr(self, f.name)
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """Flat: the shared fields, the choice, and the chosen component's own fields."""
+        return self._flat(getattr(self, self._own).to_dict())
+
+    def stored(self) -> dict[str, Any]:
+        """to_dict() without the optional fields that are at their defaults (what model files keep)."""
+        d = self._flat(getattr(self, self._own).stored())
+        return {k: v for k, v in d.items() if not any(
+            f.name == k and f.metadata["optional"] and v == f.default for f in fields(self))}
+
+    @classmethod
+    def fields_of(cls, name: str | None = None) -> list:
+        """The dataclass fields a component reads (the default one's if None): the shared ones it
+        uses, then its own."""
+        entry = cls._registry()[name if name is not None else _default(cls, cls._choice)]
+        reads = set(cls._reads(entry))
+        return [f for f in fields(cls) if f.name in reads] + list(fields(entry.params))
+
+    @classmethod
+    def describe(cls, name: str | None = None) -> list[dict[str, Any]]:
+        """The fields a component reads as plain data (name, default, owner "shared" or the
+        component, and the constraint: kind "choice" with choices, or "integer"/"number" with
+        lo, hi and the interval written out), for forms such as the explorer's."""
+        name = name if name is not None else _default(cls, cls._choice)
+        if name not in cls._registry():
+            raise SurereachError(f"{cls._choice} must be one of {', '.join(map(repr, cls._registry()))}, got {name!r}")
+        out = []
+        shared = set(cls._shared())
+        for f in cls.fields_of(name):
+            c = f.metadata["constraint"]
+            d = {"name": f.name, "default": f.default, "owner": "shared" if f.name in shared else name}
+            if isinstance(c, Options):
+                d.update(kind="choice", choices=list(c.values()))
+            else:
+                d.update(kind="integer" if c.integer else "number", lo=c.lo if math.isfinite(c.lo) else None,
+                         hi=c.hi if math.isfinite(c.hi) else None, interval=c.describe())
+            out.append(d)
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]):
+        """From stored data: a field of another component, which the chosen one never read, is
+        dropped (older results and files held every component's fields); user input goes
+        through the constructor, which refuses it."""
+        if not isinstance(d, dict):
+            raise SurereachError(f"{cls.__name__}.from_dict takes a dict, got {type(d).__name__}")
+        self = cls.__new__(cls)
+        self._build(cls._legacy(dict(d)), set())
+        return self
+
+    @classmethod
+    def _legacy(cls, d: dict) -> dict:
+        """Stored data of older versions in today's spelling."""
+        return d
+
+    def replace(self, **changes):
+        """A copy with some fields changed (validated again; changing the component keeps the
+        fields the new one reads and refuses changed ones it does not)."""
+        # what was set beside the defaults counts as given: a new component that does not read it refuses it
+        own = getattr(self, self._own)
+        given = set(changes) | {f.name for f in fields(own) if not _at_default(own, f.name)}
+        new = type(self).__new__(type(self))
+        new._build({**self.to_dict(), **changes}, given)
+        return new
+
+    def __reduce__(self):
+        return (_from_dict, (type(self), self.to_dict()))
+
+    @classmethod
+    def _default_anywhere(cls, name: str):
+        """The default of a field some registered component declares (_NO_DEFAULT if none does)."""
+        for e in cls._registry().values():
+            for f in fields(e.params):
+                if f.name == name:
+                    return f.default
+        return _NO_DEFAULT
+
+    @classmethod
+    def _not_read(cls, name: str, key: str) -> str:
+        shared = key in cls._shared()
+        owners = [n for n, e in cls._registry().items()
+                  if any(f.name == key for f in fields(e.params)) or (shared and key in cls._reads(e))]
+        kind = cls._kind
+        if not owners:
+            return f"no {kind} has a parameter {key!r}"
+        listed = owners[0] if len(owners) == 1 else ", ".join(owners[:-1]) + " and " + owners[-1]
+        plural = "" if len(owners) == 1 else ("ies" if kind.endswith("y") else "s")
+        kinds = kind[:-1] + plural if plural == "ies" else kind + plural
+        return f"the {name} {kind} does not read {key}: it is a parameter of the {listed} {kinds}"
+
+
+def _from_dict(cls, d):
+    return cls.from_dict(d)
+
+
+def _default(cls, name: str):
+    return next(f.default for f in fields(cls) if f.name == name)
+
+
+def _at_default(params, name: str) -> bool:
+    return any(f.name == name and getattr(params, name) == f.default for f in fields(params))
+
+
+_NO_DEFAULT = object()
+
+
+@dataclass(frozen=True, init=False)
+class LearningParams(Composed):
     """Parameters of learning the body model by motor babbling (Sec. 2.1, 3.2).
 
     Paper defaults are those of footnote 1 of Sec. 3. The babbling and sparsity
-    parameters are ours (the paper gives none); see each field.
+    parameters are ours (the paper gives none); see each field. The exploration strategy's
+    own parameters are spelled flat beside them (``LearningParams(exploration="goal",
+    goal_speed=0.1)``) and kept in ``exploration_params``; one the chosen strategy does not
+    read is refused.
     """
 
     theta_p: float = param(0.4, _DISTANCE)
@@ -123,33 +331,29 @@ class LearningParams(Params):
     command is held, so movements are smooth (mean hold 1/p = 12 steps). Calibrated
     (README; surereach 0.1: 0.2)."""
 
-    exploration: str = param("random", Options(("random", "goal", "curiosity")), optional=True)
-    """How the arm explores (ours, beyond the paper; surereach.babbling): "random" motor
-    babbling (the paper's); "goal" babbling toward goals along paths across the hand
-    space explored so far; "curiosity", goals where the learning progress is highest."""
-    explore_every: int = param(1000, Interval(1, 10_000_000, integer=True), optional=True)
-    """Goal and curiosity babbling: steps between two snapshots of the body model the
-    explorer moves by (ours)."""
-    goal_speed: float = param(0.05, _POSITIVE, optional=True)
-    """Goal babbling: how far the goal moves along its path per step (hand-space units; ours)."""
-    goal_expand: float = param(0.4, _NON_NEGATIVE, optional=True)
-    """Goal babbling: targets are uniform within this distance of a learned hand location
-    node, so exploration reaches past the region known so far (ours: 2 theta_L)."""
-    explore_noise: float = param(0.7, _RATE, optional=True)
-    """Goal babbling: the share of the random babbling command (clipped to the largest step)
-    in each movement, the rest the body model's step toward the goal (ours: of 0.3-0.8, tried
-    on 4 learning runs, seeds 100-103, 20,000 steps, 3 joints, 0.7 and 0.8 reached most goals)."""
-    curiosity_mix: float = param(0.2, _RATE, optional=True)
-    """Curiosity: the share of targets drawn uniformly over the regions, not by learning
-    progress (ours)."""
+    exploration: str = param("random", Options(_strategy_names), optional=True)
+    """How the arm explores (surereach.exploration): "random" motor babbling (the paper's);
+    "goal" babbling toward goals along paths across the hand space explored so far (ours);
+    "curiosity", goals where the learning progress is highest (ours). Strategies registered
+    later are accepted too."""
+    exploration_params: Params = field(default=None, metadata={"constraint": None, "optional": False})
+    """The strategy's own parameters (its Strategy.params dataclass, e.g.
+    surereach.exploration.goal.GoalParams), built from the flat keywords; its fields read back
+    as attributes of the LearningParams."""
     alpha_recovery: float = param(0.0, _RATE, optional=True)
     """A learning rate that recovers where the mapping's prediction fails (ours, for a body
     that changes, Eq. 3): when the posture winner holds no weight for the active location
     node, its count n in alpha * alpha_decay**n restarts from 0 and this update's rate is
     at least alpha_recovery * a_p, so what it held of an old body gives way. 0 = off (the paper)."""
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
+    _choice, _own, _kind = "exploration", "exploration_params", "strategy"
+
+    @classmethod
+    def _registry(cls) -> dict:
+        from . import exploration
+        return exploration.REGISTRY
+
+    def _check(self) -> None:
         if self.trace_length > MAX_TRACE + 1:
             raise SurereachError(f"lam = {self.lam!r} with trace_cutoff = {self.trace_cutoff!r} keeps a trace of "
                                  f"more than {MAX_TRACE:,} nodes; raise lam or trace_cutoff")
@@ -172,7 +376,7 @@ Controller.shared); the others are the chosen controller's own (Controller.param
 
 
 @dataclass(frozen=True, init=False)
-class ReachParams(Params):
+class ReachParams(Composed):
     """Parameters of goal-directed reaching (Sec. 2.2, 3.1): the fields every controller
     shares, the controller's name and the controller's own parameters.
 
@@ -206,152 +410,23 @@ class ReachParams(Params):
     """The controller's own parameters (its Controller.params dataclass), built from the
     flat keywords; its fields read back as attributes of the ReachParams."""
 
-    def __init__(self, **kw) -> None:
-        self._build(kw, set(kw))
+    _choice, _own, _kind = "controller", "controller_params", "controller"
 
-    def _build(self, flat: dict, explicit: set) -> None:
-        """Fill the fields from flat keywords. A keyword the controller does not read is refused
-        when it was given explicitly (`explicit`) or differs from its default; one at its default
-        in stored data (older files held every controller's fields) is dropped."""
+    @classmethod
+    def _registry(cls) -> dict:
         from . import controllers
-        flat = dict(flat)
-        name = Options(_controller_names()).check("controller", flat.pop("controller", "graph"))
-        ctrl = controllers.get(name)
-        given = flat.pop("controller_params", None)
-        own_names = {f.name for f in fields(ctrl.params)}
-        if given is not None and not isinstance(given, ctrl.params):
-            raise SurereachError(f"controller_params of the {name} controller must be a {ctrl.params.__name__}, "
-                                 f"got {type(given).__name__}")
-        own = {}
-        for key, value in flat.items():
-            if key in own_names:
-                own[key] = value
-            elif key in SHARED:
-                if key not in ctrl.shared and (key in explicit or value != _default(ReachParams, key)):
-                    raise SurereachError(_not_read(name, key, ctrl))
-            elif _default_anywhere(key) is _NO_DEFAULT:
-                known = sorted({f.name for c in controllers.REGISTRY.values() for f in fields(c.params)}
-                               | set(SHARED) | {"controller"})
-                raise SurereachError(f"unknown ReachParams field {key!r}; known fields are {', '.join(known)}")
-            elif key in explicit or value != _default_anywhere(key):
-                raise SurereachError(_not_read(name, key, ctrl))
-        base = given if given is not None else ctrl.params()
-        object.__setattr__(self, "controller", name)
-        object.__setattr__(self, "controller_params", base.replace(**own) if own else base)
-        for f in fields(self):
-            if f.name in SHARED:
-                value = flat.get(f.name, f.default)
-                object.__setattr__(self, f.name, f.metadata["constraint"].check(f.name, value))
-
-    def __getattr__(self, name: str):
-        # only reached when normal lookup fails: a field of the controller's own parameters
-        if name.startswith("__") or name == "controller_params":
-            raise AttributeError(name)
-        own = self.controller_params
-        if any(f.name == name for f in fields(own)):
-            return getattr(own, name)
-        raise AttributeError(f"ReachParams: {_not_read(self.controller, name, None)}")
-
-    def to_dict(self) -> dict[str, Any]:
-        """Flat: the shared fields, the controller, and its own fields."""
-        return {**{k: getattr(self, k) for k in SHARED}, "controller": self.controller,
-                **self.controller_params.to_dict()}
-
-    def stored(self) -> dict[str, Any]:
-        return {**{k: getattr(self, k) for k in SHARED}, "controller": self.controller,
-                **self.controller_params.stored()}
+        return controllers.REGISTRY
 
     @classmethod
-    def fields_of(cls, controller: str = "graph") -> list:
-        """The dataclass fields a controller reads: the shared ones it uses, then its own."""
-        from . import controllers
-        ctrl = controllers.get(controller)
-        shared = [f for f in fields(cls) if f.name in ctrl.shared]
-        return shared + list(fields(ctrl.params))
+    def _reads(cls, entry) -> tuple[str, ...]:
+        return entry.shared
 
     @classmethod
-    def describe(cls, controller: str = "graph") -> list[dict[str, Any]]:
-        """The fields a controller reads as plain data (name, default, owner "shared" or the
-        controller, and the constraint: kind "choice" with choices, or "integer"/"number" with
-        lo, hi and the interval written out), for forms such as the explorer's."""
-        out = []
-        for f in cls.fields_of(controller):
-            c = f.metadata["constraint"]
-            d = {"name": f.name, "default": f.default, "owner": "shared" if f.name in SHARED else controller}
-            if isinstance(c, Options):
-                d.update(kind="choice", choices=list(c.values()))
-            else:
-                d.update(kind="integer" if c.integer else "number", lo=c.lo if math.isfinite(c.lo) else None,
-                         hi=c.hi if math.isfinite(c.hi) else None, interval=c.describe())
-            out.append(d)
-        return out
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "ReachParams":
-        """From stored data: every field at its default that the controller does not read is
-        dropped (older results and files hold every controller's fields); the graph controller
-        with approach_steps > 0 (the spelling of surereach 0.2) becomes "approach"."""
-        if not isinstance(d, dict):
-            raise SurereachError(f"ReachParams.from_dict takes a dict, got {type(d).__name__}")
-        d = dict(d)
+    def _legacy(cls, d: dict) -> dict:
+        # surereach 0.2 spelled the approach controller "graph" with approach_steps > 0
         if d.get("controller", "graph") == "graph" and d.get("approach_steps", 0) not in (0, None):
             d["controller"] = "approach"
-        if d.get("controller") != "approach" and d.get("approach_steps", None) == 0:
-            del d["approach_steps"]
-        self = cls.__new__(cls)
-        self._build(d, set())
-        return self
-
-    def replace(self, **changes) -> "ReachParams":
-        """A copy with some fields changed (validated again; changing the controller keeps the
-        other fields the new controller reads and refuses changed ones it does not)."""
-        flat = {**self.to_dict(), **changes}
-        if "controller" in changes and changes["controller"] != self.controller:
-            own = self.controller_params
-            flat = {k: v for k, v in flat.items()
-                    if k in changes or k in SHARED or k == "controller" or not _at_default(own, k)}
-        new = type(self).__new__(type(self))
-        new._build(flat, set(changes))
-        return new
-
-    def __reduce__(self):
-        return (_reach_params_from_dict, (self.to_dict(),))
-
-
-def _reach_params_from_dict(d):
-    return ReachParams.from_dict(d)
-
-
-def _default(cls, name: str):
-    return next(f.default for f in fields(cls) if f.name == name)
-
-
-def _at_default(params, name: str) -> bool:
-    return any(f.name == name and getattr(params, name) == f.default for f in fields(params))
-
-
-def _default_anywhere(name: str):
-    """The default of a field some registered controller declares (a sentinel if none does)."""
-    from . import controllers
-    for c in controllers.REGISTRY.values():
-        for f in fields(c.params):
-            if f.name == name:
-                return f.default
-    return _NO_DEFAULT
-
-
-_NO_DEFAULT = object()
-
-
-def _not_read(name: str, key: str, ctrl) -> str:
-    from . import controllers
-    owners = [c.name for c in controllers.REGISTRY.values()
-              if any(f.name == key for f in fields(c.params)) or (key in SHARED and key in c.shared)]
-    if not owners:
-        return f"no controller has a parameter {key!r}"
-    listed = owners[0] if len(owners) == 1 else ", ".join(owners[:-1]) + " and " + owners[-1]
-    return f"the {name} controller does not read {key}: it is a parameter of the {listed} controller" + (
-        "s" if len(owners) > 1 else "")
+        return d
 
 
 def check_mode(mode) -> str:

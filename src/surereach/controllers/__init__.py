@@ -28,14 +28,9 @@ from typing import Any, Callable
 
 from .. import simulator
 from ..errors import SurereachError
-from ..params import SHARED, Params
+from ..params import SHARED, NoParams, Params
 
 __all__ = ["Controller", "NoParams", "register", "get", "names", "REGISTRY"]
-
-
-@dataclass(frozen=True)
-class NoParams(Params):
-    """The parameters of a controller that has none of its own."""
 
 
 @dataclass(frozen=True)

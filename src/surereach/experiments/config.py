@@ -18,11 +18,12 @@ from typing import ClassVar
 from ..arm import PlanarArm
 from ..errors import SurereachError
 from ..evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
+from ..exploration import names as strategy_names
 from ..params import MODES, LearningParams, ReachParams, check_mode
 from ..validation import check_int
 
 __all__ = ["config_hash", "normalize", "RunSpec", "Table1", "Sweep", "Obstacles", "Large", "Exploration",
-           "BodyChange", "EXPERIMENTS", "SWEEP_VALUES", "STRATEGIES", "CHANGES", "jointed_arm", "changed_arm"]
+           "BodyChange", "EXPERIMENTS", "NAMES", "SWEEP_VALUES", "SWEEP_FIELDS", "CHANGES", "jointed_arm", "changed_arm"]
 
 
 @dataclass(frozen=True)
@@ -213,8 +214,6 @@ class Large(_Experiment):
         return [{**self._base(), "checkpoints": self.checkpoints}]
 
 
-STRATEGIES = ("random", "goal", "curiosity")
-"""The exploration strategies (LearningParams.exploration)."""
 
 
 def jointed_arm(joints: int, arm: PlanarArm, learning: LearningParams) -> tuple[PlanarArm, LearningParams]:
@@ -241,8 +240,8 @@ class Exploration(_Experiment):
     """Sets of 702 trials per checkpoint."""
     steps: int = 100_000
     """The 3-joint curve's last checkpoint (the paper's T)."""
-    strategies: tuple[str, ...] = STRATEGIES
-    """The strategies compared (LearningParams.exploration)."""
+    strategies: tuple[str, ...] = field(default_factory=strategy_names)
+    """The strategies compared (LearningParams.exploration; default every registered one)."""
     joints: tuple[int, ...] = (3, 7)
     """The arms: 3 joints (the experiment's arm) and others (jointed_arm)."""
     checkpoints: tuple[int, ...] = (2_000, 5_000, 10_000, 20_000, 50_000)
@@ -254,8 +253,8 @@ class Exploration(_Experiment):
     def __post_init__(self) -> None:
         super().__post_init__()
         for s in self.strategies:
-            if s not in STRATEGIES:
-                raise SurereachError(f"--strategies must be among {', '.join(STRATEGIES)}, got {s!r}")
+            if s not in strategy_names():
+                raise SurereachError(f"--strategies must be among {', '.join(strategy_names())}, got {s!r}")
         if not self.strategies or not self.joints:
             raise SurereachError("the exploration experiment needs at least one strategy and one arm")
         object.__setattr__(self, "joints", tuple(check_int("joints", j, 2, "at least 2") for j in self.joints))
@@ -358,3 +357,7 @@ class BodyChange(_Experiment):
 
 
 EXPERIMENTS = {cls.name: cls for cls in (Table1, Sweep, Obstacles, Large, Exploration, BodyChange)}
+"""The experiments run by the runner, by name."""
+NAMES = ("table1", "sweep", "obstacles", "large", "calibrate", "exploration", "body-change")
+"""Every experiment's name, in the order the CLI shows them (calibrate has its own runner)."""
+assert set(NAMES) == set(EXPERIMENTS) | {"calibrate"}

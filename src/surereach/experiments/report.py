@@ -8,7 +8,6 @@ so that a report reads the same for every experiment.
 
 from __future__ import annotations
 
-import csv
 import json
 from collections import defaultdict
 from pathlib import Path
@@ -20,7 +19,9 @@ from ..control import Trajectory
 from ..errors import SurereachError
 from ..evaluation import PAPER_TABLE1, TABLE1_METRICS
 from .config import SWEEP_FIELDS, config_hash
+from .report_beyond import REPORTERS_BEYOND
 from .store import ResultStore
+from .tables import stats, write_csv
 
 __all__ = ["report"]
 
@@ -29,20 +30,6 @@ LABELS = {"reached": "Successfully reached (of 702)", "qop": "Quality of path (Q
           "std_steps": "Standard deviation #steps"}
 FORMATS = {"reached": "{:.1f}", "qop": "{:.2f}", "mean_steps": "{:.1f}", "median_steps": "{:.1f}",
            "std_steps": "{:.1f}"}
-
-
-def _stats(values) -> tuple[float, float]:
-    a = np.array(values, dtype=float)
-    a = a[np.isfinite(a)]
-    return (float(a.mean()), float(a.std())) if a.size else (float("nan"), float("nan"))
-
-
-def _write_csv(path: Path, header: list[str], rows: list[list]) -> Path:
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(header)
-        w.writerows(rows)
-    return path
 
 
 def _metric_table(per_mode: dict[str, list[dict]], paper: dict | None, title: str, out: Path, stem: str):
@@ -55,20 +42,20 @@ def _metric_table(per_mode: dict[str, list[dict]], paper: dict | None, title: st
     for key in TABLE1_METRICS:
         cells = []
         for m in modes:
-            mean, sd = _stats([r[key] for r in per_mode[m]])
+            mean, sd = stats([r[key] for r in per_mode[m]])
             fmt = FORMATS[key]
             cells.append(f"{fmt.format(mean)} ± {fmt.format(sd)}")
             if paper and m in paper:
                 cells.append(fmt.format(paper[m][key]))
             csv_rows.append([m, key, mean, sd, len(per_mode[m]), paper[m][key] if paper and m in paper else ""])
         lines.append(f"| {LABELS[key]} | " + " | ".join(cells) + " |")
-    reasons = {m: {k: round(_stats([r["reasons"][k] for r in per_mode[m]])[0], 1) for k in per_mode[m][0]["reasons"]}
+    reasons = {m: {k: round(stats([r["reasons"][k] for r in per_mode[m]])[0], 1) for k in per_mode[m][0]["reasons"]}
                for m in modes}
     lines += ["", f"Runs: {', '.join(f'{m} {len(per_mode[m])}' for m in modes)}. Ending reasons, mean per 702: "
               + "; ".join(f"{m}: " + ", ".join(f"{k} {v:g}" for k, v in r.items()) for m, r in reasons.items()), ""]
     md = "\n".join(lines)
     (out / f"{stem}.md").write_text(md + "\n")
-    _write_csv(out / f"{stem}.csv", ["mode", "metric", "mean", "std", "runs", "paper"], csv_rows)
+    write_csv(out / f"{stem}.csv", ["mode", "metric", "mean", "std", "runs", "paper"], csv_rows)
     return md, [out / f"{stem}.md", out / f"{stem}.csv"]
 
 
@@ -88,26 +75,26 @@ def _report_sweep(rows, out):
     texts, files = [], []
     for param, by_value in by_param.items():
         values = sorted(by_value)
-        stats = {k: [_stats([m[k] for m in by_value[v]]) for v in values] for k in ("reached", "qop")}
+        per_value = {k: [stats([m[k] for m in by_value[v]]) for v in values] for k in ("reached", "qop")}
         lines = [f"### Fig. 2: {param}", "", f"| {param} | runs | reached (of 702) | QoP |", "|---|---|---|---|"]
         csv_rows = []
         for i, v in enumerate(values):
-            (rm, rs), (qm, qs) = stats["reached"][i], stats["qop"][i]
+            (rm, rs), (qm, qs) = per_value["reached"][i], per_value["qop"][i]
             lines.append(f"| {v:g} | {len(by_value[v])} | {rm:.1f} ± {rs:.1f} | {qm:.2f} ± {qs:.2f} |")
             csv_rows.append([param, v, len(by_value[v]), rm, rs, qm, qs])
         plt = pyplot()
         fig, axes = plt.subplots(1, 2, figsize=(11, 4))
         for ax, key, colour, label in ((axes[0], "reached", OKABE_ITO["blue"], "goals reached (of 702)"),
                                        (axes[1], "qop", OKABE_ITO["vermillion"], "quality of path (QoP)")):
-            mean = np.array([s[0] for s in stats[key]])
-            sd = np.array([s[1] for s in stats[key]])
+            mean = np.array([s[0] for s in per_value[key]])
+            sd = np.array([s[1] for s in per_value[key]])
             ax.errorbar(values, mean, yerr=sd, color=colour, marker="o", capsize=3)
             ax.set_xlabel(param)
             ax.set_ylabel(label)
             ax.grid(alpha=0.3)
         fig.suptitle(f"Influence of {param} (STD, location goals; mean ± sd over runs)")
         files.append(save_figure(fig, out / f"fig2_{param}.png"))
-        files.append(_write_csv(out / f"fig2_{param}.csv",
+        files.append(write_csv(out / f"fig2_{param}.csv",
                                 ["param", "value", "runs", "reached_mean", "reached_std", "qop_mean", "qop_std"],
                                 csv_rows))
         texts.append("\n".join(lines) + "\n")
@@ -152,9 +139,9 @@ def _report_large(rows, out):
         for key, path in (("location", ("location", "reached")), ("location_0.1", ("location_tolerance_0.1", "reached")),
                           ("posture", ("posture", "reached")), ("qop_location", ("location", "qop")),
                           ("qop_posture", ("posture", "qop"))):
-            series[key].append(_stats([c[path[0]][path[1]] for c in cps]))
+            series[key].append(stats([c[path[0]][path[1]] for c in cps]))
         for key in ("posture_nodes", "hand_nodes"):
-            series[key].append(_stats([c[key] for c in cps]))
+            series[key].append(stats([c[key] for c in cps]))
     plt = pyplot()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.5))
     for key, colour, label in (("location", OKABE_ITO["blue"], "location goals, tolerance 0.2"),
@@ -202,7 +189,7 @@ def _report_large(rows, out):
     (out / "large.md").write_text(md)
     header = ["steps"] + [f"{k}_{s}" for k in ("posture_nodes", "hand_nodes", "location", "location_0.1", "posture",
                                                "qop_location", "qop_posture") for s in ("mean", "std")]
-    files += [out / "large.md", _write_csv(out / "large.csv", header, csv_rows)]
+    files += [out / "large.md", write_csv(out / "large.csv", header, csv_rows)]
     return md, files
 
 
@@ -217,7 +204,7 @@ def _setting_cells(result: dict) -> list[str]:
 
 
 def _run_stats(runs: list[dict], key: str, fmt: str) -> str:
-    m, sd = _stats(runs)
+    m, sd = stats(runs)
     return f"{fmt.format(m)} ± {fmt.format(sd)}"
 
 
@@ -260,7 +247,7 @@ def _report_calibrate(rows, out):
         csv_rows = [[n, json.dumps(r["params"]), r["nodes"]["0.4"], r["nodes"]["0.3"]]
                     + [r["std"][k] for k in TABLE1_METRICS] + [r["objective"], feasible(r)]
                     for n, r in sorted(history.items())]
-        files.append(_write_csv(out / "calibration.csv", ["trial", "setting", "posture_nodes_0.4",
+        files.append(write_csv(out / "calibration.csv", ["trial", "setting", "posture_nodes_0.4",
                                                           "posture_nodes_0.3"] + list(TABLE1_METRICS)
                                 + ["objective", "feasible"], csv_rows))
         plt = pyplot()
@@ -313,7 +300,7 @@ def _report_calibrate(rows, out):
                          " / ".join(_std_cells([x["STD"] for x in v]))]
                 for m in ("1ACT", "ALLACT", "NNEM"):
                     cells.append(" / ".join(_run_stats([x[m][k] for x in v], k, FORMATS[k]) for k in ("reached", "qop")))
-                cells.append(f"{objective({k: _stats([x['STD'][k] for x in v])[0] for k in TABLE1_METRICS}):.3f}")
+                cells.append(f"{objective({k: stats([x['STD'][k] for x in v])[0] for k in TABLE1_METRICS}):.3f}")
                 label = f"trial {n}" + (", rounded" if rounded else "") + (" (surereach 0.1)" if n == 0 else "")
                 lines.append(f"| {label} | " + " | ".join(cells) + " |")
             lines.append("| paper | | | | | | ~2000 | 100 | | " + " / ".join(FORMATS[k].format(paper[k])
@@ -445,7 +432,6 @@ def report(db, out, experiment: str | None = None) -> tuple[str, list[Path]]:
     for r in rows:
         # a calibration's validation runs are reported beside its search
         by_exp["calibrate" if r["experiment"] == "calibrate-validate" else r["experiment"]].append(r)
-    from .report_beyond import REPORTERS_BEYOND
     reporters = {**REPORTERS, **REPORTERS_BEYOND}
     texts, files = [], []
     for name, exp_rows in by_exp.items():

@@ -8,7 +8,8 @@ from collections import defaultdict
 import numpy as np
 
 from ..errors import SurereachError
-from .report import _stats, _write_csv
+from ..exploration import names as strategy_names
+from .tables import stats, write_csv
 
 __all__ = ["REPORTERS_BEYOND"]
 
@@ -23,7 +24,7 @@ def _curve(runs: list[list[dict]], x: str, key: str) -> tuple[list[int], np.ndar
         for c in cps:
             at[c[x]].append(c["location"][key] if key in c["location"] else c[key])
     xs = sorted(at)
-    st = [_stats(at[v]) for v in xs]
+    st = [stats(at[v]) for v in xs]
     return xs, np.array([s[0] for s in st]), np.array([s[1] for s in st]), [len(at[v]) for v in xs]
 
 
@@ -51,7 +52,8 @@ def _report_exploration(rows, out):
     for r in rows:
         groups[(r["config"]["joints"], r["config"]["strategy"])].append(r["result"]["checkpoints"])
     joints = sorted({j for j, _ in groups})
-    strategies = [s for s in ("random", "goal", "curiosity") if any(k[1] == s for k in groups)]
+    found = {k[1] for k in groups}
+    strategies = [s for s in strategy_names() if s in found] + sorted(found - set(strategy_names()))
     plt = pyplot()
     fig, axes = plt.subplots(len(joints), 2, figsize=(12, 4.2 * len(joints)), squeeze=False)
     lines, csv_rows = [], []
@@ -72,7 +74,7 @@ def _report_exploration(rows, out):
             _, qm, qsd, _ = _curve(runs, "steps", "qop")
             _, nodes, _, _ = _curve(runs, "steps", "posture_nodes")
             _, secs, _, _ = _curve(runs, "steps", "learn_seconds")
-            colour = OKABE_ITO[COLOURS[s]]
+            colour = OKABE_ITO[COLOURS.get(s, RECOVERY_COLOURS[3 + strategies.index(s) % 3])]
             for ax, mean, spread in ((axes[row, 0], m, sd), (axes[row, 1], qm, qsd)):
                 ax.plot(xs, mean, marker="o", color=colour, label=f"{s} ({max(n)} runs)")
                 ax.fill_between(xs, mean - spread, mean + spread, color=colour, alpha=0.15)
@@ -108,7 +110,7 @@ def _report_exploration(rows, out):
     md = "\n".join(lines) + "\n"
     (out / "exploration.md").write_text(md)
     files += [out / "exploration.md",
-              _write_csv(out / "exploration.csv", ["joints", "strategy", "steps", "runs", "reached_mean", "reached_std",
+              write_csv(out / "exploration.csv", ["joints", "strategy", "steps", "runs", "reached_mean", "reached_std",
                                                    "qop_mean", "qop_std", "posture_nodes_mean", "learn_seconds_mean"],
                          csv_rows)]
     return md, files
@@ -155,8 +157,8 @@ def _report_body_change(rows, out):
                 means[x][label] = a
                 csv_rows.append([change, key, x, cnt, a, b, q])
             if key != "scratch":
-                bm, bsd = _stats([b["reached"] for b in before[(change, key)]])
-                bq, _ = _stats([b["qop"] for b in before[(change, key)]])
+                bm, bsd = stats([b["reached"] for b in before[(change, key)]])
+                bq, _ = stats([b["qop"] for b in before[(change, key)]])
                 pre[label] = (bm, bsd, bq)
                 csv_rows.append([change, key, "before", len(before[(change, key)]), bm, bsd, bq])
                 ax.axhline(bm, color=colour, ls="--", lw=0.8)
@@ -191,7 +193,7 @@ def _report_body_change(rows, out):
     md = "\n".join(lines) + "\n"
     (out / "body_change.md").write_text(md)
     files += [out / "body_change.md",
-              _write_csv(out / "body_change.csv", ["change", "recovery", "after", "runs", "reached_mean",
+              write_csv(out / "body_change.csv", ["change", "recovery", "after", "runs", "reached_mean",
                                                    "reached_std", "qop_mean"], csv_rows)]
     return md, files
 
