@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 import surereach as sr
+from surereach import model_file as file_format
 import surereach.experiments as sx
 from surereach.body import FORMAT_VERSION, BodyModel
 from surereach.cli import main
@@ -561,7 +562,7 @@ def _read(path):
 def _write(out, arrays, meta, recompute: bool):
     meta = dict(meta)
     if recompute:
-        meta["checksum"] = BodyModel._checksum(arrays, meta)
+        meta["checksum"] = file_format.checksum(arrays, meta)
     np.savez(out, __meta__=np.array(json.dumps(meta)), **arrays)
     return out
 
@@ -717,7 +718,7 @@ def test_a_future_version_file_says_format_version_before_anything_else(model_fi
     checksum passes and only the version check can refuse it."""
     path, _ = _make_model_file("future version, checksum recomputed", model_file, tmp_path)
     arrays, meta = _read(path)
-    assert BodyModel._checksum(arrays, meta) == meta["checksum"]     # a consistent file
+    assert file_format.checksum(arrays, meta) == meta["checksum"]     # a consistent file
     msg = api_error(lambda: BodyModel.load(path), "format version")
     assert "checksum" not in msg and "corrupted" not in msg
 

@@ -16,6 +16,7 @@ import pytest
 import reference as ref
 from reference import assert_models_equal, model_arrays_equal
 from surereach import BodyModel, LearningParams, PlanarArm, SurereachError, learn
+from surereach import model_file
 from surereach.body import FORMAT_VERSION
 
 # -- the whole learning loop against the reference -------------------------------------
@@ -268,7 +269,7 @@ def rewrite(path, out, meta_changes=None, array_changes=None, checksum=False):
     meta.update(meta_changes or {})
     arrays.update(array_changes or {})
     if checksum:
-        meta["checksum"] = BodyModel._checksum(arrays, meta)
+        meta["checksum"] = model_file.checksum(arrays, meta)
     np.savez(out, __meta__=np.array(json.dumps(meta)), **arrays)
     return out
 

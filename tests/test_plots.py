@@ -11,7 +11,9 @@ import pytest
 import surereach as sr
 from surereach import plots
 from surereach.cli import main
-from surereach.evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
+from surereach.control import goal_set
+from surereach.evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET, learning_curve
+from surereach.planning import GoalKind, plan
 
 TARGET = list(FIG3_TARGET)
 START = list(FIG3_START)
@@ -102,30 +104,36 @@ def test_figure_mistakes_are_one_line_errors(capsys, model_file, argv, fragment)
 
 def test_goal_set_is_what_planning_activates(model):
     params = sr.ReachParams()
-    std = plots.goal_activation(model, TARGET, "STD")
-    one = plots.goal_activation(model, TARGET, "1ACT")
-    allact = plots.goal_activation(model, TARGET, "ALLACT")
-    l_star = std["location_node"]
+    std = goal_set(model, TARGET, "STD")
+    one = goal_set(model, TARGET, "1ACT")
+    allact = goal_set(model, TARGET, "ALLACT")
+    l_star = std.location_node
     assert l_star == int(np.argmin(np.linalg.norm(model.location_net.nodes - TARGET, axis=1)))
     indptr, col_p, col_w = model.planning_graph().cols["hand"]
     column = dict(zip(col_p[indptr[l_star]:indptr[l_star + 1]], col_w[indptr[l_star]:indptr[l_star + 1]]))
-    assert set(allact["nodes"].tolist()) == set(column)
-    if not std["fallback"]:
-        assert set(std["nodes"].tolist()) == {p for p, w in column.items() if w >= params.tau}
-    assert len(one["nodes"]) == 1 and one["weights"][0] == max(column.values())
-    assert set(std["nodes"]) <= set(allact["nodes"])
-    np.testing.assert_allclose(std["a_ext"][std["nodes"]], std["weights"] * params.xi + 1.0)
-    assert np.all(np.diff(std["weights"]) <= 0)        # strongest first
+    assert set(allact.nodes.tolist()) == set(column)
+    if not std.fallback:
+        assert set(std.nodes.tolist()) == {p for p, w in column.items() if w >= params.tau}
+    assert len(one.nodes) == 1 and one.weights[0] == max(column.values())
+    assert set(std.nodes) <= set(allact.nodes)
+    np.testing.assert_allclose(std.a_ext[std.nodes], std.weights * params.xi + 1.0)
+    assert np.all(np.diff(std.weights) <= 0)        # strongest first
+    # the activity is what the reaching loops propagate for that goal
+    act = np.zeros(model.posture_net.n_nodes)
+    su = std.setup
+    plan(np.asarray(TARGET, float), GoalKind.LOCATION, su.planner, su.body.graph, su.body.index, act)
+    np.testing.assert_array_equal(std.activity, act)
 
 
 def test_obstacles_inhibit_postures_in_the_activity(model):
-    free = plots.goal_activation(model, TARGET, "STD")
-    blocked = plots.goal_activation(model, TARGET, "STD", obstacles=[FIG3_OBSTACLES[0]])
-    assert not free["inhibited"].any() and blocked["inhibited"].any()
+    free = goal_set(model, TARGET, "STD")
+    blocked = goal_set(model, TARGET, "STD", obstacles=[FIG3_OBSTACLES[0]])
+    assert not free.inhibited.any() and blocked.inhibited.any()
+    assert not np.any(blocked.activity[blocked.inhibited])
 
 
 def test_learning_curve_ends_at_the_model_learned_in_one_go():
-    curve = plots.learning_curve(12_000, every=5_000, seed=2, evaluate_every=6_000)
+    curve = learning_curve(12_000, every=5_000, seed=2, evaluate_every=6_000)
     whole = sr.learn(steps=12_000, seed=2, progress=False)
     assert curve["steps"] == [0, 5_000, 6_000, 11_000, 12_000]
     assert curve["model"].fingerprint() == whole.fingerprint()
@@ -139,14 +147,14 @@ def test_learning_curve_ends_at_the_model_learned_in_one_go():
 
 def test_learning_curve_rejects_nonsense():
     with pytest.raises(sr.SurereachError):
-        plots.learning_curve(0)
+        learning_curve(0)
     with pytest.raises(sr.SurereachError):
-        plots.learning_curve(1000, every=0)
+        learning_curve(1000, every=0)
 
 
 def test_api_functions_return_the_written_path(tmp_path, model):
     p = plots.plot_goal_manifold(model, TARGET, tmp_path / "m.png", mode="1ACT")
     assert p == tmp_path / "m.png"
     assert_image(p)
-    curve = plots.learning_curve(4_000, every=2_000)
+    curve = learning_curve(4_000, every=2_000)
     assert_image(plots.plot_learning_curves(curve, tmp_path / "c.png"), min_w=400)

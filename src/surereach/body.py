@@ -13,21 +13,16 @@ space's winners): any number of threads gives the same model, bit for bit.
 
 from __future__ import annotations
 
-import hashlib
-import json
-import os
-import tempfile
-import zipfile
-import zlib
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
+from . import model_file
 from .arm import PlanarArm
+from .errors import SurereachError
 from .exploration import babbler
-from .errors import FileExists, SurereachError
 from .forward import ForwardModel
 from .mapping import ActivityTrace, HebbianMapping
 from .parallel import resolve_threads
@@ -37,12 +32,8 @@ from .validation import check_int
 
 __all__ = ["BodyModel", "learn", "FORMAT_VERSION"]
 
-FORMAT_NAME = "surereach-body-model"
-FORMAT_VERSION = 3
-READS_VERSIONS = (1, 2, 3)
-"""Format versions load reads: version 1 files (surereach 0.1 and 0.2) have no forward model; they
-load with an empty one, which further learning fills. Versions 1 and 2 store each mapping as
-fixed-width slots (max_weights per posture node), version 3 as compressed sparse rows."""
+FORMAT_VERSION = model_file.FORMAT_VERSION
+"""The model file format this version writes (surereach.model_file)."""
 CHUNK = 20_000
 
 
@@ -307,7 +298,7 @@ class BodyModel:
         """Arm, parameters, network sizes and mapping sparsity, as plain data."""
         nets = {"posture": self.posture_net, **{f"location:{k}": v for k, v in self.location_nets.items()}}
         out = {
-            "format_version": FORMAT_VERSION, "steps": self.steps, "seed": self.seed,
+            "format_version": model_file.FORMAT_VERSION, "steps": self.steps, "seed": self.seed,
             "arm": self.arm.to_dict(), "params": self.params.to_dict(),
             "networks": {k: {"nodes": v.n_nodes, "edges": v.n_edges,
                              "mean_out_degree": round(v.n_edges / max(v.n_nodes, 1), 3)}
@@ -350,27 +341,14 @@ class BodyModel:
             arrays[f"babbler/{k}"] = v
         return arrays
 
-    @staticmethod
-    def _checksum(arrays: dict[str, np.ndarray], meta: dict) -> str:
-        """SHA-256 over the metadata (but its checksum) and every array's name, dtype, shape, bytes."""
-        h = hashlib.sha256()
-        h.update(json.dumps({k: v for k, v in meta.items() if k != "checksum"}, sort_keys=True).encode())
-        for k in sorted(arrays):
-            a = np.ascontiguousarray(arrays[k])
-            h.update(k.encode())
-            h.update(str(a.dtype).encode())
-            h.update(repr(a.shape).encode())
-            h.update(a.tobytes())
-        return h.hexdigest()
-
     def fingerprint(self) -> str:
         """SHA-256 of the whole learned state, parameters and arm: equal fingerprints
         mean bit-identical models (same seed, same steps, any process)."""
-        return self._checksum(self._arrays(), self._meta())
+        return model_file.checksum(self._arrays(), self._meta())
 
     def _meta(self) -> dict:
-        meta = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "steps": self.steps, "seed": self.seed,
-                "arm": self.arm.to_dict(), "params": self.params.stored()}
+        meta = {"format": model_file.FORMAT_NAME, "version": model_file.FORMAT_VERSION, "steps": self.steps,
+                "seed": self.seed, "arm": self.arm.to_dict(), "params": self.params.stored()}
         if self.previous_arms:
             meta["previous_arms"] = [{"until": s, "arm": a.to_dict()} for s, a in self.previous_arms]
         return meta
@@ -381,86 +359,17 @@ class BodyModel:
         steps the learning is to reach (`learning_to` of the loaded model; `surereach learn
         --resume` continues to it). overwrite=False: raise FileExists rather than replace
         an existing file (checked atomically, when the file is put in place)."""
-        path = Path(path)
-        if path.suffix != ".npz":
-            path = path.with_name(path.name + ".npz")
         arrays = self._arrays()
         meta = self._meta()
         if learning_to is not None:
             meta["learning_to"] = check_int("learning_to", learning_to, self.steps)
-        meta["checksum"] = self._checksum(arrays, meta)
-        directory = path.parent if str(path.parent) else Path(".")
-        if not directory.is_dir():
-            raise SurereachError(f"cannot write {path}: directory {directory} does not exist")
-        if path.is_dir():
-            raise SurereachError(f"cannot write {path}: it is a directory; give a file name such as model.npz")
-        try:
-            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
-        except OSError as exc:
-            raise SurereachError(f"cannot write {path}: {exc.strerror}") from exc
-        try:
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)        # mkstemp makes it 0600
-            with os.fdopen(fd, "wb") as f:
-                np.savez(f, __meta__=np.array(json.dumps(meta)), **arrays)
-                f.flush()
-                os.fsync(f.fileno())
-            if overwrite:
-                os.replace(tmp, path)
-            else:
-                _publish_new(tmp, path)
-        except FileExistsError:
-            os.unlink(tmp)
-            raise FileExists(f"cannot write {path}: the file exists (overwrite=True replaces it)") from None
-        except BaseException as exc:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            if isinstance(exc, OSError):
-                raise SurereachError(f"cannot write {path}: {exc.strerror or exc}") from exc
-            raise
-        return path
+        return model_file.write(path, arrays, meta, overwrite)
 
     @classmethod
     def load(cls, path) -> "BodyModel":
         """Read a model written by :meth:`save`; checks version, checksum, shapes and ranges."""
         path = Path(path)
-        if not path.is_file():
-            raise SurereachError(f"model file {path} does not exist")
-        unreadable = f"{path} is not a readable surereach model file"
-        damaged = (OSError, ValueError, EOFError, KeyError, NotImplementedError, zipfile.BadZipFile, zlib.error)
-        try:
-            with open(path, "rb") as f:
-                head = f.read(6)
-        except OSError as exc:
-            raise SurereachError(f"{unreadable} ({exc.strerror})") from exc
-        if not head.startswith(b"PK") and head != b"\x93NUMPY":
-            # anything else NumPy would take for pickled data and advise loading unsafely: never
-            raise SurereachError(f"{unreadable}: a model is a .npz archive written by `surereach learn` or "
-                                 "BodyModel.save")
-        try:
-            z = np.load(path, allow_pickle=False)
-        except damaged as exc:
-            raise SurereachError(f"{unreadable} ({exc})") from exc
-        if not isinstance(z, np.lib.npyio.NpzFile):
-            raise SurereachError(f"{unreadable}: it holds a single array, not a saved model (.npz)")
-        try:
-            with z:
-                arrays = {k: z[k] for k in z.files}
-        except damaged as exc:
-            raise SurereachError(f"{unreadable}: it is damaged ({exc})") from exc
-        meta_raw = arrays.pop("__meta__", None)
-        try:
-            meta = json.loads(str(meta_raw)) if meta_raw is not None else None
-        except ValueError:
-            meta = None
-        if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
-            raise SurereachError(f"{path} is not a surereach model file (no model metadata)")
-        if meta.get("version") not in READS_VERSIONS:
-            raise SurereachError(f"{path} has model format version {meta.get('version')!r}; this surereach "
-                                 f"reads versions {', '.join(map(str, READS_VERSIONS))}: relearn the model with this version")
-        if cls._checksum(arrays, meta) != meta.get("checksum"):
-            raise SurereachError(f"{path} is corrupted: its checksum does not match its contents")
+        arrays, meta = model_file.read(path)
         try:
             model = cls(PlanarArm.from_dict(meta["arm"]), LearningParams.from_dict(meta["params"]),
                         seed=meta["seed"])
@@ -522,7 +431,7 @@ class BodyModel:
             raise SurereachError("its learned arm points do not follow from its metadata's arm (segment lengths): "
                                  "the arrays were learned with another arm")
 
-    def _set_arrays(self, arrays: dict[str, np.ndarray], version: int = FORMAT_VERSION) -> None:
+    def _set_arrays(self, arrays: dict[str, np.ndarray], version: int = model_file.FORMAT_VERSION) -> None:
         self._planning = None
         self._local = None
         p, nj = self.params, self.arm.n_joints
@@ -556,19 +465,3 @@ def learn(arm: PlanarArm | None = None, steps: int = 100_000, params: LearningPa
         raise SurereachError("steps must be at least 1: a model that has learned nothing cannot reach")
     steps = check_int("steps", steps)
     return BodyModel(arm, params, seed).learn_more(steps, progress=progress, threads=threads)
-
-
-def _publish_new(tmp: str, path: Path) -> None:
-    """Move `tmp` to `path` unless `path` exists (FileExistsError): a hard link fails if the
-    file exists however late it appeared; where there are no hard links, check, then rename."""
-    try:
-        os.link(tmp, path)
-    except FileExistsError:
-        raise
-    except OSError:
-        if path.exists():
-            raise FileExistsError(path) from None
-        os.replace(tmp, path)
-    else:
-        os.unlink(tmp)
-

@@ -453,8 +453,9 @@ def cmd_figure(args) -> int:
                   "arm": model.arm, "params": model.params}
             if args.seed is not None and args.seed != model.seed:
                 raise SurereachError(f"{args.model} was learned with seed {model.seed}; drop --seed or the model")
-        curve = plots.learning_curve(every=args.every, evaluate_every=args.evaluate_every, mode=args.mode,
-                                     reach_params=ReachParams(), progress=not args.quiet, **kw)
+        from .evaluation import learning_curve
+        curve = learning_curve(every=args.every, evaluate_every=args.evaluate_every, mode=args.mode,
+                               reach_params=ReachParams(), progress=not args.quiet, **kw)
         out = plots.plot_learning_curves(curve, out)
     else:
         if args.model is None:
@@ -485,6 +486,17 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+def _command(sub, name: str, func, help: str, **kw) -> argparse.ArgumentParser:
+    """A subcommand that runs `func(args)`."""
+    p = sub.add_parser(name, help=help, **kw)
+    p.set_defaults(func=func)
+    return p
+
+
+def _add_quiet(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .experiments.config import CHANGES, NAMES as experiment_names, SWEEP_FIELDS
     from .exploration import names as strategy_names
@@ -493,7 +505,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = sub.add_parser("learn", help="learn a body model by motor babbling and save it")
+    p = _command(sub, "learn", cmd_learn, help="learn a body model by motor babbling and save it")
     p.add_argument("--steps", type=int, default=None,
                    help="babbling steps in all (default 100000; with --resume, the total the checkpoint was "
                         "started for)")
@@ -503,25 +515,22 @@ def build_parser() -> argparse.ArgumentParser:
                    help="save OUT's checkpoint (OUT.ckpt.npz) every N steps; removed when learning is done")
     p.add_argument("--resume", metavar="CKPT", help="continue a checkpoint to --steps steps in all; "
                                                     "removed when learning is done")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_quiet(p)
     p.add_argument("--threads", type=int, default=None, metavar="N",
                    help="learning stages run at once (default: the CPUs available; the model is the same)")
     _add_arm_options(p)
     _add_composed_options(p, LearningParams, "learning parameters")
-    p.set_defaults(func=cmd_learn)
 
-    p = sub.add_parser("info", help="describe a model file")
+    p = _command(sub, "info", cmd_info, help="describe a model file")
     p.add_argument("model")
     p.add_argument("--json", action="store_true", help="print JSON")
-    p.set_defaults(func=cmd_info)
 
-    p = sub.add_parser("plot", help="draw the learned networks")
+    p = _command(sub, "plot", cmd_plot, help="draw the learned networks")
     p.add_argument("model")
     p.add_argument("--out", default="networks.png", help="image to write (default networks.png)")
-    p.set_defaults(func=cmd_plot)
 
     from .params import MODES
-    p = sub.add_parser("reach", help="reach for a location (or posture) goal with a learned model")
+    p = _command(sub, "reach", cmd_reach, help="reach for a location (or posture) goal with a learned model")
     p.add_argument("model")
     p.add_argument("--start", type=float, nargs="+", required=True, metavar="ANGLE", help="start posture (rad)")
     p.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"), help="hand location goal")
@@ -535,9 +544,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the trajectory summary as JSON")
     p.add_argument("--check", action="store_true", help="exit with status 1 when the goal is not reached")
     _add_composed_options(p, ReachParams, "reaching parameters")
-    p.set_defaults(func=cmd_reach)
 
-    p = sub.add_parser("evaluate", help="the 702 start-goal trials (Table 1 metrics)")
+    p = _command(sub, "evaluate", cmd_evaluate, help="the 702 start-goal trials (Table 1 metrics)")
     p.add_argument("model")
     p.add_argument("--mode", type=str.upper, choices=MODES, action="append",
                    help="configuration, repeatable (default STD)")
@@ -547,25 +555,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--obstacle", type=float, nargs=4, action="append", metavar=("X0", "Y0", "X1", "Y1"))
     p.add_argument("--json", action="store_true")
     _add_composed_options(p, ReachParams, "reaching parameters")
-    p.set_defaults(func=cmd_evaluate)
 
-    p = sub.add_parser("demo", help="learn, evaluate all four configurations, print Table 1, write figures")
+    p = _command(sub, "demo", cmd_demo, help="learn, evaluate all four configurations, print Table 1, write figures")
     p.add_argument("--out", default="surereach-demo", help="output directory (default surereach-demo)")
     p.add_argument("--steps", type=int, default=100_000, help="learning steps (default 100000)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--runs", type=int, default=10, help="learning runs averaged (default 10)")
     p.add_argument("--sets", type=int, default=1, help="sets of 702 trials per configuration (default 1)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_demo)
+    _add_quiet(p)
 
-    p = sub.add_parser("experiment", help="one of the paper's experiments, on Dask, into a results database",
-                       description="Run an experiment of the paper (table1: Table 1; sweep: Fig. 2; obstacles: "
-                                   "Fig. 3; large: Figs. 4-5) or the calibration of what the paper leaves open "
-                                   "(calibrate: search, validation, sensitivity), or one beyond it (exploration: "
-                                   "learning curves of random babbling, goal babbling and curiosity; body-change: "
-                                   "reaching after a tool, a shorter segment, a joint range halved). "
-                                   "Finished runs are stored in --db at "
-                                   "once; rerunning skips them. The tables and figures are written into --out.")
+    p = _command(sub, "experiment", cmd_experiment,
+                 help="one of the paper's experiments, on Dask, into a results database",
+                 description="Run an experiment of the paper (table1: Table 1; sweep: Fig. 2; obstacles: "
+                             "Fig. 3; large: Figs. 4-5) or the calibration of what the paper leaves open "
+                             "(calibrate: search, validation, sensitivity), or one beyond it (exploration: "
+                             "learning curves of random babbling, goal babbling and curiosity; body-change: "
+                             "reaching after a tool, a shorter segment, a joint range halved). "
+                             "Finished runs are stored in --db at "
+                             "once; rerunning skips them. The tables and figures are written into --out.")
     p.add_argument("name", choices=experiment_names)
     p.add_argument("--param", choices=tuple(SWEEP_FIELDS), default=None,
                    help="sweep: the parameter varied (Fig. 2 a-d; default alpha)")
@@ -600,27 +607,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=None, help="local Dask workers (default: one per core)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="use the Dask cluster at tcp://host:port")
     p.add_argument("--serial", action="store_true", help="run in this process, without Dask")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_experiment)
+    _add_quiet(p)
 
-    p = sub.add_parser("report", help="rebuild every table and figure from a results database")
+    p = _command(sub, "report", cmd_report, help="rebuild every table and figure from a results database")
     p.add_argument("--db", default="surereach-results.db")
     p.add_argument("--out", default="surereach-results")
-    p.set_defaults(func=cmd_report)
-    p = sub.add_parser("db", help="maintain a results database: upgrade re-keys it for this version",
-                       description="upgrade: store each configuration under this version's hash of it (a "
-                       "parameter added since completes older configurations with its default), so that "
-                       "experiments resume from the rows already there. `surereach report` needs no upgrade: it "
-                       "re-keys in memory and never writes to the database.")
+    p = _command(sub, "db", cmd_db, help="maintain a results database: upgrade re-keys it for this version",
+                 description="upgrade: store each configuration under this version's hash of it (a "
+                             "parameter added since completes older configurations with its default), so that "
+                             "experiments resume from the rows already there. `surereach report` needs no "
+                             "upgrade: it re-keys in memory and never writes to the database.")
     p.add_argument("action", choices=("upgrade",))
     p.add_argument("path", help="the results database")
-    p.set_defaults(func=cmd_db)
     from .params import MODES as _FIGURE_MODES
-    p = sub.add_parser("figure", help="draw a figure: goal manifold, propagated activity or learning curves",
-                       description="manifold: the hand location network with the posture nodes a target "
-                       "activates drawn as ghost arms; activity: the posture network coloured by the "
-                       "activity propagated for a target; learning-curve: network sizes (and, with "
-                       "--evaluate-every, 702-trial success) against learning steps")
+    p = _command(sub, "figure", cmd_figure,
+                 help="draw a figure: goal manifold, propagated activity or learning curves",
+                 description="manifold: the hand location network with the posture nodes a target "
+                             "activates drawn as ghost arms; activity: the posture network coloured by the "
+                             "activity propagated for a target; learning-curve: network sizes (and, with "
+                             "--evaluate-every, 702-trial success) against learning steps")
     p.add_argument("kind", choices=("manifold", "activity", "learning-curve"))
     p.add_argument("model", nargs="?", help="model file (learning-curve: its learning is rerun; or give --steps)")
     p.add_argument("--out", metavar="PNG", help="image to write (default KIND.png)")
@@ -637,15 +642,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--every", type=int, help="learning-curve: record the sizes every N steps (default steps/25)")
     p.add_argument("--evaluate-every", type=int, default=0, metavar="N",
                    help="learning-curve: also evaluate the 702 trials every N steps (default 0: never)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_figure)
+    _add_quiet(p)
 
-    p = sub.add_parser("explore", help="the model live in the browser: set targets, draw obstacles, reach, learn",
-                       description="Starts a local web server and opens its page: click a target, draw "
-                       "obstacles, drag the arm's start posture, choose mode, controller and ReachParams, "
-                       "watch the goal manifold, the propagated activity and the reach; learn live and save "
-                       "the model. Only the page at the printed URL (it carries a token, as Jupyter's does) may "
-                       "use the server. Needs the web extra: pip install 'surereach[explore]'.")
+    p = _command(sub, "explore", cmd_explore,
+                 help="the model live in the browser: set targets, draw obstacles, reach, learn",
+                 description="Starts a local web server and opens its page: click a target, draw "
+                             "obstacles, drag the arm's start posture, choose mode, controller and its parameters, "
+                             "watch the goal manifold, the propagated activity and the reach; learn live and save "
+                             "the model. Only the page at the printed URL (it carries a token, as Jupyter's does) may "
+                             "use the server. Needs the web extra: pip install 'surereach[explore]'.")
     p.add_argument("model", nargs="?", help="model file to explore (default: learn one from scratch on the page)")
     p.add_argument("--port", type=int, default=8765, help="port to serve on (default 8765)")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only; "
@@ -656,7 +661,6 @@ def build_parser() -> argparse.ArgumentParser:
                    "server (web pages of other sites are still refused); by default the printed URL carries one")
     p.add_argument("--steps", type=int, default=100_000,
                    help="without a model: learning steps to run live (default 100,000)")
-    p.set_defaults(func=cmd_explore)
     parser.commands = sub.choices
     return parser
 

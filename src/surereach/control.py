@@ -31,11 +31,12 @@ from .arm import arm_hits, obstacles_array
 from .errors import SurereachError
 from .parallel import resolve_threads
 from .params import ReachParams, check_mode
-from .planning import MODE_CODES, GoalKind, Planner, plan
-from .simulator import REASONS, Body, Reason, Task, trajectory_metrics
+from .planning import MODE_CODES, GoalKind, Planner, activate_location, plan, propagate
+from .simulator import REASONS, Body, Reason, Task, TrialResults, Trials, trajectory_metrics
 from .validation import Options, check_int, check_target, check_targets
 
-__all__ = ["Trajectory", "REASONS", "Setup", "prepare", "reach", "reach_posture", "run_batch", "trial_seeds"]
+__all__ = ["Trajectory", "REASONS", "Setup", "prepare", "GoalSet", "goal_set", "reach", "reach_posture", "run_batch",
+           "trial_seeds"]
 
 
 @dataclass
@@ -113,6 +114,50 @@ def prepare(model, mode: str = "STD", obstacles=(), params: ReachParams | None =
                       model.location_net.node_index(), g.cols["hand"])
     cfg, state = ctrl.build(model, params, mode, rects)
     return Setup(mode, params, rects, ctrl, planner, Body(g.arrays, index, model.arm.spec()), cfg, state)
+
+
+@dataclass(frozen=True)
+class GoalSet:
+    """What planning makes of one location target (Eq. 1 and 2), as plain data: see :func:`goal_set`."""
+
+    target: np.ndarray
+    location_node: int
+    """l*, the hand location node nearest the target."""
+    nodes: np.ndarray
+    """The posture nodes that get external activity, strongest weight first."""
+    weights: np.ndarray
+    """Their weights w[p, l*]."""
+    a_ext: np.ndarray
+    """The external activity of every posture node (Eq. 1)."""
+    fallback: bool
+    """STD found no weight >= tau and fell back to the strongest node."""
+    inhibited: np.ndarray
+    """The posture nodes obstacles inhibit for the chosen controller (bool)."""
+    activity: np.ndarray
+    """The activity propagated from a_ext over the posture graph (Eq. 2)."""
+    setup: Setup
+    """The reaching call's inputs (mode, params, obstacles, graph) it was planned with."""
+
+
+def goal_set(model, target, mode: str = "STD", params: ReachParams | None = None, obstacles=()) -> GoalSet:
+    """The goal activation of a location target and its propagation, as the reaching loops
+    compute them (planning.activate_location and propagate), for figures and the explorer."""
+    su = prepare(model, mode, obstacles, params)
+    target = check_target(model.arm.reach, target, inner=model.arm.inner_reach)
+    graph = model.planning_graph()
+    l_star = int(model.location_net.nearest(target)[0])
+    cols = su.planner.cols
+    a, b = cols.indptr[l_star], cols.indptr[l_star + 1]
+    a_ext = np.zeros(graph.n_nodes)
+    fallback = bool(activate_location(cols.posture[a:b], cols.weight[a:b], su.planner.activation, su.params.tau,
+                                      su.params.xi, a_ext))
+    weight = dict(zip(cols.posture[a:b].tolist(), cols.weight[a:b].tolist()))
+    nodes = np.flatnonzero(a_ext > 0)
+    w = np.array([weight.get(int(p), 0.0) for p in nodes])
+    order = np.argsort(-w, kind="stable")
+    act = np.zeros(graph.n_nodes)
+    propagate(a_ext, su.planner.inhibited, graph.arrays.in_indptr, graph.arrays.in_src, su.params.gamma, act)
+    return GoalSet(target, int(l_star), nodes[order], w[order], a_ext, fallback, su.planner.inhibited, act, su)
 
 
 SHARED_PIECES_FROM = 10_000
@@ -245,11 +290,13 @@ def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode
     pieces = _goal_pieces(order, goals, n, 16 if model.posture_net.n_nodes >= SHARED_PIECES_FROM else 1)
     n = min(n, len(pieces))
 
+    trials = Trials(starts, goals, seeds)
+    results = TrialResults(out["steps"], out["reason"], out["path"], out["straight"], out["fallback"],
+                           out["final_distance"])
+
     def run(part, state):
-        su.controller.loops.run_trials(starts, goals, part, int(kind), su.planner, su.controller.reads_activity,
-                                       su.tolerance(kind), su.body,
-                                       su.cfg, state, seeds, rects, su.params.step_cap, out["steps"], out["reason"],
-                                       out["path"], out["straight"], out["fallback"], out["final_distance"])
+        su.controller.loops.run_trials(trials, part, int(kind), su.planner, su.controller.reads_activity,
+                                       su.tolerance(kind), su.body, su.cfg, state, rects, su.params.step_cap, results)
 
     if n == 1:
         run(order, su.state)

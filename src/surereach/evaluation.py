@@ -17,7 +17,7 @@ from .errors import SurereachError
 from .params import MODES, ReachParams, check_mode
 from .validation import check_int
 
-__all__ = ["start_goal_set", "evaluate", "evaluate_all", "table1", "summarize_runs", "markdown_table1",
+__all__ = ["learning_curve", "start_goal_set", "evaluate", "evaluate_all", "table1", "summarize_runs", "markdown_table1",
            "N_POSTURES", "PAPER_TABLE1", "FIG3_START", "FIG3_TARGET", "FIG3_OBSTACLES"]
 
 N_POSTURES = 27
@@ -180,3 +180,55 @@ def markdown_table1(results: dict, paper: dict | None = None) -> str:
                 cells.append(fmt.format(paper[m][key]) if m in paper else "")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def learning_curve(steps: int = 100_000, every: int | None = None, seed: int = 0, arm=None, params=None,
+                   evaluate_every: int = 0, mode: str = "STD", reach_params=None, progress: bool = False) -> dict:
+    """Learn a body model in chunks of `every` steps and record the network sizes after
+    each; every `evaluate_every` steps (0: never) also the 702-trial evaluation in `mode`.
+
+    Learning in chunks gives the model learning in one go gives, bit for bit. Returns
+    lists: steps, nodes and edges of each network ("posture", "hand", ...), and, if
+    evaluated, eval_steps, reached, qop; plus the final model under "model".
+    """
+    from .body import BodyModel
+
+    steps = check_int("steps", steps)
+    if steps == 0:
+        raise SurereachError("steps must be positive for a learning curve")
+    every = max(1, steps // 25) if every is None else check_int("every", every)
+    if every == 0:
+        raise SurereachError("every must be a positive number of steps")
+    evaluate_every = check_int("evaluate_every", evaluate_every)
+    model = BodyModel(arm, params, seed)
+    names = ("posture",) + tuple(model.arm.point_names)
+    out = {"steps": [0], "nodes": {n: [0] for n in names}, "edges": {n: [0] for n in names},
+           "eval_steps": [], "reached": [], "qop": [], "mode": mode, "seed": seed}
+    done, next_eval = 0, evaluate_every
+    it = None
+    if progress:
+        from tqdm.auto import tqdm
+        it = tqdm(total=steps, unit="step", unit_scale=True, desc="learning curve", leave=False)
+    while done < steps:
+        n = min(every, steps - done)
+        if evaluate_every:
+            n = min(n, next_eval - done)
+        model.learn_more(n)
+        done += n
+        if it is not None:
+            it.update(n)
+        out["steps"].append(done)
+        for name in names:
+            net = model.posture_net if name == "posture" else model.location_nets[name]
+            out["nodes"][name].append(net.n_nodes)
+            out["edges"][name].append(net.n_edges)
+        if evaluate_every and (done == next_eval or done == steps):
+            r = evaluate(model, mode, seed=seed, params=reach_params)
+            out["eval_steps"].append(done)
+            out["reached"].append(r["reached"])
+            out["qop"].append(r["qop"])
+            next_eval = done + evaluate_every
+    if it is not None:
+        it.close()
+    out["model"] = model
+    return out

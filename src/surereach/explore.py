@@ -37,11 +37,10 @@ from pathlib import Path
 import numpy as np
 
 from .body import BodyModel
-from .control import reach, run_batch
+from .control import goal_set, reach, run_batch
 from .controllers import names as controller_names
 from .errors import FileExists, SurereachError
 from .params import MODES, ReachParams, check_mode
-from .planning import propagate
 from .validation import check_int, check_target
 
 __all__ = ["Explorer", "Guard", "create_app", "serve", "new_token", "is_loopback", "MAX_STEP_CAP", "MAX_BATCH",
@@ -255,24 +254,20 @@ class Explorer:
 
     def _plan_view(self, target, mode, params, rects) -> dict:
         """The goal manifold (ghost arms with their activation), the propagated activity
-        and the inhibited nodes, of the drawn posture nodes."""
-        from .plots import goal_activation
+        and the inhibited nodes, of the drawn posture nodes (control.goal_set)."""
         m = self.model
-        g = goal_activation(m, target, mode, params, rects)
-        # the rest of planning.plan: propagation of that goal activation (Eq. 2)
-        act = np.zeros(m.posture_net.n_nodes)
-        arrays = g["graph"].arrays
-        propagate(g["a_ext"], g["inhibited"], arrays.in_indptr, arrays.in_src, params.gamma, act)
+        g = goal_set(m, target, mode, params, rects)
+        act = g.activity
         drawn = self._drawn()
-        ghosts = g["nodes"][:MAX_GHOSTS]
+        ghosts = g.nodes[:MAX_GHOSTS]
         pts = m.arm.forward(m.posture_net.nodes[ghosts]) if ghosts.size else np.zeros((0, m.arm.n_joints, 2))
         top = float(act.max(initial=0.0)) or 1.0
-        return {"ghosts": [{"points": np.round(p, 4).tolist(), "activation": round(float(g["a_ext"][i]), 4)}
+        return {"ghosts": [{"points": np.round(p, 4).tolist(), "activation": round(float(g.a_ext[i]), 4)}
                            for p, i in zip(pts, ghosts)],
-                "goal_nodes": int(g["nodes"].size), "fallback": g["fallback"],
-                "location_node": np.round(m.location_net.nodes[g["location_node"]], 4).tolist(),
+                "goal_nodes": int(g.nodes.size), "fallback": g.fallback,
+                "location_node": np.round(m.location_net.nodes[g.location_node], 4).tolist(),
                 "activity": np.round(act[drawn] / top, 3).tolist(),
-                "inhibited": np.flatnonzero(g["inhibited"][drawn]).tolist()}
+                "inhibited": np.flatnonzero(g.inhibited[drawn]).tolist()}
 
     def plan(self, body: dict) -> dict:
         mode, params, rects = self._params(body)

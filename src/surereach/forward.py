@@ -217,6 +217,15 @@ class ForwardModel:
         return LocalModels(self.mean_q[:n].copy(), self.mean_x[:n].copy(), np.ascontiguousarray(jac), count > 0,
                            self.q_lo.copy(), self.q_hi.copy(), self.step.copy())
 
+    def hand_models(self) -> LocalModels:
+        """Each node's affine model of the hand alone (mean_x (n, 2), jac (n, 2, nj), hinge
+        slopes): what an explorer that moves the hand reads (exploration.goal)."""
+        n, nj = self.n_nodes, self.n_joints
+        mean_x = self.mean_x[:n]
+        return LocalModels(self.mean_q[:n].copy(), np.ascontiguousarray(mean_x[:, 2 * nj - 2:]),
+                           hinge_jacobians(mean_x, hand_only=True), self.count[:n] > 0, self.q_lo.copy(),
+                           self.q_hi.copy(), self.step.copy())
+
     # -- persistence -------------------------------------------------------------------
     def to_arrays(self) -> dict[str, np.ndarray]:
         n = self.n_nodes

@@ -22,12 +22,14 @@ Our readings where the paper is silent (all parameters of LearningParams):
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba as nb
 import numpy as np
 
 from .errors import SurereachError
 
-__all__ = ["ActivityTrace", "HebbianMapping"]
+__all__ = ["ActivityTrace", "HebbianMapping", "Activity", "WeightPool", "HebbianRule", "hebbian_run"]
 
 
 @nb.njit(cache=True, nogil=True)
@@ -69,21 +71,66 @@ def _row_holds(pool_l, b, m, loc_idx, loc_n):
     return False
 
 
-@nb.njit(cache=True, nogil=True)
-def hebbian_run(tr_idx, tr_val, tr_n, loc_idx, loc_val, loc_n, start, cap, n_used, pool_l, pool_w, top,
-                decay_n, alpha, decay, count_trace, floor, max_weights, resume, recovery, winners):
-    """Eq. 3 for a sequence of steps: posture trace (tr_*) against location activity (loc_*).
+class Activity(NamedTuple):
+    """A sequence of steps' sparse activities, as ActivityTrace.run returns them."""
 
-    Posture node p's weights are slots start[p] .. start[p] + n_used[p] - 1 of the pool
-    (pool_l: location node, pool_w: weight), with room for cap[p]; a row that may outgrow
-    its room moves to the pool's end (top[0]) with twice the room, up to max_weights.
-    Returns the steps applied: fewer than given when the pool is full, with the trace
-    entries of the unfinished step already applied in resume[0] (the caller makes room
-    and resumes there; each posture node's row changes alone, so this equals one run).
+    idx: np.ndarray
+    """(T, k) int64: the active nodes of each step (the first n[t])."""
+    val: np.ndarray
+    """(T, k): their activities."""
+    n: np.ndarray
+    """(T,) int64: how many nodes are active."""
+
+
+class WeightPool(NamedTuple):
+    """The sparse weights of a HebbianMapping as hebbian_run reads and writes them: posture
+    node p's weights are slots start[p] .. start[p] + n_used[p] - 1 of the pool (pool_l:
+    location node, pool_w: weight), with room for cap[p]; top[0] is the pool's first free slot."""
+
+    start: np.ndarray
+    cap: np.ndarray
+    n_used: np.ndarray
+    pool_l: np.ndarray
+    pool_w: np.ndarray
+    top: np.ndarray
+    decay_n: np.ndarray
+    """n of each posture node's learning rate alpha * decay**n (Eq. 3, footnote 1)."""
+
+
+class HebbianRule(NamedTuple):
+    """The parameters of Eq. 3 as hebbian_run reads them (LearningParams)."""
+
+    alpha: float
+    decay: float
+    """alpha_decay."""
+    count_trace: bool
+    """decay_count == "trace": n grows by the trace activity, else by 1 per update."""
+    floor: float
+    """weight_floor."""
+    max_weights: int
+    recovery: float
+    """alpha_recovery."""
+
+
+@nb.njit(cache=True, nogil=True)
+def hebbian_run(tr, loc, pool, rule, resume, winners):
+    """Eq. 3 for a sequence of steps: posture trace `tr` against location activity `loc`
+    (Activity), into the WeightPool under the HebbianRule.
+
+    A row that may outgrow its room moves to the pool's end (top[0]) with twice the room, up
+    to max_weights. Returns the steps applied: fewer than given when the pool is full, with
+    the trace entries of the unfinished step already applied in resume[0] (the caller makes
+    room and resumes there; each posture node's row changes alone, so this equals one run).
     recovery: where the step's posture winner (winners[t]) holds no weight for any active
     location node (its mapping failed to predict the location), its decay_n restarts from 0
     and this update's rate is at least recovery * a_p (0: off).
     """
+    tr_idx, tr_val, tr_n = tr.idx, tr.val, tr.n
+    loc_idx, loc_val, loc_n = loc.idx, loc.val, loc.n
+    start, cap, n_used, pool_l, pool_w = pool.start, pool.cap, pool.n_used, pool.pool_l, pool.pool_w
+    top, decay_n = pool.top, pool.decay_n
+    alpha, decay, count_trace, floor = rule.alpha, rule.decay, rule.count_trace, rule.floor
+    max_weights, recovery = rule.max_weights, rule.recovery
     k0 = resume[0]
     for t in range(tr_n.shape[0]):
         for k in range(k0, tr_n[t]):
@@ -250,11 +297,13 @@ class HebbianMapping:
         winners = np.ascontiguousarray(winners, np.int64)
         done, T = 0, tr_n.shape[0]
         resume = np.zeros(1, np.int64)
+        rule = HebbianRule(self.alpha, self.alpha_decay, self.count_trace, self.weight_floor, self.max_weights,
+                           self.recovery)
         while done < T:
-            done += hebbian_run(tr_idx[done:], tr_val[done:], tr_n[done:], loc_idx[done:], loc_val[done:],
-                                loc_n[done:], self.start, self.cap, self.n_used, self.pool_l, self.pool_w,
-                                self.top, self.decay_n, self.alpha, self.alpha_decay, self.count_trace,
-                                self.weight_floor, self.max_weights, resume, self.recovery, winners[done:])
+            pool = WeightPool(self.start, self.cap, self.n_used, self.pool_l, self.pool_w, self.top, self.decay_n)
+            done += hebbian_run(Activity(tr_idx[done:], tr_val[done:], tr_n[done:]),
+                                Activity(loc_idx[done:], loc_val[done:], loc_n[done:]), pool, rule, resume,
+                                winners[done:])
             if done < T:
                 self._compact(room=64 * self.max_weights)
         self._csc = None

@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+from . import registry
 from .errors import SurereachError
 from .validation import Interval, Options
 
@@ -37,14 +38,8 @@ _NON_NEGATIVE = Interval(0.0, math.inf, "left")
 _RATE = Interval(0.0, 1.0)
 
 
-def _controller_names() -> tuple[str, ...]:
-    from .controllers import names
-    return names()
-
-
-def _strategy_names() -> tuple[str, ...]:
-    from .exploration import names
-    return names()
+_controller_names = registry.CONTROLLERS.names
+_strategy_names = registry.STRATEGIES.names
 
 
 class Params:
@@ -103,6 +98,18 @@ class Composed(Params):
     @classmethod
     def _registry(cls) -> dict:
         raise NotImplementedError
+
+    @classmethod
+    def check_component(cls, name: str, params: type) -> None:
+        """Refuse a component's own parameter class that is not a frozen Params dataclass or
+        that redefines a shared field (what `register` checks of a controller or strategy)."""
+        what = f"{cls._kind} {name!r}"
+        if not (isinstance(params, type) and issubclass(params, Params) and dataclasses.is_dataclass(params)):
+            raise SurereachError(f"{what}: its params must be a frozen dataclass subclassing surereach.params.Params "
+                                 f"(fields made with surereach.params.param), got {params!r}")
+        clash = {f.name for f in fields(params)} & {f.name for f in fields(cls)}
+        if clash:
+            raise SurereachError(f"{what}: its params may not redefine the shared field(s) {', '.join(sorted(clash))}")
 
     @classmethod
     def _reads(cls, entry) -> tuple[str, ...]:
@@ -350,8 +357,7 @@ class LearningParams(Composed):
 
     @classmethod
     def _registry(cls) -> dict:
-        from . import exploration
-        return exploration.REGISTRY
+        return registry.STRATEGIES
 
     def _check(self) -> None:
         if self.trace_length > MAX_TRACE + 1:
@@ -414,8 +420,7 @@ class ReachParams(Composed):
 
     @classmethod
     def _registry(cls) -> dict:
-        from . import controllers
-        return controllers.REGISTRY
+        return registry.CONTROLLERS
 
     @classmethod
     def _reads(cls, entry) -> tuple[str, ...]:

@@ -20,6 +20,7 @@ A posture goal activates the posture node nearest the goal posture (a_ext = 1 + 
 
 from __future__ import annotations
 
+import math
 from enum import IntEnum
 from typing import NamedTuple
 
@@ -30,7 +31,8 @@ from .arm import arm_hits, obstacles_array
 from .nearest import NodeIndex, index_nearest
 
 __all__ = ["PlanningGraph", "PostureGraph", "MappingColumns", "Planner", "GoalKind", "Activation", "plan",
-           "propagate", "activate_location", "obstacle_inhibition", "heap_push", "heap_pop", "predicted_hits"]
+           "propagate", "activate_location", "obstacle_inhibition", "heap_push", "heap_pop", "predicted_hits",
+           "edge_cost", "in_edge_costs", "distance_field", "route_node"]
 
 
 class GoalKind(IntEnum):
@@ -274,6 +276,110 @@ def plan(goal, goal_kind, planner, graph, index, act, spread=True):
     if spread:
         propagate(a_ext, planner.inhibited, graph.in_indptr, graph.in_src, planner.gamma, act)
     return goal_node, fallback
+
+
+# -- the distance field over the posture graph (the straight controller's plan) ---------------
+
+@nb.njit(cache=True, inline="always")
+def edge_cost(u, v, kind, node_hand, nodes):
+    """The length of the edge u -> v: of its hand movement (node_hand, each node's hand) for a
+    location goal, of its posture movement for a posture goal."""
+    d2 = 0.0
+    if kind == GoalKind.LOCATION:
+        for i in range(2):
+            d2 += (node_hand[u, i] - node_hand[v, i]) ** 2
+    else:
+        for i in range(nodes.shape[1]):
+            d2 += (nodes[u, i] - nodes[v, i]) ** 2
+    return math.sqrt(d2)
+
+
+@nb.njit(cache=True)
+def in_edge_costs(in_indptr, in_src, node_hand, nodes):
+    """(2, n_in_edges) edge_cost of every in-edge, for both goal kinds (GoalKind rows)."""
+    out = np.empty((2, in_src.shape[0]))
+    for s in range(in_indptr.shape[0] - 1):
+        for k in range(in_indptr[s], in_indptr[s + 1]):
+            out[GoalKind.LOCATION, k] = edge_cost(in_src[k], s, GoalKind.LOCATION, node_hand, nodes)
+            out[GoalKind.POSTURE, k] = edge_cost(in_src[k], s, GoalKind.POSTURE, node_hand, nodes)
+    return out
+
+
+@nb.njit(cache=True)
+def distance_field(task, planner, node_hand, in_cost, seed_weight, nodes, in_indptr, in_src, dist, seeded, dropped):
+    """dist <- for every node, the cost of the cheapest path over the posture graph to the
+    goal manifold (inf: none), Dijkstra's search from the manifold in path length (in_cost,
+    see in_edge_costs); a manifold node starts at seed_weight times its hand's (node_hand)
+    distance to the target. The planner's inhibited nodes take no part, dropped ones are no
+    goal. seeded <- the manifold nodes used. Returns the manifold node nearest the goal (by its
+    hand; a posture goal: the goal node), or -1. task: a simulator.Task."""
+    n = nodes.shape[0]
+    inhibited = planner.inhibited
+    goal = task.goal
+    kind = task.goal_kind
+    dist[:] = np.inf
+    seeded[:] = False
+    keys = np.empty(n + in_src.shape[0] + 1)
+    vals = np.empty(n + in_src.shape[0] + 1, np.int64)
+    size = 0
+    best = -1
+    if kind == GoalKind.LOCATION:
+        a_ext = np.zeros(n)
+        l, _ = index_nearest(goal, planner.hand_index)
+        cols = planner.cols
+        a, b = cols.indptr[l], cols.indptr[l + 1]
+        activate_location(cols.posture[a:b], cols.weight[a:b], planner.activation, planner.tau, planner.xi, a_ext)
+        for p in range(n):
+            if a_ext[p] > 0.0 and not inhibited[p] and not dropped[p]:
+                seeded[p] = True
+                dist[p] = seed_weight * math.hypot(node_hand[p, 0] - goal[0], node_hand[p, 1] - goal[1])
+                size = heap_push(keys, vals, size, -dist[p], p)
+                if best < 0 or dist[p] < dist[best]:
+                    best = p
+    elif not inhibited[task.goal_node]:
+        g = task.goal_node
+        best = g
+        d2 = 0.0
+        for i in range(nodes.shape[1]):
+            d2 += (nodes[g, i] - goal[i]) ** 2
+        dist[g] = math.sqrt(d2)
+        size = heap_push(keys, vals, size, -dist[g], g)
+    cost = in_cost[kind]
+    # a min-heap by negated keys on planning's max-heap
+    while size > 0:
+        key, s, size = heap_pop(keys, vals, size)
+        d = -key
+        if d > dist[s]:
+            continue
+        for k in range(in_indptr[s], in_indptr[s + 1]):
+            p = in_src[k]
+            if inhibited[p]:
+                continue
+            nd = d + cost[k]
+            if nd < dist[p]:
+                dist[p] = nd
+                size = heap_push(keys, vals, size, -nd, p)
+    return best
+
+
+@nb.njit(cache=True)
+def route_node(c, hops, kind, dist, node_hand, nodes, out_indptr, out_dst):
+    """The node `hops` steps down the distance field from c: each step to the out-neighbour
+    nearer the goal with the least edge cost + distance (the optimal successor)."""
+    for _ in range(hops):
+        best = -1
+        bd = np.inf
+        for k in range(out_indptr[c], out_indptr[c + 1]):
+            v = out_dst[k]
+            if dist[v] < dist[c]:
+                d = dist[v] + edge_cost(c, v, kind, node_hand, nodes)
+                if d < bd:
+                    bd = d
+                    best = v
+        if best < 0:
+            break
+        c = best
+    return c
 
 
 class PlanningGraph:

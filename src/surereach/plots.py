@@ -209,43 +209,12 @@ def animate_trajectory(model, traj, out, fps: int = 20) -> Path:
 
 # -- goal manifold, propagated activity, learning curves (issue 6) ---------------------------
 
-def goal_activation(model, target, mode: str = "STD", params=None, obstacles=()):
-    """What planning does for a location target before propagation, as plain data.
-
-    Returns a dict: target, location_node (the hand location node l* nearest the target),
-    nodes (the posture nodes that get external activity, strongest weight first),
-    weights (their w[p, l*]), a_ext (external activity of every posture node), fallback
-    (STD found no weight >= tau and fell back to the strongest node), inhibited (posture
-    nodes that obstacles inhibit), the PlanningGraph, mode and ReachParams.
-    """
-    from .control import prepare
-    from .planning import activate_location
-    from .validation import check_target
-
-    su = prepare(model, mode, obstacles, params)
-    target = check_target(model.arm.reach, target, inner=model.arm.inner_reach)
-    graph = model.planning_graph()
-    l_star = int(model.location_net.nearest(target)[0])
-    indptr, col_p, col_w = graph.cols["hand"]
-    a, b = indptr[l_star], indptr[l_star + 1]
-    a_ext = np.zeros(graph.n_nodes)
-    fallback = bool(activate_location(col_p[a:b], col_w[a:b], su.planner.activation, su.params.tau, su.params.xi,
-                                      a_ext))
-    weight = dict(zip(col_p[a:b].tolist(), col_w[a:b].tolist()))
-    nodes = np.flatnonzero(a_ext > 0)
-    w = np.array([weight.get(int(p), 0.0) for p in nodes])
-    order = np.argsort(-w, kind="stable")
-    return {"target": target, "location_node": l_star, "nodes": nodes[order], "weights": w[order],
-            "a_ext": a_ext, "fallback": fallback, "inhibited": su.planner.inhibited, "obstacles": su.rects,
-            "graph": graph, "mode": su.mode, "params": su.params}
-
-
 def _goal_set_words(g) -> str:
-    p = g["params"]
-    if g["fallback"]:
-        return f"{g['mode']}: no weight >= tau = {p.tau:g}, fell back to the strongest node"
+    p, mode = g.setup.params, g.setup.mode
+    if g.fallback:
+        return f"{mode}: no weight >= tau = {p.tau:g}, fell back to the strongest node"
     return {"STD": f"STD: w >= tau = {p.tau:g}", "NNEM": f"NNEM: w >= tau = {p.tau:g}",
-            "1ACT": "1ACT: the strongest weight only", "ALLACT": "ALLACT: every stored weight"}[g["mode"]]
+            "1ACT": "1ACT: the strongest weight only", "ALLACT": "ALLACT: every stored weight"}[mode]
 
 
 def _chains(arm, postures) -> np.ndarray:
@@ -286,11 +255,12 @@ def plot_goal_manifold(model, target, out, mode: str = "STD", params=None, max_g
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Circle
 
-    g = goal_activation(model, target, mode, params)
+    from .control import goal_set
+    g = goal_set(model, target, mode, params)
     arm, net, pn = model.arm, model.location_net, model.posture_net
-    nodes, w = g["nodes"], g["weights"]
+    nodes, w = g.nodes, g.weights
     shown = nodes[:max_ghosts]
-    t = g["target"]
+    t = g.target
     fig = plt.figure(figsize=(14, 6.5))
     ax = fig.add_subplot(1, 2, 1)
     _workspace(ax, arm)
@@ -307,10 +277,10 @@ def plot_goal_manifold(model, target, out, mode: str = "STD", params=None, max_g
                 label=f"goal posture nodes as ghost arms ({len(shown)}" + (f" of {len(nodes)})" if len(nodes) > len(shown) else ")"))
         ax.plot(chains[:, -1, 0], chains[:, -1, 1], "o", color=OKABE_ITO["sky"], ms=6, mec=OKABE_ITO["black"],
                 mew=0.6, zorder=5, label="their hand positions")
-    ln = net.nodes[g["location_node"]]
+    ln = net.nodes[g.location_node]
     ax.plot(ln[0], ln[1], "D", color=OKABE_ITO["orange"], ms=9, mec=OKABE_ITO["black"], zorder=6,
-            label=f"nearest location node l* = {g['location_node']}")
-    tol = g["params"].tolerance
+            label=f"nearest location node l* = {g.location_node}")
+    tol = g.setup.params.tolerance
     ax.add_patch(Circle((t[0], t[1]), tol, fill=False, ls=":", color=OKABE_ITO["vermillion"], lw=1.5))
     ax.plot(t[0], t[1], "*", color=OKABE_ITO["vermillion"], ms=15, mec=OKABE_ITO["black"], zorder=7,
             label=f"target ({t[0]:.2f}, {t[1]:.2f}), tolerance {tol:g}")
@@ -350,19 +320,17 @@ def plot_activity(model, target, out, mode: str = "STD", params=None, obstacles=
     plt = pyplot()
     from matplotlib.colors import LogNorm
     from matplotlib.patches import Circle, Rectangle
-    from .planning import propagate
 
-    g = goal_activation(model, target, mode, params, obstacles)
-    graph, p = g["graph"], g["params"]
-    act = np.zeros(graph.n_nodes)
-    propagate(g["a_ext"], g["inhibited"], graph.arrays.in_indptr, graph.arrays.in_src, p.gamma, act)
+    from .control import goal_set
+    g = goal_set(model, target, mode, params, obstacles)
+    p, act = g.setup.params, g.activity
     arm, pn = model.arm, model.posture_net
     on = act > 0
-    goal = g["a_ext"] > 0
+    goal = g.a_ext > 0
     norm = LogNorm(vmin=act[on].min(), vmax=act.max()) if on.any() else None
     P = _posture_coords(pn.nodes)
     H = arm.hand(pn.nodes)
-    t = g["target"]
+    t = g.target
     q0 = None if start is None else arm.check_postures(start, "start posture")
 
     fig = plt.figure(figsize=(14, 6.5))
@@ -383,7 +351,7 @@ def plot_activity(model, target, out, mode: str = "STD", params=None, obstacles=
                    edgecolors=OKABE_ITO["black"], depthshade=False, label="start posture")
     ax.legend(loc="upper left", fontsize=7)
     ax.set_title(f"Posture network ({pn.n_nodes} nodes) with the activity propagated\n"
-                 f"for target ({t[0]:.2f}, {t[1]:.2f}), {g['mode']}, gamma = {p.gamma:g}")
+                 f"for target ({t[0]:.2f}, {t[1]:.2f}), {g.setup.mode}, gamma = {p.gamma:g}")
 
     ax2 = fig.add_subplot(1, 2, 2)
     _workspace(ax2, arm)
@@ -392,9 +360,9 @@ def plot_activity(model, target, out, mode: str = "STD", params=None, obstacles=
     if on.any():
         order = np.argsort(act[on])
         ax2.scatter(H[on][order, 0], H[on][order, 1], s=7, c=act[on][order], cmap="viridis", norm=norm)
-    for r in g["obstacles"]:
+    for r in g.setup.rects:
         ax2.add_patch(Rectangle((r[0], r[1]), r[2] - r[0], r[3] - r[1], color=OKABE_ITO["black"], alpha=0.6))
-    if len(g["obstacles"]):
+    if len(g.setup.rects):
         ax2.plot([], [], "s", color=OKABE_ITO["black"], alpha=0.6, label="obstacles")
     ax2.add_patch(Circle((t[0], t[1]), p.tolerance, fill=False, ls=":", color=OKABE_ITO["vermillion"], lw=1.5))
     ax2.plot(t[0], t[1], "*", color=OKABE_ITO["vermillion"], ms=15, mec=OKABE_ITO["black"], zorder=7, label="target")
@@ -409,60 +377,6 @@ def plot_activity(model, target, out, mode: str = "STD", params=None, obstacles=
     ax2.legend(loc="lower left", fontsize=7)
     ax2.set_title("The same activity at each posture node's hand position\n(brighter: fewer hops to the goal set)")
     return save_figure(fig, out)
-
-
-def learning_curve(steps: int = 100_000, every: int | None = None, seed: int = 0, arm=None, params=None,
-                   evaluate_every: int = 0, mode: str = "STD", reach_params=None, progress: bool = False) -> dict:
-    """Learn a body model in chunks of `every` steps and record the network sizes after
-    each; every `evaluate_every` steps (0: never) also the 702-trial evaluation in `mode`.
-
-    Learning in chunks gives the model learning in one go gives, bit for bit. Returns
-    lists: steps, nodes and edges of each network ("posture", "hand", ...), and, if
-    evaluated, eval_steps, reached, qop; plus the final model under "model".
-    """
-    from .body import BodyModel
-    from .validation import check_int
-    from .evaluation import evaluate
-
-    steps = check_int("steps", steps)
-    if steps == 0:
-        raise SurereachError("steps must be positive for a learning curve")
-    every = max(1, steps // 25) if every is None else check_int("every", every)
-    if every == 0:
-        raise SurereachError("every must be a positive number of steps")
-    evaluate_every = check_int("evaluate_every", evaluate_every)
-    model = BodyModel(arm, params, seed)
-    names = ("posture",) + tuple(model.arm.point_names)
-    out = {"steps": [0], "nodes": {n: [0] for n in names}, "edges": {n: [0] for n in names},
-           "eval_steps": [], "reached": [], "qop": [], "mode": mode, "seed": seed}
-    done, next_eval = 0, evaluate_every
-    it = None
-    if progress:
-        from tqdm.auto import tqdm
-        it = tqdm(total=steps, unit="step", unit_scale=True, desc="learning curve", leave=False)
-    while done < steps:
-        n = min(every, steps - done)
-        if evaluate_every:
-            n = min(n, next_eval - done)
-        model.learn_more(n)
-        done += n
-        if it is not None:
-            it.update(n)
-        out["steps"].append(done)
-        for name in names:
-            net = model.posture_net if name == "posture" else model.location_nets[name]
-            out["nodes"][name].append(net.n_nodes)
-            out["edges"][name].append(net.n_edges)
-        if evaluate_every and (done == next_eval or done == steps):
-            r = evaluate(model, mode, seed=seed, params=reach_params)
-            out["eval_steps"].append(done)
-            out["reached"].append(r["reached"])
-            out["qop"].append(r["qop"])
-            next_eval = done + evaluate_every
-    if it is not None:
-        it.close()
-    out["model"] = model
-    return out
 
 
 def plot_learning_curves(curve: dict, out) -> Path:

@@ -36,8 +36,8 @@ from .arm import ArmSpec, arm_hits, arm_step, forward_one, standard_normal
 from .planning import GoalKind, PostureGraph, plan
 from .nearest import NodeIndex
 
-__all__ = ["Reason", "REASONS", "CONTINUE", "Task", "Body", "Loops", "loops", "reach_trial", "run_trials",
-           "trajectory_metrics", "plant_move", "start_kernel", "command_kernel", "moved_kernel"]
+__all__ = ["Reason", "REASONS", "CONTINUE", "Task", "Body", "Trials", "TrialResults", "Loops", "loops", "reach_trial",
+           "run_trials", "trajectory_metrics", "plant_move", "start_kernel", "command_kernel", "moved_kernel"]
 
 
 class Reason(IntEnum):
@@ -269,13 +269,39 @@ def trajectory_metrics(traj, hands, steps, goal, goal_kind):
     return path, straight, math.sqrt(d2)
 
 
+class Trials(NamedTuple):
+    """A batch of trials: start postures (T, n_joints), goals (T, 2) or (T, n_joints) and
+    each trial's noise seed (T,) uint64."""
+
+    starts: np.ndarray
+    goals: np.ndarray
+    seeds: np.ndarray
+
+
+class TrialResults(NamedTuple):
+    """What run_trials writes per trial (T,) each."""
+
+    steps: np.ndarray
+    reason: np.ndarray
+    """A Reason."""
+    path: np.ndarray
+    """Path length (see trajectory_metrics)."""
+    straight: np.ndarray
+    """Straight-line distance from the start to the goal."""
+    fallback: np.ndarray
+    """Whether STD's goal set was empty and fell back to the strongest node."""
+    final: np.ndarray
+    """The final distance to the goal."""
+
+
 @nb.njit(cache=True, nogil=True)
-def run_trials(starts, goals, order, goal_kind, planner, spread, tol, body, cfg, state, seeds, rects, step_cap,
-               out_steps, out_reason, out_path, out_straight, out_fallback, out_final):
-    """A batch of trials; per trial: steps, reason, path length, straight-line distance,
-    fallback, and the final distance to the goal (see trajectory_metrics). Trials run in
+def run_trials(trials, order, goal_kind, planner, spread, tol, body, cfg, state, rects, step_cap, out):
+    """A batch of Trials into TrialResults `out` (see trajectory_metrics). Trials run in
     `order`; consecutive trials with the same goal share one plan (the plan depends on
     the goal alone; `spread`: whether it propagates activity, see planning.plan)."""
+    starts, goals, seeds = trials.starts, trials.goals, trials.seeds
+    out_steps, out_reason, out_path, out_straight = out.steps, out.reason, out.path, out.straight
+    out_fallback, out_final = out.fallback, out.final
     nj = starts.shape[1]
     act = np.zeros(body.index.nodes.shape[0])
     traj = np.empty((step_cap + 1, nj))

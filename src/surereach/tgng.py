@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 import math
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
@@ -25,7 +26,7 @@ from .nearest import (LEAF_SIZE, MAX_GRID_CELLS, TREE_MIN_DIM, NodeIndex, TreeIn
                       grown_tree, nearest_many, new_tree, tree_build, tree_insert, tree_move, tree_nearest)
 from .validation import Interval, check_int
 
-__all__ = ["TGNG"]
+__all__ = ["TGNG", "NetArrays", "GridArrays", "tgng_fit"]
 
 # Indices into the int64 state vector a network's kernels share.
 N_NODES, N_EDGES, PREV = 0, 1, 2
@@ -42,17 +43,54 @@ def find_edge(v, w, dst, out_head, out_next):
     return -1
 
 
+class NetArrays(NamedTuple):
+    """A TGNG's arrays as tgng_fit reads and writes them, at their capacity (built by
+    TGNG.partial_fit for each call: the capacities grow between calls)."""
+
+    nodes: np.ndarray
+    """Node positions (capacity, dim); the first state[N_NODES] are used."""
+    src: np.ndarray
+    """Each edge's source node (edge capacity,)."""
+    dst: np.ndarray
+    """Each edge's target node."""
+    code: np.ndarray
+    """Each edge's motor code (edge capacity, motor_dim): the mean command."""
+    count: np.ndarray
+    """How many commands each edge's code averages."""
+    out_head: np.ndarray
+    """First out-edge of each node (-1: none)."""
+    out_next: np.ndarray
+    """Next out-edge of the same source (-1: none)."""
+    state: np.ndarray
+    """int64 (3,): node count, edge count, previous winner (N_NODES, N_EDGES, PREV)."""
+
+
+class GridArrays(NamedTuple):
+    """A TGNG's grid of nodes as tgng_fit updates it (surereach.nearest's grid functions)."""
+
+    cell_head: np.ndarray
+    node_next: np.ndarray
+    node_cell: np.ndarray
+    lo: np.ndarray
+    cell: float
+    shape: np.ndarray
+    strides: np.ndarray
+
+
 @nb.njit(cache=True, nogil=True)
-def tgng_fit(X, M, nodes, src, dst, code, count, out_head, out_next,
-             cell_head, node_next, node_cell, state, lo, cell, shape, strides, tree,
-             theta, eps, winners):
-    """Learn from inputs X (T, dim) with motor commands M (T, motor_dim).
+def tgng_fit(X, M, net, grid, tree, theta, eps, winners):
+    """Learn from inputs X (T, dim) with motor commands M (T, motor_dim) into the network's
+    NetArrays `net`, indexed by its GridArrays `grid` or its box tree.
 
     Writes each step's winner into winners and returns how many inputs were consumed:
     fewer than T when node, edge or tree capacity ran out (the caller grows and resumes).
     `tree` is the network's box tree, or None where the grid is used: Numba then compiles
     the grid's variant alone (every `tree is None` test below is decided at compile time).
     """
+    nodes, src, dst, code, count = net.nodes, net.src, net.dst, net.code, net.count
+    out_head, out_next, state = net.out_head, net.out_next, net.state
+    cell_head, node_next, node_cell = grid.cell_head, grid.node_next, grid.node_cell
+    lo, cell, shape, strides = grid.lo, grid.cell, grid.shape, grid.strides
     theta2 = theta * theta
     dim = X.shape[1]
     for t in range(X.shape[0]):
@@ -110,6 +148,11 @@ def tgng_fit(X, M, nodes, src, dst, code, count, out_head, out_next,
         state[PREV] = w
         winners[t] = w
     return X.shape[0]
+
+
+def _read_only(v: np.ndarray) -> np.ndarray:
+    v.flags.writeable = False
+    return v
 
 
 class TGNG:
@@ -220,10 +263,11 @@ class TGNG:
         winners = np.empty(X.shape[0], np.int32)
         done = 0
         while done < X.shape[0]:
-            done += tgng_fit(X[done:], M[done:], self._nodes, self._src, self._dst, self._code,
-                             self._count, self._out_head, self._out_next, self._cell_head,
-                             self._node_next, self._node_cell, self._state, self._lo, self._cell,
-                             self._shape, self._strides, self._tree if self._use_tree else None, self.theta,
+            net = NetArrays(self._nodes, self._src, self._dst, self._code, self._count, self._out_head,
+                            self._out_next, self._state)
+            grid = GridArrays(self._cell_head, self._node_next, self._node_cell, self._lo, self._cell, self._shape,
+                              self._strides)
+            done += tgng_fit(X[done:], M[done:], net, grid, self._tree if self._use_tree else None, self.theta,
                              self.eps, winners[done:])
             if done < X.shape[0]:
                 self._grow()
@@ -268,9 +312,7 @@ class TGNG:
     @property
     def nodes(self) -> np.ndarray:
         """Node positions (n_nodes, dim) (a read-only view)."""
-        v = self._nodes[: self.n_nodes]
-        v.flags.writeable = False
-        return v
+        return _read_only(self._nodes[: self.n_nodes])
 
     @property
     def edges(self) -> np.ndarray:
@@ -280,9 +322,7 @@ class TGNG:
     @property
     def motor_codes(self) -> np.ndarray:
         """Mean motor command executed on each edge's transition (n_edges, motor_dim)."""
-        v = self._code[: self.n_edges]
-        v.flags.writeable = False
-        return v
+        return _read_only(self._code[: self.n_edges])
 
     @property
     def edge_counts(self) -> np.ndarray:

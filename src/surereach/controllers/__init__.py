@@ -23,12 +23,12 @@ read only). A new controller is a module here plus one `register` line at the en
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, is_dataclass
+from dataclasses import dataclass
 from typing import Any, Callable
 
-from .. import simulator
+from .. import registry, simulator
 from ..errors import SurereachError
-from ..params import SHARED, NoParams, Params
+from ..params import SHARED, NoParams, ReachParams
 
 __all__ = ["Controller", "NoParams", "register", "get", "names", "REGISTRY"]
 
@@ -71,7 +71,8 @@ class Controller:
         return simulator.loops(self.start.py_func.__module__.startswith(__name__ + "."))
 
 
-REGISTRY: dict[str, Controller] = {}
+REGISTRY: dict[str, Controller] = registry.CONTROLLERS
+"""The registered controllers by name (surereach.registry.CONTROLLERS)."""
 
 
 def register(controller: Controller) -> Controller:
@@ -83,14 +84,7 @@ def register(controller: Controller) -> Controller:
         what = cfg.__name__ if isinstance(cfg, type) else type(cfg).__name__
         raise SurereachError(f"controller {controller.name!r}: its config must be a typing.NamedTuple class (the "
                              f"kernels take it, and Numba compiles for NamedTuples), got {what}")
-    p = controller.params
-    if not (isinstance(p, type) and issubclass(p, Params) and is_dataclass(p)):
-        raise SurereachError(f"controller {controller.name!r}: its params must be a frozen dataclass subclassing "
-                             f"surereach.params.Params (fields made with surereach.params.param), got {p!r}")
-    clash = {f.name for f in fields(p)} & (set(SHARED) | {"controller", "controller_params"})
-    if clash:
-        raise SurereachError(f"controller {controller.name!r}: its params may not redefine the shared field(s) "
-                             f"{', '.join(sorted(clash))}")
+    ReachParams.check_component(controller.name, controller.params)
     unknown = set(controller.shared) - set(SHARED)
     if unknown:
         raise SurereachError(f"controller {controller.name!r}: shared names unknown field(s) {', '.join(sorted(unknown))}"
@@ -106,17 +100,10 @@ def register(controller: Controller) -> Controller:
     return controller
 
 
-def get(name: str) -> Controller:
-    """The registered controller of that name."""
-    try:
-        return REGISTRY[name]
-    except KeyError:
-        raise SurereachError(f"controller must be one of {', '.join(map(repr, names()))}, got {name!r}") from None
-
-
-def names() -> tuple[str, ...]:
-    """Names of the registered controllers."""
-    return tuple(REGISTRY)
+get = REGISTRY.lookup
+"""The registered one of that name (a SurereachError naming the others if none)."""
+names = REGISTRY.names
+"""The names of the registered ones."""
 
 
 from . import approach, graph, straight  # noqa: E402

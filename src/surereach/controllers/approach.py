@@ -20,6 +20,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from ..dls import gram2
 from ..planning import GoalKind
 from ..simulator import CONTINUE, Reason, at_goal
 from ..nearest import index_nearest
@@ -130,14 +131,7 @@ def approach_command(q, hand, goal, c, g, nodes, max_step, cmd):
         return False
     J = B.copy()
     _solve_spd_rows(A, J)                    # J = B A^-1 (A symmetric positive definite)
-    mu2 = 0.01
-    a00 = mu2
-    a01 = 0.0
-    a11 = mu2
-    for j in range(nj):
-        a00 += J[0, j] * J[0, j]
-        a01 += J[0, j] * J[1, j]
-        a11 += J[1, j] * J[1, j]
+    a00, a01, a11 = gram2(J, 0.01)
     e0 = goal[0] - hand[0]
     e1 = goal[1] - hand[1]
     det = a00 * a11 - a01 * a01

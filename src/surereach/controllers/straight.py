@@ -79,14 +79,17 @@ import numba as nb
 import numpy as np
 
 from ..arm import arm_hits
+from ..dls import gram2
 from ..forward import SLOPES, LocalModels, local_predict
 from ..nearest import WALK_SKIN, Walk, index_nearest, index_nearest_from, index_nearest_walk, new_walk
-from ..planning import MODE_CODES, GoalKind, Planner, activate_location, heap_pop, heap_push, predicted_hits
+from ..planning import (MODE_CODES, GoalKind, Planner, distance_field, in_edge_costs, predicted_hits,
+                        route_node)
 from ..params import Params, param
 from ..simulator import CONTINUE, Reason, at_goal
 from ..validation import Options
 
-__all__ = ["StraightParams", "inhibit", "StraightSlot", "StraightConfig", "StraightState", "build", "start", "command", "moved", "CONTROLLER",
+__all__ = ["StraightParams", "inhibit", "StraightSlot", "StraightConfig", "StraightState", "build", "start",
+           "command", "moved", "CONTROLLER",
            "HAND_STEP", "NULL_GAIN", "LOOKAHEAD", "STALL_WINDOW", "STALL_PROGRESS", "ROLLOUT_STEPS", "MAX_STALLS",
            "DAMPING", "CLEARANCE", "NODE_CLEARANCE", "ROLLOUT_SLACK", "RECHECK", "SEED_WEIGHT",
            "DETOUR", "DROP_RADIUS", "line_is_free", "drop_seeds"]
@@ -220,6 +223,16 @@ class StraightState(NamedTuple):
     walk: Walk
     """The posture nodes near the arm, for the search of the current node after every step."""
 
+    @classmethod
+    def new(cls, n_nodes: int, n_joints: int, skin: float) -> "StraightState":
+        """A fresh state for a network of n_nodes, an arm of n_joints and a walk list of that skin."""
+        n, nj = n_nodes, n_joints
+        return cls(slots=np.zeros(len(StraightSlot), np.int64), dist=np.full(n, np.inf), goal=np.zeros(max(nj, 2)),
+                   goal_kind=np.full(1, -1, np.int64), window=np.zeros(STALL_WINDOW), jac=np.zeros((2, nj)),
+                   free=np.ones(nj, np.bool_), pts=np.zeros((nj, 2)), nxt=np.zeros(nj), hand=np.zeros(2),
+                   sim_q=np.zeros(nj), sim_cmd=np.zeros(nj), checked=np.zeros(1), seeded=np.zeros(n, np.bool_),
+                   dropped=np.zeros(n, np.bool_), jh=np.zeros((2, nj)), walk=new_walk(nj, skin))
+
 
 def build(model, params, mode: str, rects=None):
     """Config and state from the learned model only (the arm is not read but for its
@@ -241,12 +254,7 @@ def build(model, params, mode: str, rects=None):
     node_hand = np.ascontiguousarray(points[:, -2:])
     cfg = StraightConfig(lm, node_hand, planner, grown, DROP_RADIUS * model.params.theta_p, params.slopes == "hinge",
                          in_edge_costs(g.arrays.in_indptr, g.arrays.in_src, node_hand, nodes))
-    state = StraightState(np.zeros(len(StraightSlot), np.int64), np.full(n, np.inf), np.zeros(max(nj, 2)),
-                          np.full(1, -1, np.int64), np.zeros(STALL_WINDOW), np.zeros((2, nj)), np.ones(nj, np.bool_),
-                          np.zeros((nj, 2)), np.zeros(nj), np.zeros(2), np.zeros(nj), np.zeros(nj), np.zeros(1),
-                          np.zeros(n, np.bool_), np.zeros(n, np.bool_),
-                          np.zeros((2, nj)), new_walk(nj, WALK_SKIN * model.params.theta_p))
-    return cfg, state
+    return cfg, StraightState.new(n, nj, WALK_SKIN * model.params.theta_p)
 
 
 def _node_points(model, lm) -> np.ndarray:
@@ -268,107 +276,6 @@ def inhibit(model, graph, rects, params) -> np.ndarray:
     NODE_CLEARANCE of an obstacle (the ones the distance field avoids)."""
     lm = model.local_models(params.slopes)
     return _inhibited(lm, _node_points(model, lm), np.asarray(rects, np.float64).reshape(-1, 4))
-
-
-# -- planning: the distance field ----------------------------------------------------------
-
-@nb.njit(cache=True, inline="always")
-def _edge_cost(u, v, kind, node_hand, nodes):
-    d2 = 0.0
-    if kind == GoalKind.LOCATION:
-        for i in range(2):
-            d2 += (node_hand[u, i] - node_hand[v, i]) ** 2
-    else:
-        for i in range(nodes.shape[1]):
-            d2 += (nodes[u, i] - nodes[v, i]) ** 2
-    return math.sqrt(d2)
-
-
-@nb.njit(cache=True)
-def in_edge_costs(in_indptr, in_src, node_hand, nodes):
-    """StraightConfig.in_cost: _edge_cost of every in-edge, for both goal kinds."""
-    out = np.empty((2, in_src.shape[0]))
-    for s in range(in_indptr.shape[0] - 1):
-        for k in range(in_indptr[s], in_indptr[s + 1]):
-            out[GoalKind.LOCATION, k] = _edge_cost(in_src[k], s, GoalKind.LOCATION, node_hand, nodes)
-            out[GoalKind.POSTURE, k] = _edge_cost(in_src[k], s, GoalKind.POSTURE, node_hand, nodes)
-    return out
-
-
-@nb.njit(cache=True)
-def distance_field(task, cfg, nodes, in_indptr, in_src, dist, seeded, dropped):
-    """dist <- for every node, the cost of the cheapest path over the posture graph to the
-    goal manifold (inf: none); inhibited nodes take no part, dropped ones are no goal.
-    seeded <- the manifold nodes used. Returns the manifold node nearest the goal (by its
-    predicted hand; a posture goal: the goal node), or -1."""
-    n = nodes.shape[0]
-    planner = cfg.planner
-    inhibited = planner.inhibited
-    goal = task.goal
-    kind = task.goal_kind
-    dist[:] = np.inf
-    seeded[:] = False
-    keys = np.empty(n + in_src.shape[0] + 1)
-    vals = np.empty(n + in_src.shape[0] + 1, np.int64)
-    size = 0
-    best = -1
-    if kind == GoalKind.LOCATION:
-        a_ext = np.zeros(n)
-        l, _ = index_nearest(goal, planner.hand_index)
-        cols = planner.cols
-        a, b = cols.indptr[l], cols.indptr[l + 1]
-        activate_location(cols.posture[a:b], cols.weight[a:b], planner.activation, planner.tau, planner.xi, a_ext)
-        for p in range(n):
-            if a_ext[p] > 0.0 and not inhibited[p] and not dropped[p]:
-                seeded[p] = True
-                dist[p] = SEED_WEIGHT * math.hypot(cfg.node_hand[p, 0] - goal[0], cfg.node_hand[p, 1] - goal[1])
-                size = heap_push(keys, vals, size, -dist[p], p)
-                if best < 0 or dist[p] < dist[best]:
-                    best = p
-    elif not inhibited[task.goal_node]:
-        g = task.goal_node
-        best = g
-        d2 = 0.0
-        for i in range(nodes.shape[1]):
-            d2 += (nodes[g, i] - goal[i]) ** 2
-        dist[g] = math.sqrt(d2)
-        size = heap_push(keys, vals, size, -dist[g], g)
-    cost = cfg.in_cost[kind]
-    # a min-heap by negated keys on planning's max-heap
-    while size > 0:
-        key, s, size = heap_pop(keys, vals, size)
-        d = -key
-        if d > dist[s]:
-            continue
-        for k in range(in_indptr[s], in_indptr[s + 1]):
-            p = in_src[k]
-            if inhibited[p]:
-                continue
-            nd = d + cost[k]
-            if nd < dist[p]:
-                dist[p] = nd
-                size = heap_push(keys, vals, size, -nd, p)
-    return best
-
-
-@nb.njit(cache=True)
-def route_node(c, hops, kind, dist, node_hand, nodes, out_indptr, out_dst):
-    """The node `hops` steps down the distance field from c: each step to the out-neighbour
-    nearer the goal with the least edge cost + distance (the optimal successor)."""
-    for _ in range(hops):
-        best = -1
-        bd = np.inf
-        for k in range(out_indptr[c], out_indptr[c + 1]):
-            v = out_dst[k]
-            if dist[v] < dist[c]:
-                d = dist[v] + _edge_cost(c, v, kind, node_hand, nodes)
-                if d < bd:
-                    bd = d
-                    best = v
-        if best < 0:
-            break
-        c = best
-    return c
 
 
 @nb.njit(cache=True, inline="always")
@@ -396,7 +303,8 @@ def start(q, pts, task, body, cfg, state):
                 break
     if not same:
         state.dropped[:] = False
-        s[StraightSlot.BEST] = distance_field(task, cfg, body.index.nodes, body.graph.in_indptr, body.graph.in_src,
+        s[StraightSlot.BEST] = distance_field(task, cfg.planner, cfg.node_hand, cfg.in_cost, SEED_WEIGHT,
+                                              body.index.nodes, body.graph.in_indptr, body.graph.in_src,
                                               state.dist, state.seeded, state.dropped)
         for i in range(task.goal.shape[0]):
             state.goal[i] = task.goal[i]
@@ -437,13 +345,7 @@ def _line_location(q, hand, goal, r, jh, lo, hi, step, J, free, nodes, cmd):
         for j in range(nj):
             J[0, j] = jh[0, j] if free[j] else 0.0
             J[1, j] = jh[1, j] if free[j] else 0.0
-        a00 = DAMPING
-        a01 = 0.0
-        a11 = DAMPING
-        for j in range(nj):
-            a00 += J[0, j] * J[0, j]
-            a01 += J[0, j] * J[1, j]
-            a11 += J[1, j] * J[1, j]
+        a00, a01, a11 = gram2(J, DAMPING)
         det = a00 * a11 - a01 * a01
         # the null-space pull z, minus its part the hand task sees: z - J^T A^-1 J z
         jz0 = 0.0
@@ -746,7 +648,8 @@ def drop_seeds(q, launch, task, body, cfg, state):
         if state.seeded[p] and _drops(p, q, launch, nodes, cfg.drop_radius):
             state.dropped[p] = True
     s = state.slots
-    s[StraightSlot.BEST] = distance_field(task, cfg, nodes, body.graph.in_indptr, body.graph.in_src, state.dist,
+    s[StraightSlot.BEST] = distance_field(task, cfg.planner, cfg.node_hand, cfg.in_cost, SEED_WEIGHT, nodes,
+                                          body.graph.in_indptr, body.graph.in_src, state.dist,
                                           state.seeded, state.dropped)
     s[StraightSlot.PLANNED] = 0
     s[StraightSlot.TARGET] = -1

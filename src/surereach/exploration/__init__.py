@@ -22,11 +22,12 @@ outside the package).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, is_dataclass
+from dataclasses import dataclass
 from typing import Any, Callable
 
+from .. import registry
 from ..errors import SurereachError
-from ..params import NoParams, Params
+from ..params import LearningParams, NoParams
 
 __all__ = ["Strategy", "register", "get", "names", "REGISTRY", "babbler"]
 
@@ -46,39 +47,25 @@ class Strategy:
     """One line saying what it does."""
 
 
-REGISTRY: dict[str, Strategy] = {}
+REGISTRY: dict[str, Strategy] = registry.STRATEGIES
+"""The registered strategies by name (surereach.registry.STRATEGIES)."""
 
 
 def register(strategy: Strategy) -> Strategy:
     """Make a strategy usable as ``LearningParams(exploration=name)``."""
-    from ..params import LearningParams
     if not isinstance(strategy, Strategy):
         raise SurereachError(f"register takes a Strategy, got {type(strategy).__name__}")
-    p = strategy.params
-    if not (isinstance(p, type) and issubclass(p, Params) and is_dataclass(p)):
-        raise SurereachError(f"strategy {strategy.name!r}: its params must be a frozen dataclass subclassing "
-                             f"surereach.params.Params (fields made with surereach.params.param), got {p!r}")
-    clash = {f.name for f in fields(p)} & {f.name for f in fields(LearningParams)}
-    if clash:
-        raise SurereachError(f"strategy {strategy.name!r}: its params may not redefine the shared field(s) "
-                             f"{', '.join(sorted(clash))}")
+    LearningParams.check_component(strategy.name, strategy.params)
     if not callable(strategy.make):
         raise SurereachError(f"strategy {strategy.name!r}: make must be callable as make(arm, params, seed)")
     REGISTRY[strategy.name] = strategy
     return strategy
 
 
-def get(name: str) -> Strategy:
-    """The registered strategy of that name."""
-    try:
-        return REGISTRY[name]
-    except KeyError:
-        raise SurereachError(f"exploration must be one of {', '.join(map(repr, names()))}, got {name!r}") from None
-
-
-def names() -> tuple[str, ...]:
-    """Names of the registered strategies."""
-    return tuple(REGISTRY)
+get = REGISTRY.lookup
+"""The registered one of that name (a SurereachError naming the others if none)."""
+names = REGISTRY.names
+"""The names of the registered ones."""
 
 
 def babbler(arm, params, seed: int):

@@ -22,7 +22,6 @@ import numpy as np
 
 from ..arm import ArmSpec, PlanarArm, arm_step, forward_one
 from ..errors import SurereachError
-from ..forward import hinge_jacobians
 from ..nearest import NodeIndex, index_nearest_from
 from ..params import Params, param
 from ..tgng import TGNG
@@ -306,16 +305,11 @@ class GoalBabbler(Babbler):
     def refresh(self, model) -> None:
         """Take the explorer's snapshot of `model` (at a multiple of explore_every steps)."""
         net, f = model.posture_net, model.forward
-        n = net.n_nodes
-        if n == 0 or f.empty:
+        if net.n_nodes == 0 or f.empty:
             return
-        # the forward model's local models of the hand alone (it has a row per posture node)
-        mean_x = f.mean_x[:n]
-        nj = self.arm.n_joints
-        self._set_snapshot(Snapshot(net.nodes, f.mean_q[:n], mean_x[:, 2 * nj - 2:],
-                                    hinge_jacobians(mean_x, hand_only=True), f.count[:n] > 0,
-                                    np.stack([f.q_lo, f.q_hi], axis=1), f.step, model.location_net.nodes),
-                           net.copy())
+        h = f.hand_models()           # a row per posture node
+        self._set_snapshot(Snapshot(net.nodes, h.mean_q, h.mean_x, h.jac, h.known, np.stack([h.q_lo, h.q_hi], axis=1),
+                                    h.step, model.location_net.nodes), net.copy())
         self.hint[0] = int(self._net.nearest(self.posture)[0])
 
     def run(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
