@@ -277,6 +277,19 @@ def test_curiosity_prefers_regions_whose_error_falls():
     assert b.region["slow"][2] - b.region["fast"][2] > 0.2
 
 
+def test_curiosity_draws_its_targets_by_the_progress_it_measured():
+    """After a few snapshots the regions visited have running error means, and the targets
+    are drawn by their progress, not uniformly (goal babbling's)."""
+    m = sr.BodyModel(params=_goal_params(exploration="curiosity"), seed=4).learn_more(3000)
+    b = m._babbler
+    assert np.isfinite(b.region["fast"]).sum() > 5
+    w = np.diff(np.concatenate([[0.0], b._cum]))
+    assert w.max() > 2 * w.min()
+    goal = sr.BodyModel(params=_goal_params(), seed=4).learn_more(3000)
+    uniform = np.diff(np.concatenate([[0.0], goal._babbler._cum]))
+    assert np.allclose(uniform, uniform[0]) and goal.fingerprint() != m.fingerprint()
+
+
 def test_the_explorer_moves_within_the_step_it_learned_and_old_states_keep_the_arms():
     """The snapshot carries the forward model's learned step (what the explorer's inverse step
     is scaled to); a state saved before it existed loads with the arm's, which it was using."""

@@ -97,7 +97,11 @@ def test_state_and_networks_describe_the_model(server, model):
 def test_the_server_says_which_parameters_a_controller_reads(server, controller):
     status, r = server.call("/api/params", {"controller": controller})
     assert status == 200 and r["controller"] == controller
-    assert r["params"] == json.loads(json.dumps(sr.ReachParams.describe(controller)))
+    want = json.loads(json.dumps(sr.ReachParams.describe(controller)))
+    for d in want:
+        if d["name"] == "step_cap":
+            d["hi"] = MAX_STEP_CAP        # what this server allows
+    assert r["params"] == want
     names = [p["name"] for p in r["params"]]
     assert names[:len(sr.params.SHARED)] == list(sr.params.SHARED)
     assert ("inhibition" in names) == (controller != "straight") and ("slopes" in names) == (controller == "straight")

@@ -210,7 +210,11 @@ class Explorer:
         name = _field(body, "controller", "graph")
         if name not in controller_names():
             raise BadRequest(f"controller must be one of {', '.join(map(repr, controller_names()))}, got {name!r}")
-        return {"controller": name, "params": ReachParams.describe(name)}
+        described = ReachParams.describe(name)
+        for d in described:          # this server's bound on the step cap
+            if d["name"] == "step_cap":
+                d["hi"] = min(d["hi"], MAX_STEP_CAP)
+        return {"controller": name, "params": described}
 
     def _drawn(self) -> np.ndarray:
         n = self.model.posture_net.n_nodes

@@ -205,7 +205,7 @@ def moved(q, qp, pts, task, body, cfg, state):
 
 
 def _controller():
-    from . import Controller
+    from .base import Controller
     return Controller("approach", ApproachConfig, build, start, command, moved,
                       "the graph controller with a final damped least-squares approach (approach_steps)",
                       params=ApproachParams, inhibit=graph.inhibit)

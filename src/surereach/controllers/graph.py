@@ -291,7 +291,7 @@ def moved(q, qp, pts, task, body, cfg, state):
 
 
 def _controller():
-    from . import Controller
+    from .base import Controller
     return Controller("graph", GraphConfig, build, start, command, moved,
                       "the paper's controller: most active neighbour over the posture graph (Sec. 2.2)",
                       params=GraphParams, inhibit=inhibit)

@@ -666,7 +666,7 @@ def _drops(p, q, launch, nodes, radius):
 
 
 def _controller():
-    from . import Controller
+    from .base import Controller
     return Controller("straight", StraightConfig, build, start, command, moved,
                       "the hand straight to the target from the learned forward model; the graph's route "
                       "where the line stalls or meets an obstacle", reads_activity=False, params=StraightParams,

@@ -109,7 +109,7 @@ class CuriosityBabbler(GoalBabbler):
 
 
 def _strategy():
-    from . import Strategy
+    from .base import Strategy
     return Strategy("curiosity", CuriosityBabbler, CuriosityParams,
                     "curiosity: goal babbling toward the regions where the learning progresses most (ours)")
 

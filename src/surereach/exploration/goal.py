@@ -360,7 +360,7 @@ class GoalBabbler(Babbler):
 
 
 def _strategy():
-    from . import Strategy
+    from .base import Strategy
     return Strategy("goal", GoalBabbler, GoalParams,
                     "goal babbling: goals along paths across the hand space explored so far (ours)")
 

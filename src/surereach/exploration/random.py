@@ -93,7 +93,7 @@ class Babbler:
 
 
 def _strategy():
-    from . import Strategy
+    from .base import Strategy
     return Strategy("random", Babbler, summary="random motor babbling, the paper's (Sec. 2.1)")
 
 

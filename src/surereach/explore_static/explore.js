@@ -222,7 +222,7 @@ async function showParams() {
       input = document.createElement("input");
       input.type = "number"; input.step = p.kind === "integer" ? "1" : "any";
       if (p.lo !== null) input.min = p.lo;
-      if (p.hi !== null) input.max = p.name === "step_cap" ? Math.min(p.hi, view.state.max_step_cap) : p.hi;
+      if (p.hi !== null) input.max = p.hi;
     }
     input.id = "p-" + p.name;
     input.value = kept[p.name] !== undefined ? kept[p.name] : p.default;
