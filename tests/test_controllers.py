@@ -291,7 +291,7 @@ def test_register_refuses_what_is_not_a_controller():
     with pytest.raises(sr.SurereachError, match="start must be a Numba kernel"):
         register(Controller("plain", ToyConfig, toy_build, toy_start.py_func, toy_command, toy_moved))
     with pytest.raises(sr.SurereachError, match="already belongs to another controller"):
-        register(Controller("toy2", ToyConfig, toy_build, toy_moved, toy_command, toy_moved))
+        register(Controller("toy2", ToyConfig, toy_build, toy_start, toy_command, toy_command))
     import dataclasses
 
     @dataclasses.dataclass

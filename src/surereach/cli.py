@@ -503,6 +503,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="surereach", description="A planar arm that learns its body model from scratch and reaches with it.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    parser.add_argument("--plugin", action="append", metavar="MODULE",
+                        help="import MODULE first: a plugin that registers controllers or exploration strategies "
+                             "(repeatable; installed plugins load by their entry points)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = _command(sub, "learn", cmd_learn, help="learn a body model by motor babbling and save it")
@@ -665,7 +668,27 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _plugin_modules(argv: list[str]) -> list[str]:
+    """The modules named by --plugin (read before the parser is built: they add choices)."""
+    out = []
+    for i, a in enumerate(argv):
+        if a == "--plugin" and i + 1 < len(argv):
+            out.append(argv[i + 1])
+        elif a.startswith("--plugin="):
+            out.append(a.split("=", 1)[1])
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
+    from . import plugins
+    argv = list(sys.argv[1:] if argv is None else argv)
+    modules = _plugin_modules(argv)
+    try:
+        plugins.announce(modules)       # the worker processes import them too
+        plugins.load(modules)
+    except SurereachError as exc:
+        print(f"surereach: error: {exc}", file=sys.stderr)
+        return 2
     parser = build_parser()
     args, extra = parser.parse_known_args(argv)
     if extra:       # said by the command's own parser, so that the hint names its --help

@@ -10,12 +10,17 @@ keep activity 0 and pass none on.
 
 Goal activation (Table 1): for a location target the nearest hand location node l* is
 found and the mapping column w[., l*] read:
+
 - STD (and NNEM): every posture node with w >= tau, a_ext = w * xi + 1 (Eq. 1); when no
   weight reaches tau, the strongest node alone (a "fallback", counted);
 - 1ACT: the strongest posture node only;
 - ALLACT: every posture node "connected" to l*, i.e. keeping any weight (w >=
   LearningParams.weight_floor; weaker weights are not stored).
+
 A posture goal activates the posture node nearest the goal posture (a_ext = 1 + xi).
+
+The straight controller plans by a distance field instead (`distance_field`): Dijkstra's
+search from the goal manifold in path length, and `route_node` follows it down.
 """
 
 from __future__ import annotations

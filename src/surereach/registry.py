@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from . import plugins
 from .errors import SurereachError
 
 __all__ = ["Registry", "CONTROLLERS", "STRATEGIES"]
@@ -23,13 +24,16 @@ class Registry(dict):
 
     def lookup(self, name: str) -> Any:
         """The component of that name, or a SurereachError naming the registered ones."""
+        if name not in self:
+            plugins.load()
         try:
             return self[name]
         except KeyError:
             raise SurereachError(f"{self.what} must be one of {', '.join(map(repr, self))}, got {name!r}") from None
 
     def names(self) -> tuple[str, ...]:
-        """The registered names."""
+        """The registered names (the plugins' included: surereach.plugins)."""
+        plugins.load()
         return tuple(self)
 
 

@@ -3,6 +3,7 @@ docstring says what a controller is)."""
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -52,6 +53,22 @@ class Controller:
 
 
 _PACKAGE = __name__.rsplit(".", 1)[0]
+KERNEL_ARGS = {"start": ("q", "pts", "task", "body", "cfg", "state"),
+               "command": ("q", "pts", "task", "body", "cfg", "state", "cmd"),
+               "moved": ("q", "qp", "pts", "task", "body", "cfg", "state")}
+"""The arguments the simulator's loops pass each kernel, in order (the names are free)."""
+
+
+def _check_signature(name: str, which: str, fn, expected: tuple[str, ...]) -> None:
+    """Refuse a function that cannot be called with the loops' positional arguments."""
+    try:
+        sig = inspect.signature(fn)
+        sig.bind(*expected)
+    except (TypeError, ValueError):
+        got = "(" + ", ".join(inspect.signature(fn).parameters) + ")" if callable(fn) else repr(fn)
+        raise SurereachError(f"controller {name!r}: {which} must take ({', '.join(expected)}), got {got}") from None
+
+
 REGISTRY: dict[str, Controller] = registry.CONTROLLERS
 """The registered controllers by name (surereach.registry.CONTROLLERS)."""
 
@@ -71,8 +88,14 @@ def register(controller: Controller) -> Controller:
         raise SurereachError(f"controller {controller.name!r}: shared names unknown field(s) {', '.join(sorted(unknown))}"
                              f"; the shared ReachParams fields are {', '.join(SHARED)}")
     for which in ("start", "command", "moved"):
-        if not hasattr(getattr(controller, which), "py_func"):
+        kernel = getattr(controller, which)
+        if not hasattr(kernel, "py_func"):
             raise SurereachError(f"controller {controller.name!r}: {which} must be a Numba kernel (@numba.njit)")
+        _check_signature(controller.name, which, kernel.py_func, KERNEL_ARGS[which])
+    if not callable(controller.build):
+        raise SurereachError(f"controller {controller.name!r}: build must be callable as build(model, params, mode, "
+                             "rects)")
+    _check_signature(controller.name, "build", controller.build, ("model", "params", "mode", "rects"))
     known = simulator.KERNELS.get(controller.config)
     if known is not None and known != (controller.start, controller.command, controller.moved):
         raise SurereachError(f"config class {controller.config.__name__} already belongs to another controller")

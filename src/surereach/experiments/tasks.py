@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 
+from .. import plugins
 from ..arm import PlanarArm
 from ..body import BodyModel
 from ..evaluation import evaluate
@@ -32,7 +33,9 @@ def _sizes(model) -> dict:
 
 def run_task(spec: dict) -> dict:
     """Run one RunSpec (as a dict) and return its metrics. It runs in one thread: the
-    runner keeps one worker process per CPU busy."""
+    runner keeps one worker process per CPU busy. A worker imports the plugins first
+    (surereach.plugins: SUREREACH_PLUGINS, which the CLI sets, and the entry points)."""
+    plugins.load()
     with threads(1):
         return _run_task(spec)
 

@@ -3,6 +3,7 @@ docstring says what a strategy is)."""
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -37,8 +38,11 @@ def register(strategy: Strategy) -> Strategy:
     if not isinstance(strategy, Strategy):
         raise SurereachError(f"register takes a Strategy, got {type(strategy).__name__}")
     LearningParams.check_component(strategy.name, strategy.params)
-    if not callable(strategy.make):
-        raise SurereachError(f"strategy {strategy.name!r}: make must be callable as make(arm, params, seed)")
+    try:
+        inspect.signature(strategy.make).bind("arm", "params", "seed")
+    except (TypeError, ValueError):
+        raise SurereachError(f"strategy {strategy.name!r}: make must be callable as make(arm, params, seed) and "
+                             f"return its babbler, got {strategy.make!r}") from None
     REGISTRY[strategy.name] = strategy
     return strategy
 

@@ -1,0 +1,174 @@
+"""Plugins: a controller from outside the package (the extending page's worked example,
+examples/greedy_controller.py) is known wherever a controller's name is used: in Python, the
+CLI (--plugin MODULE, or an installed package's entry point), the experiments' worker
+processes and the explorer; `register` says in one line what is wrong with what it is given."""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import NamedTuple
+
+import numba as nb
+import numpy as np
+import pytest
+
+import surereach as sr
+from surereach.controllers import Controller, register
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples"
+
+
+@pytest.fixture(scope="module")
+def greedy():
+    sys.path.insert(0, str(EXAMPLES))
+    try:
+        yield importlib.import_module("greedy_controller")
+    finally:
+        sys.path.remove(str(EXAMPLES))
+
+
+@pytest.fixture(scope="module")
+def model_path(tmp_path_factory):
+    path = tmp_path_factory.mktemp("plugins") / "m.npz"
+    return sr.learn(steps=6000, seed=3, progress=False).save(path)
+
+
+def _cli(args, cwd, extra_path=(), env=None):
+    e = {**os.environ, **(env or {})}
+    e.pop("SUREREACH_PLUGINS", None)
+    e["PYTHONPATH"] = os.pathsep.join([*map(str, extra_path), *filter(None, [e.get("PYTHONPATH")])])
+    return subprocess.run([sys.executable, "-m", "surereach", *args], cwd=cwd, env=e, capture_output=True, text=True,
+                          timeout=600)
+
+
+def test_the_worked_example_runs_from_python(greedy, model_path):
+    """The page's controller: its own parameter, refused elsewhere; it climbs the predicted
+    hand distance, so every movement it makes ends nearer the target than it started."""
+    m = sr.BodyModel.load(model_path)
+    p = sr.ReachParams(controller="greedy", gain=0.5)
+    assert p.gain == 0.5 and sr.ReachParams(controller="greedy").gain == 1.0
+    with pytest.raises(sr.SurereachError, match="the graph controller does not read gain"):
+        sr.ReachParams(gain=0.5)
+    with pytest.raises(sr.SurereachError, match="the greedy controller does not read inhibition"):
+        sr.ReachParams(controller="greedy", inhibition=0.3)
+    starts, goals = sr.start_goal_set(m.arm, 0)
+    r = sr.evaluate(m, params=p)
+    assert 0 < r["reached"] < 702
+    assert set(r["reasons"]) >= {"reached", "stuck"}
+    for k in range(0, 702, 101):
+        t = m.reach(starts[k], m.arm.hand(goals[k]), params=p, seed=k)
+        assert t.reason in ("reached", "stuck")
+        target = m.arm.hand(goals[k])
+        assert np.linalg.norm(t.hands[-1] - target) <= np.linalg.norm(t.hands[0] - target) + 0.05
+
+
+def test_a_plugin_on_the_command_line_reaches_the_commands_and_the_workers(greedy, model_path, tmp_path):
+    m = sr.BodyModel.load(model_path)
+    want = sr.evaluate(m, "STD", params=sr.ReachParams(controller="greedy", gain=0.8))
+    p = _cli(["--plugin", "greedy_controller", "evaluate", str(model_path), "--controller", "greedy", "--gain",
+              "0.8", "--json"], tmp_path, [EXAMPLES])
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["STD"]["reached"] == want["reached"]
+    # the experiment's Dask workers import it too (the CLI names it in SUREREACH_PLUGINS)
+    p = _cli(["--plugin", "greedy_controller", "experiment", "table1", "--controller", "greedy", "--runs", "1",
+              "--sets", "1", "--steps", "2000", "--workers", "1", "--db", "r.db", "--out", "out", "--quiet"],
+             tmp_path, [EXAMPLES])
+    assert p.returncode == 0, p.stderr
+    from surereach.experiments import ResultStore
+    rows = ResultStore(tmp_path / "r.db", readonly=True).results("table1")
+    assert len(rows) == 1 and rows[0]["config"]["reach"]["controller"] == "greedy"
+    # without the plugin the name is unknown, said in one line
+    p = _cli(["evaluate", str(model_path), "--controller", "greedy"], tmp_path, [EXAMPLES])
+    assert p.returncode == 2 and p.stderr.strip().splitlines()[-1].startswith(
+        "surereach: error: controller must be one of 'graph', 'approach', 'straight', got 'greedy'")
+    p = _cli(["--plugin", "no_such_module", "info", str(model_path)], tmp_path)
+    assert p.returncode == 2 and p.stderr.strip() == ("surereach: error: plugin 'no_such_module' cannot be "
+                                                      "imported: No module named 'no_such_module'")
+
+
+def test_the_worked_strategy_learns_and_is_named_on_the_command_line(tmp_path):
+    sys.path.insert(0, str(EXAMPLES))
+    try:
+        importlib.import_module("slow_babbling")
+    finally:
+        sys.path.remove(str(EXAMPLES))
+    p = sr.LearningParams(exploration="slow", slow=0.25)
+    slow = sr.BodyModel(params=p, seed=2).learn_more(3000)
+    same = sr.BodyModel(params=sr.LearningParams(babble_amplitude=0.34 * 0.25), seed=2).learn_more(3000)
+    np.testing.assert_array_equal(slow.posture_net.nodes, same.posture_net.nodes)
+    with pytest.raises(sr.SurereachError, match="the random strategy does not read slow"):
+        sr.LearningParams(slow=0.5)
+    r = _cli(["--plugin", "slow_babbling", "learn", "--steps", "3000", "--exploration", "slow", "--slow", "0.25",
+              "--seed", "2", "--out", "s.npz", "--quiet"], tmp_path, [EXAMPLES])
+    assert r.returncode == 0, r.stderr
+    assert sr.BodyModel.load(tmp_path / "s.npz").fingerprint() == slow.fingerprint()
+
+
+def test_an_installed_plugin_loads_by_its_entry_point(model_path, tmp_path):
+    site = tmp_path / "site"
+    dist = site / "greedy_plugin-0.1.dist-info"
+    dist.mkdir(parents=True)
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: greedy-plugin\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text("[surereach.controllers]\ngreedy = greedy_controller\n")
+    p = _cli(["evaluate", str(model_path), "--controller", "greedy", "--json"], tmp_path, [site, EXAMPLES])
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["STD"]["reached"] > 0
+    p = _cli(["reach", "--help"], tmp_path, [site, EXAMPLES])
+    assert "greedy controller's own" in p.stdout and "--gain" in p.stdout
+
+
+def test_the_explorer_offers_a_plugin_and_its_parameters(greedy, model_path):
+    pytest.importorskip("starlette")
+    from surereach.explore import Explorer
+    ex = Explorer(sr.BodyModel.load(model_path))
+    assert "greedy" in ex.state()["controllers"]
+    assert [d["name"] for d in ex.params({"controller": "greedy"})["params"]][-1] == "gain"
+
+
+class _Cfg(NamedTuple):
+    a: float
+
+
+@nb.njit
+def _two(q, pts):
+    pass
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"start": _two}, "start must take (q, pts, task, body, cfg, state), got (q, pts)"),
+    ({"command": _two}, "command must take (q, pts, task, body, cfg, state, cmd), got (q, pts)"),
+    ({"moved": lambda *a: None}, "moved must be a Numba kernel"),
+    ({"build": lambda model: None}, "build must take (model, params, mode, rects), got (model)"),
+    ({"config": dict}, "its config must be a typing.NamedTuple class"),
+    ({"params": dict}, "its params must be a frozen dataclass subclassing surereach.params.Params"),
+    ({"shared": ("tau", "gain")}, "shared names unknown field(s) gain"),
+])
+def test_register_says_what_is_wrong_in_one_line(change, message):
+    from surereach.controllers import graph
+    kw = dict(name="broken", config=_Cfg, build=graph.build, start=graph.start, command=graph.command,
+              moved=graph.moved)
+    kw.update(change)
+    with pytest.raises(sr.SurereachError) as info:
+        register(Controller(**kw))
+    assert message in str(info.value) and "\n" not in str(info.value)
+    assert "broken" not in sr.controllers.names()
+
+
+def test_the_extending_pages_python_runs(tmp_path):
+    """Every ```python block of docs/extending.md, run as a reader would, beside the examples."""
+    import re
+    page = (ROOT / "docs" / "extending.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", page, re.S)
+    assert blocks and "greedy_controller" in blocks[0]
+    script = tmp_path / "page.py"
+    script.write_text("\n".join(blocks))
+    e = {**os.environ, "PYTHONPATH": os.pathsep.join([str(EXAMPLES), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    p = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=e, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    assert "'reached'" in p.stdout
