@@ -5,6 +5,7 @@ processes and the explorer; `register` says in one line what is wrong with what 
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import json
 import os
@@ -19,6 +20,8 @@ import pytest
 
 import surereach as sr
 from surereach.controllers import Controller, register
+from surereach.params import Params, param
+from surereach.validation import Interval
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -135,6 +138,11 @@ class _Cfg(NamedTuple):
     a: float
 
 
+@dataclasses.dataclass
+class _Unfrozen(Params):
+    gain: float = param(0.5, Interval(0.0, 1.0))
+
+
 @nb.njit
 def _two(q, pts):
     pass
@@ -148,6 +156,7 @@ def _two(q, pts):
     ({"config": dict}, "its config must be a typing.NamedTuple class"),
     ({"params": dict}, "its params must be a frozen dataclass subclassing surereach.params.Params"),
     ({"shared": ("tau", "gain")}, "shared names unknown field(s) gain"),
+    ({"params": _Unfrozen}, "its params must be a frozen dataclass"),
 ])
 def test_register_says_what_is_wrong_in_one_line(change, message):
     from surereach.controllers import graph

@@ -104,7 +104,8 @@ class Composed(Params):
         """Refuse a component's own parameter class that is not a frozen Params dataclass or
         that redefines a shared field (what `register` checks of a controller or strategy)."""
         what = f"{cls._kind} {name!r}"
-        if not (isinstance(params, type) and issubclass(params, Params) and dataclasses.is_dataclass(params)):
+        if not (isinstance(params, type) and issubclass(params, Params) and dataclasses.is_dataclass(params)
+                and params.__dataclass_params__.frozen):
             raise SurereachError(f"{what}: its params must be a frozen dataclass subclassing surereach.params.Params "
                                  f"(fields made with surereach.params.param), got {params!r}")
         clash = {f.name for f in fields(params)} & {f.name for f in fields(cls)}

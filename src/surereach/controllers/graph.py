@@ -3,7 +3,7 @@ distance-based transitions.
 
 The arm's current node is the posture node nearest its proprioception. It moves
 toward the most active non-inhibited out-neighbour by executing that edge's motor
-code (or, with ReachParams.motor="node", by stepping toward the neighbour's node
+code (or, with GraphParams.motor="node", by stepping toward the neighbour's node
 position). With the distance rule the current node is searched again only after the
 arm has moved at least the edge's length d from where it started the edge; with NNEM
 after every movement. A node visited k times counts with activity * inhibition**k when

@@ -7,7 +7,7 @@ mapping, and the learned forward model (`surereach.forward`: per posture node a 
 linear model of the arm's points, the joint ranges and the largest step babbling
 showed). They never read the arm's segment lengths, its analytic kinematics or
 Jacobian, its limits or its step size: the simulator's plant alone does. With hinge slopes
-(ReachParams.slopes, the default) it assumes what kind of body it has, a planar chain of
+(StraightParams.slopes, the default) it assumes what kind of body it has, a planar chain of
 revolute joints with the shoulder at the origin of hand space, and learns where the joints are.
 
 Plan (once per goal): the goal manifold is activated as the paper's mode says (Eq. 1,
@@ -26,7 +26,7 @@ Control, every step, at the current node c (nearest the sensed posture):
 
 - *line*: a resolved-rate step of at most `HAND_STEP` of the hand straight toward the
   target: damped least squares with the hand's learned Jacobian (with hinge slopes,
-  ReachParams.slopes: the joints where c's model puts them at the current posture,
+  StraightParams.slopes: the joints where c's model puts them at the current posture,
   turning the sensed hand; else c's fitted slopes); a joint that would leave its
   learned range is frozen and the step solved again without it (the hand then slides
   along the limit); the arm's redundancy goes to the plan: in the null space of the hand
@@ -178,7 +178,7 @@ class StraightConfig(NamedTuple):
     drop_radius: float
     """DROP_RADIUS * theta_P."""
     hinge_at_q: bool
-    """With hinge slopes (ReachParams.slopes): the line's Jacobian from the hinges where the
+    """With hinge slopes (StraightParams.slopes): the line's Jacobian from the hinges where the
     forward model puts them at the current posture, turning the sensed hand."""
     in_cost: np.ndarray
     """(2, n_in_edges) each in-edge's cost for the distance field, by GoalKind: the length
