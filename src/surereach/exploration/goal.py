@@ -76,6 +76,7 @@ class GoalModel(NamedTuple):
     """What goal_babble reads of a snapshot: the nodes' index and the learned data."""
 
     index: NodeIndex
+    """The snapshot's posture nodes, indexed (a TreeIndex from 4 joints on)."""
     mean_q: np.ndarray
     hand_x: np.ndarray
     hand_jac: np.ndarray
