@@ -63,7 +63,7 @@ def test_the_worked_example_runs_from_python(greedy, model_path):
     starts, goals = sr.start_goal_set(m.arm, 0)
     r = sr.evaluate(m, params=p)
     assert 0 < r["reached"] < 702
-    assert set(r["reasons"]) >= {"reached", "stuck"}
+    assert r["reasons"]["reached"] > 0 and r["reasons"]["stuck"] > 0
     for k in range(0, 702, 101):
         t = m.reach(starts[k], m.arm.hand(goals[k]), params=p, seed=k)
         assert t.reason in ("reached", "stuck")

@@ -48,15 +48,13 @@ def _add_composed_options(p: argparse.ArgumentParser, cls, title: str) -> None:
     groups: dict[tuple, list] = {}
     for f, owners in _composed_fields(cls).values():
         groups.setdefault(owners, []).append(f)
-    kind, plural = cls._kind, cls._kind[:-1] + "ies" if cls._kind.endswith("y") else cls._kind + "s"
     for owners, fs in groups.items():
         if not owners:
-            g = p.add_argument_group(f"{title}: every {kind}'s ({cls.__name__})")
+            g = p.add_argument_group(f"{title}: every {cls._kind}'s ({cls.__name__})")
         else:
-            names = owners[0] if len(owners) == 1 else ", ".join(owners[:-1]) + " and " + owners[-1]
-            whose = f"{plural}'" if len(owners) > 1 else f"{kind}'s"
-            g = p.add_argument_group(f"{title}: the {names} {whose} own "
-                                     f"(with --{cls._choice} {' or '.join(owners)})")
+            whose = cls.owners_phrase(owners)
+            whose += "'" if whose.endswith("s") else "'s"
+            g = p.add_argument_group(f"{title}: {whose} own (with --{cls._choice} {' or '.join(owners)})")
         for f in fs:
             _add_field_option(g, f, cls.__name__)
 

@@ -208,9 +208,7 @@ class Explorer:
     def params(self, body: dict) -> dict:
         """The parameters the chosen controller reads (ReachParams.describe), for the page's form."""
         name = _field(body, "controller", "graph")
-        if name not in controller_names():
-            raise BadRequest(f"controller must be one of {', '.join(map(repr, controller_names()))}, got {name!r}")
-        described = ReachParams.describe(name)
+        described = ReachParams.describe(name)      # an unknown name: a SurereachError, answered 400
         for d in described:          # this server's bound on the step cap
             if d["name"] == "step_cap":
                 d["hi"] = min(d["hi"], MAX_STEP_CAP)

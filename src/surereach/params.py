@@ -262,13 +262,18 @@ class Composed(Params):
         shared = key in cls._shared()
         owners = [n for n, e in cls._registry().items()
                   if any(f.name == key for f in fields(e.params)) or (shared and key in cls._reads(e))]
-        kind = cls._kind
         if not owners:
-            return f"no {kind} has a parameter {key!r}"
+            return f"no {cls._kind} has a parameter {key!r}"
+        return f"the {name} {cls._kind} does not read {key}: it is a parameter of {cls.owners_phrase(owners)}"
+
+    @classmethod
+    def owners_phrase(cls, owners) -> str:
+        """"the graph controller", "the graph and approach controllers", ... (for messages and --help)."""
         listed = owners[0] if len(owners) == 1 else ", ".join(owners[:-1]) + " and " + owners[-1]
-        plural = "" if len(owners) == 1 else ("ies" if kind.endswith("y") else "s")
-        kinds = kind[:-1] + plural if plural == "ies" else kind + plural
-        return f"the {name} {kind} does not read {key}: it is a parameter of the {listed} {kinds}"
+        kind = cls._kind
+        if len(owners) > 1:
+            kind = kind[:-1] + "ies" if kind.endswith("y") else kind + "s"
+        return f"the {listed} {kind}"
 
 
 def _from_dict(cls, d):
@@ -377,11 +382,6 @@ class LearningParams(Composed):
         return int(math.ceil(steps)) + 2
 
 
-SHARED = ("tau", "xi", "gamma", "tolerance", "posture_tolerance", "step_cap")
-"""The ReachParams fields every controller may read (a controller declares which it does:
-Controller.shared); the others are the chosen controller's own (Controller.params)."""
-
-
 @dataclass(frozen=True, init=False)
 class ReachParams(Composed):
     """Parameters of goal-directed reaching (Sec. 2.2, 3.1): the fields every controller
@@ -433,6 +433,11 @@ class ReachParams(Composed):
         if d.get("controller", "graph") == "graph" and d.get("approach_steps", 0) not in (0, None):
             d["controller"] = "approach"
         return d
+
+
+SHARED = ReachParams._shared()
+"""The ReachParams fields every controller may read (a controller declares which it does:
+Controller.shared); the others are the chosen controller's own (Controller.params)."""
 
 
 def check_mode(mode) -> str:

@@ -15,6 +15,7 @@ explorer):
 
 from __future__ import annotations
 
+import functools
 import importlib
 import os
 from importlib import metadata
@@ -29,16 +30,12 @@ ENV = "SUREREACH_PLUGINS"
 """The environment variable naming plugin modules, separated by commas."""
 
 _LOADED: set[str] = set()
-_ENTRY_POINTS: list[str] = []
 
 
-def _entry_points() -> list[str]:
+@functools.cache
+def _entry_points() -> tuple[str, ...]:
     """The modules of GROUPS' entry points (read once per process)."""
-    if not _ENTRY_POINTS:
-        found = [ep.value.split(":")[0].strip() for g in GROUPS for ep in metadata.entry_points(group=g)]
-        _ENTRY_POINTS.append("")          # read: an empty list is an answer too
-        _ENTRY_POINTS.extend(found)
-    return _ENTRY_POINTS[1:]
+    return tuple(ep.value.split(":")[0].strip() for g in GROUPS for ep in metadata.entry_points(group=g))
 
 
 def load(modules=()) -> list[str]:
@@ -47,7 +44,7 @@ def load(modules=()) -> list[str]:
     that cannot be imported is a SurereachError naming it. The registries call it before they
     answer (surereach.registry), so a plugin is known wherever its name is used."""
     names = [m for m in modules] + [m.strip() for m in os.environ.get(ENV, "").split(",") if m.strip()]
-    names += _entry_points()
+    names += list(_entry_points())
     done = []
     for name in names:
         if name in _LOADED:

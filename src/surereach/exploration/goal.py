@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ..arm import ArmSpec, PlanarArm, arm_step, forward_one
+from ..arm import PlanarArm, arm_step, forward_one
 from ..errors import SurereachError
 from ..nearest import NodeIndex, index_nearest_from
 from ..params import Params, param
