@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 import surereach as sr
-from surereach.arm import DEFAULT_LENGTHS
+from surereach.arms.planar import DEFAULT_LENGTHS
 from bench_core import print_report  # noqa: E402  (benchmarks/ is the script's directory)
 
 SETTINGS = {

@@ -11,7 +11,13 @@ from hypothesis import strategies as st
 
 import reference as ref
 from surereach import Obstacle, PlanarArm, SurereachError
-from surereach.arm import arm_step, forward_one, obstacles_array, segment_hits_rect
+from surereach.arms import obstacles_array
+from surereach.arms.kinematics import arm_step, forward_one, segment_hits_box
+
+
+def segment_hits_rect(x0, y0, x1, y1, rx0, ry0, rx1, ry1):
+    """The seam's segment-box test on a segment and rectangle given as numbers."""
+    return segment_hits_box(np.array([x0, y0]), np.array([x1, y1]), np.array([rx0, ry0, rx1, ry1]))
 
 # -- strategies ------------------------------------------------------------------------
 

@@ -13,7 +13,6 @@ from hypothesis import strategies as st
 import reference as ref
 import surereach as sr
 from surereach import PlanarArm
-from surereach.arm import ArmSpec
 from surereach.exploration import babbler
 from surereach.exploration.curiosity import CuriosityBabbler
 from surereach.exploration.goal import (DAMPING, LIMIT_WEIGHT, GoalBabbler, GoalConfig, GoalModel, Snapshot, Streams,
@@ -176,7 +175,7 @@ def test_goal_babble_kernel_equals_reference(rng):
                                0.3, 0.4, DAMPING, LIMIT_WEIGHT)
         q, c, path, hint = q0.copy(), c0.copy(), np.zeros(5), np.array([hint0])
         P, C, E = np.empty((T, nj)), np.empty((T, nj)), np.empty(T)
-        goal_babble(q, c, Streams(u, new, noise, target_u), 0.2, ArmSpec(arm.lengths, lo, hi, arm.max_step, 0.0),
+        goal_babble(q, c, Streams(u, new, noise, target_u), 0.2, arm.spec()._replace(noise=0.0),
                     GoalModel(net.node_index(), mean_q, hand_x, hand_jac, known, q_lo, q_hi, step, targets, cum),
                     GoalConfig(0.1, 0.3, 0.4), path, hint, P, C, E)
         assert np.allclose(P, want[0], atol=1e-9) and np.allclose(C, want[1], atol=1e-9)

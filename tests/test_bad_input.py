@@ -467,7 +467,7 @@ REACH_CASES = {
     "learn params of the wrong type": (lambda m: sr.learn(steps=10, params={"alpha": 0.1}, progress=False),
                                        ("params must be a LearningParams", "dict")),
     "learn arm of the wrong type": (lambda m: sr.learn(arm=[1.0, 0.8], steps=10, progress=False),
-                                    ("arm must be a PlanarArm", "list")),
+                                    ("arm must be an arm", "list")),
     "learn_more steps text": (lambda m: BodyModel().learn_more("10"), ("steps", "'10'")),
     "reach with an untrained model": (lambda m: BodyModel().reach(START, TARGET), ("has not learned anything",)),
     "evaluate an untrained model": (lambda m: sr.evaluate(BodyModel()), ("has not learned anything",)),

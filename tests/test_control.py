@@ -13,7 +13,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import surereach as sr
-from surereach.arm import arm_hits, obstacles_array
+from surereach.arms import obstacles_array
+from surereach.arms.kinematics import arm_hits
 from surereach.control import REASONS, reach, reach_posture, run_batch
 from surereach.evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
 
@@ -45,10 +46,10 @@ def model_2joint():
 
 
 def collisions(arm, postures, obstacles):
-    """Per posture: does a segment meet an obstacle (surereach.arm.arm_hits)?"""
+    """Per posture: does a segment meet an obstacle (surereach.arms.kinematics.arm_hits)?"""
     rects = obstacles_array(obstacles)
     pts = arm.forward(postures)
-    return np.array([bool(arm_hits(p, rects)) for p in pts])
+    return np.array([bool(arm_hits(p, np.zeros(2), rects)) for p in pts])
 
 
 def check_trajectory(model, traj, start, goal, goal_kind, params=None, obstacles=()):

@@ -11,7 +11,8 @@ import pytest
 
 import surereach as sr
 from surereach import evaluation
-from surereach.arm import arm_hits, obstacles_array
+from surereach.arms import obstacles_array
+from surereach.arms.kinematics import arm_hits
 from surereach.control import REASONS, run_batch
 from surereach.evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
 
@@ -53,7 +54,7 @@ def check_set(arm, starts, goals, min_separation=0.4, obstacles=()):
     assert D[~np.eye(n, dtype=bool)].min() >= min_separation
     if len(obstacles):
         rects = obstacles_array(obstacles)
-        assert not any(arm_hits(arm.forward(p), rects) for p in P)
+        assert not any(arm_hits(arm.forward(p), arm.base, rects) for p in P)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 17])

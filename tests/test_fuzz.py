@@ -49,7 +49,8 @@ from hypothesis import HealthCheck, Phase, event, example, given, note, settings
 from hypothesis import strategies as st
 
 import surereach as sr
-from surereach.arm import arm_hits, obstacles_array
+from surereach.arms import obstacles_array
+from surereach.arms.kinematics import arm_hits
 from surereach.exploration.random import Babbler
 from surereach.body import BodyModel
 from surereach.params import MAX_TRACE
@@ -219,7 +220,7 @@ def outside_limits(arm, q) -> bool:
 
 
 def covers(arm, q, obs) -> bool:
-    return bool(obs) and bool(arm_hits(arm.forward(q), obstacles_array(obs)))
+    return bool(obs) and bool(arm_hits(arm.forward(q), arm.base, obstacles_array(obs)))
 
 
 def inside(point, obs) -> bool:
@@ -268,7 +269,7 @@ def check_trajectory(arm, traj, start, obs, params, goal=None, goal_kind="locati
     if obs:
         rects = obstacles_array(obs)
         pts = arm.forward(P)
-        touching = [s for s in range(len(P)) if arm_hits(pts[s], rects)]
+        touching = [s for s in range(len(P)) if arm_hits(pts[s], np.zeros(2), rects)]
         assert not touching, f"postures {touching[:5]} touch an obstacle"
     np.testing.assert_allclose(traj.hands, arm.hand(P), atol=1e-12)
     if traj.success and goal_kind == "location":

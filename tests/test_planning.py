@@ -12,7 +12,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import surereach as sr
-from surereach.arm import arm_hits, obstacles_array
+from surereach.arms import obstacles_array
+from surereach.arms.kinematics import arm_hits
 from surereach.evaluation import FIG3_OBSTACLES
 from surereach.planning import (MODE_CODES, PlanningGraph, activate_location, heap_pop, heap_push, obstacle_inhibition,
                                 propagate)
@@ -458,7 +459,7 @@ def test_segment_rule_adds_the_predicted_arms_that_meet_an_obstacle(cx, cy, size
     pts_rule = inhibition_twin(model, [rect], tau, margin)
     pts, known = predicted_arm_twin(model)
     grown = obstacles_array([rect]) + np.array([-margin, -margin, margin, margin])
-    hits = np.array([known[p] and bool(arm_hits(pts[p], grown)) for p in range(len(pts))])
+    hits = np.array([known[p] and bool(arm_hits(pts[p], np.zeros(2), grown)) for p in range(len(pts))])
     np.testing.assert_array_equal(seg, pts_rule | hits)
 
 

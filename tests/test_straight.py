@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 import surereach as sr
-from surereach.arm import ArmSpec
 from surereach.control import prepare, run_batch
 from surereach.evaluation import FIG3_OBSTACLES
 from surereach.planning import GoalKind, plan
@@ -167,13 +166,13 @@ def test_no_trial_runs_into_the_step_cap(tol):
 
 
 def test_its_inhibition_is_the_forward_models_arm_at_each_node_against_the_grown_obstacles():
-    from surereach.arm import arm_hits
+    from surereach.arms.kinematics import arm_hits
     from surereach.controllers.straight import NODE_CLEARANCE
     m = model()
     su = prepare(m, "STD", FIG3_OBSTACLES, STRAIGHT)
     grown = np.asarray(FIG3_OBSTACLES) + np.array([-1, -1, 1, 1]) * NODE_CLEARANCE
     predicted = m.predict(m.posture_net.nodes)
-    want = np.array([arm_hits(np.ascontiguousarray(p), grown) for p in predicted])
+    want = np.array([arm_hits(np.ascontiguousarray(p), np.zeros(2), grown) for p in predicted])
     np.testing.assert_array_equal(su.cfg.planner.inhibited, want)
     assert 0.05 < want.mean() < 0.5
     assert not prepare(m, "STD", (), STRAIGHT).cfg.planner.inhibited.any()
@@ -212,7 +211,8 @@ def test_its_kernels_read_no_arm_geometry():
     m = model()
     su = prepare(m, "STD", (), STRAIGHT)
     nan = np.full(m.arm.n_joints, np.nan)
-    blind = Body(su.body.graph, su.body.index, ArmSpec(nan, nan.copy(), nan.copy(), nan.copy(), float("nan")))
+    blind = Body(su.body.graph, su.body.index, su.body.arm._replace(lengths=nan, lo=nan.copy(), hi=nan.copy(),
+                                                                     max_step=nan.copy(), noise=float("nan")))
     starts, goal_postures = sr.start_goal_set(m.arm, 1)
     reached = 0
     for i in range(0, 702, 70):
@@ -225,11 +225,11 @@ def test_its_kernels_read_no_arm_geometry():
     assert reached >= 9
 
 
-def test_the_builder_reads_the_arm_for_its_number_of_joints_only():
+def test_the_builder_reads_the_arm_for_its_number_of_joints_and_dimension_only():
     m = model()
 
     class Joints:
-        n_joints = m.arm.n_joints
+        n_joints, dim = m.arm.n_joints, m.arm.dim
 
         def __getattr__(self, name):
             raise AssertionError(f"the straight controller's builder read arm.{name}")

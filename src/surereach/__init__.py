@@ -9,7 +9,7 @@ from ._cache import clear_stale_numba_cache
 
 clear_stale_numba_cache()
 
-from .arm import Obstacle, PlanarArm  # noqa: E402
+from .arms import Obstacle, PlanarArm  # noqa: E402
 from .body import BodyModel, learn  # noqa: E402
 from .control import Trajectory  # noqa: E402
 from .simulator import REASONS  # noqa: E402

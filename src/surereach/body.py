@@ -20,7 +20,7 @@ from typing import Callable
 import numpy as np
 
 from . import model_file
-from .arm import PlanarArm
+from .arms import Arm, PlanarArm, arm_from_dict
 from .errors import SurereachError
 from .exploration import babbler
 from .forward import ForwardModel
@@ -45,12 +45,14 @@ class BodyModel:
 
     Attributes
     ----------
-    arm : PlanarArm
+    arm : Arm
+        The body (a :class:`surereach.PlanarArm` by default, or any :class:`surereach.arms.Arm`).
     params : LearningParams
     posture_net : TGNG
         Posture space (joint angles).
     location_nets : dict[str, TGNG]
-        One location space per segment end point, base to hand ("elbow", "wrist", "hand").
+        One location space per sensed point, base to hand ("elbow", "wrist", "hand" for the
+        default arm; the arm's point_names).
     mappings : dict[str, HebbianMapping]
         Inverse kinematic mapping from each location space to posture space.
     forward : ForwardModel
@@ -59,10 +61,11 @@ class BodyModel:
         Learning steps done so far.
     """
 
-    def __init__(self, arm: PlanarArm | None = None, params: LearningParams | None = None,
+    def __init__(self, arm: Arm | None = None, params: LearningParams | None = None,
                  seed: int = 0) -> None:
-        if arm is not None and not isinstance(arm, PlanarArm):
-            raise SurereachError(f"arm must be a PlanarArm, got {type(arm).__name__}")
+        if arm is not None and not isinstance(arm, Arm):
+            raise SurereachError(f"arm must be an arm (surereach.PlanarArm, surereach.arms.SerialArm, ...), "
+                                 f"got {type(arm).__name__}")
         if params is not None and not isinstance(params, LearningParams):
             raise SurereachError(f"params must be a LearningParams, got {type(params).__name__}")
         self.arm = arm if arm is not None else PlanarArm()
@@ -71,17 +74,17 @@ class BodyModel:
         self.steps = 0
         self.learning_to: int | None = None
         """For a model loaded from a checkpoint: the total steps its learning was to reach."""
-        self.previous_arms: list[tuple[int, PlanarArm]] = []
+        self.previous_arms: list[tuple[int, Arm]] = []
         """The bodies learned with before a change of arm (learn_more(..., arm=)): (the step
         the change came at, the arm used until then), oldest first."""
-        p, nj = self.params, self.arm.n_joints
+        p, nj, dim = self.params, self.arm.n_joints, self.arm.dim
         self.posture_net = TGNG(nj, p.theta_p, p.eps_p, self.posture_bounds, nj)
-        self.location_nets = {name: TGNG(2, p.theta_l, p.eps_l, self.location_bounds, nj)
+        self.location_nets = {name: TGNG(dim, p.theta_l, p.eps_l, self.location_bounds, nj)
                               for name in self.arm.point_names}
         self.mappings = {name: HebbianMapping(p.alpha, p.alpha_decay, p.decay_count, p.weight_floor,
                                               p.max_weights, recovery=p.alpha_recovery)
                          for name in self.arm.point_names}
-        self.forward = ForwardModel(nj, nj)
+        self.forward = ForwardModel(nj, self.arm.n_points, dim)
         self._babbler = babbler(self.arm, p, self.seed)
         self._trace = ActivityTrace(p.lam, p.trace_cutoff, p.trace_length)
         self._location_traces = {name: ActivityTrace(p.lam, p.trace_cutoff, p.trace_length)
@@ -94,13 +97,21 @@ class BodyModel:
     def posture_bounds(self) -> np.ndarray:
         """The box (n_joints, 2) of posture space: the joint limits of every arm learned with."""
         lim = np.array([a.joint_limits for _, a in self.previous_arms] + [self.arm.joint_limits])
-        return np.stack([lim[:, :, 0].min(axis=0), lim[:, :, 1].max(axis=0)], axis=1)
+        box = np.stack([lim[:, :, 0].min(axis=0), lim[:, :, 1].max(axis=0)], axis=1)
+        # a joint without a range (continuous) is babbled in [-pi, pi] (Arm.random_postures)
+        return np.where(np.isfinite(box), box, np.array([-np.pi, np.pi]))
 
     @property
     def location_bounds(self) -> np.ndarray:
-        """The box (2, 2) of every location space: the square the longest arm learned with reaches."""
-        r = max([a.reach for _, a in self.previous_arms] + [self.arm.reach])
-        return np.array([(-r, r), (-r, r)])
+        """The box (dim, 2) of every location space: the square (cube) about the base that
+        covers the reach of every arm learned with."""
+        arms = [a for _, a in self.previous_arms] + [self.arm]
+        if all(a.dim == 2 and not a.base.any() for a in arms):     # the plane: the base at the origin
+            r = max(a.reach for a in arms)
+            return np.array([(-r, r), (-r, r)])
+        lo = np.min([a.base - a.reach for a in arms], axis=0)
+        hi = np.max([a.base + a.reach for a in arms], axis=0)
+        return np.stack([lo, hi], axis=1)
 
     @property
     def location_net(self) -> TGNG:
@@ -114,7 +125,7 @@ class BodyModel:
 
     def learn_more(self, steps: int, progress: bool | Callable[[int], None] = False,
                    checkpoint=None, checkpoint_every: int | None = None,
-                   threads: int | None = None, arm: PlanarArm | None = None) -> "BodyModel":
+                   threads: int | None = None, arm: Arm | None = None) -> "BodyModel":
         """Continue learning for `steps` more babbling steps, exactly where it stopped.
 
         arm: continue with this body instead (a changed arm with as many joints: a tool
@@ -167,14 +178,18 @@ class BodyModel:
                 bar.close()
         return self
 
-    def change_arm(self, arm: PlanarArm) -> None:
+    def change_arm(self, arm: Arm) -> None:
         """Make `arm` the body from now on (see learn_more's `arm`): the same number of joints;
         the posture nodes stay, posture and location spaces widen to cover both bodies."""
-        if not isinstance(arm, PlanarArm):
-            raise SurereachError(f"arm must be a PlanarArm, got {type(arm).__name__}")
+        if not isinstance(arm, Arm):
+            raise SurereachError(f"arm must be an arm (surereach.PlanarArm, surereach.arms.SerialArm, ...), "
+                                 f"got {type(arm).__name__}")
         if arm.n_joints != self.arm.n_joints:
             raise SurereachError(f"the new arm must have {self.arm.n_joints} joints like the model's, got "
                                  f"{arm.n_joints}: a body model does not grow joints")
+        if (arm.dim, arm.point_names) != (self.arm.dim, self.arm.point_names):
+            raise SurereachError(f"the new arm must sense the points {list(self.arm.point_names)} in {self.arm.dim}-D "
+                                 f"like the model's, got {list(arm.point_names)} in {arm.dim}-D")
         if arm == self.arm:
             return
         old_posture, old_location = self.posture_bounds, self.location_bounds
@@ -186,7 +201,7 @@ class BodyModel:
                                                 self.posture_bounds, nj)
         if not np.array_equal(self.location_bounds, old_location):
             for name, net in self.location_nets.items():
-                self.location_nets[name] = TGNG.from_arrays(net.to_arrays(), 2, p.theta_l, p.eps_l,
+                self.location_nets[name] = TGNG.from_arrays(net.to_arrays(), arm.dim, p.theta_l, p.eps_l,
                                                             self.location_bounds, nj)
         self._babbler.change_arm(arm, self.posture_bounds)
         self._planning = None
@@ -210,7 +225,7 @@ class BodyModel:
         return self._local[slopes]
 
     def predict(self, postures, slopes: str = "hinge") -> np.ndarray:
-        """The arm's points (..., n_joints, 2), base to hand, as the learned forward model
+        """The arm's points (..., n_points, dim), base to hand, as the learned forward model
         predicts them for postures (..., n_joints): by the local model of each posture's
         nearest posture node (slopes: surereach.forward.SLOPES). Learned data only; NaN
         where that node has no samples."""
@@ -221,7 +236,7 @@ class BodyModel:
         c, _ = self.posture_net.nearest(q)
         x = lm.mean_x[c] + np.einsum("...rj,...j->...r", lm.jac[c], q - lm.mean_q[c])
         x[~lm.known[c]] = np.nan
-        return x.reshape(q.shape[:-1] + (self.arm.n_joints, 2))
+        return x.reshape(q.shape[:-1] + (self.arm.n_points, self.arm.dim))
 
     def _learn_chunk(self, n: int, pool: ThreadPoolExecutor | None = None) -> None:
         self._planning = None
@@ -371,7 +386,7 @@ class BodyModel:
         path = Path(path)
         arrays, meta = model_file.read(path)
         try:
-            model = cls(PlanarArm.from_dict(meta["arm"]), LearningParams.from_dict(meta["params"]),
+            model = cls(arm_from_dict(meta["arm"]), LearningParams.from_dict(meta["params"]),
                         seed=meta["seed"])
             model._set_previous_arms(meta.get("previous_arms", []))
             model._set_arrays(arrays, meta["version"])
@@ -395,8 +410,8 @@ class BodyModel:
         for r in records:
             if not isinstance(r, dict) or set(r) != {"until", "arm"}:
                 raise SurereachError("each of its previous_arms must hold 'until' and 'arm'")
-            arm = PlanarArm.from_dict(r["arm"])
-            if arm.n_joints != self.arm.n_joints:
+            arm = arm_from_dict(r["arm"])
+            if (arm.n_joints, arm.dim, arm.point_names) != (self.arm.n_joints, self.arm.dim, self.arm.point_names):
                 raise SurereachError("its previous arms have another number of joints")
             out.append((check_int("the until of its previous_arms", r["until"], out[-1][0] if out else 0), arm))
         self.previous_arms = out
@@ -421,24 +436,30 @@ class BodyModel:
         known = f.count[:n] > 0
         count = f.count[:n][known]
         cov = f.c_qq[:n][known] / count[:, None, None]
-        nj = self.arm.n_joints
-        # a_k = q_0 + ... + q_k: Var(a_k) sums the covariance's top-left (k+1) x (k+1) block
-        var_a = np.maximum(np.diagonal(cov.cumsum(axis=1).cumsum(axis=2), axis1=1, axis2=2), 0.0)
-        bound = 0.5 * np.cumsum(self.arm.lengths * var_a, axis=1)
-        pts = self.arm.forward(f.mean_q[:n][known])
-        err = np.linalg.norm(pts - f.mean_x[:n][known].reshape(-1, nj, 2), axis=2)
+        nj, arm = self.arm.n_joints, self.arm
+        if isinstance(arm, PlanarArm):
+            # a_k = q_0 + ... + q_k: Var(a_k) sums the covariance's top-left (k+1) x (k+1) block
+            var_a = np.maximum(np.diagonal(cov.cumsum(axis=1).cumsum(axis=2), axis1=1, axis2=2), 0.0)
+            bound = 0.5 * np.cumsum(arm.lengths * var_a, axis=1)
+        else:
+            # Taylor's remainder: |d2 p / dq_i dq_j| <= 2 |p - c_j| <= 4 reach (c_j a joint's centre),
+            # and E |dq|_1^2 <= n tr(Cov): the same bound for every point
+            tr = np.maximum(np.trace(cov, axis1=1, axis2=2), 0.0)
+            bound = (2.0 * nj * arm.reach * tr)[:, None]
+        pts = arm.forward(f.mean_q[:n][known])
+        err = np.linalg.norm(pts - f.mean_x[:n][known].reshape(-1, arm.n_points, arm.dim), axis=2)
         if np.any(err > bound + 1e-9 * (1.0 + self.arm.reach)):
-            raise SurereachError("its learned arm points do not follow from its metadata's arm (segment lengths): "
+            raise SurereachError("its learned arm points do not follow from its metadata's arm (its kinematics): "
                                  "the arrays were learned with another arm")
 
     def _set_arrays(self, arrays: dict[str, np.ndarray], version: int = model_file.FORMAT_VERSION) -> None:
         self._planning = None
         self._local = None
-        p, nj = self.params, self.arm.n_joints
+        p, nj, dim = self.params, self.arm.n_joints, self.arm.dim
         sub = lambda prefix: {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
         self.posture_net = TGNG.from_arrays(sub("posture/"), nj, p.theta_p, p.eps_p, self.posture_bounds, nj)
         for name in self.arm.point_names:
-            self.location_nets[name] = TGNG.from_arrays(sub(f"location/{name}/"), 2, p.theta_l, p.eps_l,
+            self.location_nets[name] = TGNG.from_arrays(sub(f"location/{name}/"), dim, p.theta_l, p.eps_l,
                                                         self.location_bounds, nj)
             m = self.mappings[name]
             m.set_arrays(sub(f"mapping/{name}/"), self.location_nets[name].n_nodes)
@@ -454,7 +475,7 @@ class BodyModel:
         self._babbler.set_state(sub("babbler/"))
 
 
-def learn(arm: PlanarArm | None = None, steps: int = 100_000, params: LearningParams | None = None,
+def learn(arm: Arm | None = None, steps: int = 100_000, params: LearningParams | None = None,
           seed: int = 0, progress: bool = True, threads: int | None = None) -> BodyModel:
     """Learn a body model from scratch by `steps` steps of random motor babbling (Sec. 3);
     threads as in :meth:`BodyModel.learn_more`."""

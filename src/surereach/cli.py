@@ -69,7 +69,7 @@ ARM_OPTIONS = ("lengths", "joint_limit", "max_step", "noise")
 
 
 def _add_arm_options(p: argparse.ArgumentParser) -> None:
-    from .arm import DEFAULT_JOINT_LIMIT, DEFAULT_LENGTHS, DEFAULT_MAX_STEP, DEFAULT_NOISE
+    from .arms.planar import DEFAULT_JOINT_LIMIT, DEFAULT_LENGTHS, DEFAULT_MAX_STEP, DEFAULT_NOISE
     g = p.add_argument_group("arm")
     g.add_argument("--lengths", type=float, nargs="+", default=None,
                    help=f"segment lengths, base to hand; their number is the number of joints (default "
@@ -83,7 +83,7 @@ def _add_arm_options(p: argparse.ArgumentParser) -> None:
 
 
 def _arm_from_args(args):
-    from .arm import PlanarArm
+    from .arms import PlanarArm
     kw = {}
     if args.lengths is not None:
         kw["lengths"] = args.lengths
@@ -187,7 +187,7 @@ def _reach_params(args):
 
 
 def _obstacles(args):
-    from .arm import Obstacle
+    from .arms import Obstacle
     return [Obstacle(*o) for o in (args.obstacle or [])]
 
 

@@ -27,13 +27,13 @@ from queue import Empty, SimpleQueue
 import numpy as np
 
 from . import controllers
-from .arm import arm_hits, obstacles_array
+from .arms.kinematics import arm_hits
 from .errors import SurereachError
 from .parallel import resolve_threads
 from .params import ReachParams, check_mode
 from .planning import MODE_CODES, GoalKind, Planner, activate_location, plan, propagate
 from .simulator import REASONS, Body, Reason, Task, TrialResults, Trials, trajectory_metrics
-from .validation import Options, check_int, check_target, check_targets
+from .validation import Options, check_int
 
 __all__ = ["Trajectory", "REASONS", "Setup", "prepare", "GoalSet", "goal_set", "reach", "reach_posture", "run_batch",
            "trial_seeds"]
@@ -46,7 +46,7 @@ class Trajectory:
     Attributes
     ----------
     postures : (steps + 1, n_joints) array, the posture after every step (start first)
-    hands : (steps + 1, 2) array, the hand position after every step
+    hands : (steps + 1, dim) array, the hand position after every step
     success, reason : whether the goal was reached, and why the trial ended (REASONS)
     steps : number of movements executed
     path_length : hand path length (location goals) or joint-space path (posture goals)
@@ -81,7 +81,7 @@ class Setup:
     mode: str
     params: ReachParams
     rects: np.ndarray
-    """The obstacles, (n, 4) rectangles."""
+    """The obstacles, (n, 2 dim): rectangles (x0, y0, x1, y1) or boxes (lo, hi)."""
     controller: controllers.Controller
     planner: Planner
     body: Body
@@ -104,7 +104,7 @@ def prepare(model, mode: str = "STD", obstacles=(), params: ReachParams | None =
         raise SurereachError(f"params must be a ReachParams, got {type(params).__name__}")
     if model.posture_net.n_nodes == 0 or model.location_net.n_nodes == 0:
         raise SurereachError("the model has not learned anything yet: call learn_more(steps) first")
-    rects = obstacles_array(obstacles)
+    rects = model.arm.obstacles(obstacles)
     g = model.planning_graph()
     ctrl = controllers.get(params.controller)
     inhibited = (ctrl.inhibit(model, g, rects, params) if ctrl.inhibit is not None and len(rects)
@@ -143,7 +143,7 @@ def goal_set(model, target, mode: str = "STD", params: ReachParams | None = None
     """The goal activation of a location target and its propagation, as the reaching loops
     compute them (planning.activate_location and propagate), for figures and the explorer."""
     su = prepare(model, mode, obstacles, params)
-    target = check_target(model.arm.reach, target, inner=model.arm.inner_reach)
+    target = model.arm.check_target(target)
     graph = model.planning_graph()
     l_star = int(model.location_net.nearest(target)[0])
     cols = su.planner.cols
@@ -195,7 +195,7 @@ def _check_start(model, start, rects):
     q = model.arm.check_postures(start, "start posture")
     if q.ndim != 1:
         raise SurereachError(f"start posture must be one posture of {model.arm.n_joints} angles, got shape {q.shape}")
-    if rects.shape[0] and arm_hits(model.arm.forward(q), rects):
+    if rects.shape[0] and arm_hits(model.arm.forward(q), model.arm.base, rects):
         raise SurereachError(f"an obstacle covers the start posture {np.round(q, 4).tolist()}: "
                              "move the obstacle or choose another start")
     return q
@@ -211,16 +211,18 @@ def _reach(model, start, goal, goal_kind, mode, obstacles, params, seed) -> Traj
     su = prepare(model, mode, obstacles, params)
     q0 = _check_start(model, start, su.rects)
     if goal_kind == GoalKind.LOCATION:
-        covered = [r for r in su.rects if r[0] <= goal[0] <= r[2] and r[1] <= goal[1] <= r[3]]
+        d = goal.shape[0]
+        covered = [r for r in su.rects if np.all(r[:d] <= goal) and np.all(goal <= r[d:])]
         if covered:
+            corners = "(x0, y0, x1, y1)" if d == 2 else "(lo, hi)"
             raise SurereachError(f"the target {np.round(goal, 4).tolist()} lies inside the obstacle "
-                                 f"{np.round(covered[0], 4).tolist()} (x0, y0, x1, y1): the hand cannot get there; "
+                                 f"{np.round(covered[0], 4).tolist()} {corners}: the hand cannot get there; "
                                  "move the target or the obstacle")
     act = np.zeros(su.body.index.nodes.shape[0])
     goal_node, fallback = plan(goal, int(goal_kind), su.planner, su.body.graph, su.body.index, act,
                                 su.controller.reads_activity)
     traj = np.empty((su.params.step_cap + 1, model.arm.n_joints))
-    hands = np.empty((su.params.step_cap + 1, 2))
+    hands = np.empty((su.params.step_cap + 1, model.arm.dim))
     task = Task(goal, int(goal_kind), goal_node, su.tolerance(goal_kind), act, float(act.max(initial=0.0)),
                 su.planner.inhibited)
     steps, reason = su.controller.loops.reach_trial(q0, task, su.body, su.cfg, su.state, seeds, su.rects,
@@ -235,7 +237,7 @@ def _reach(model, start, goal, goal_kind, mode, obstacles, params, seed) -> Traj
 def reach(model, start_posture, target_xy, mode: str = "STD", obstacles=(), params=None,
           seed: int = 0) -> Trajectory:
     """Reach for a hand location target from a start posture (Sec. 2.2)."""
-    target = check_target(model.arm.reach, target_xy, inner=model.arm.inner_reach)
+    target = model.arm.check_target(target_xy)
     return _reach(model, start_posture, target, GoalKind.LOCATION, mode, obstacles, params, seed)
 
 
@@ -265,9 +267,9 @@ def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode
     seeds = trial_seeds(seed, starts.shape[0])
     su = prepare(model, mode, obstacles, params)
     if kind == GoalKind.LOCATION:
-        goals = check_targets(arm.reach, goals, "location goal", arm.inner_reach)
-        if goals.shape != (starts.shape[0], 2):
-            raise SurereachError(f"location goals must have shape ({starts.shape[0]}, 2), got {goals.shape}")
+        goals = arm.check_targets(goals, "location goal")
+        if goals.shape != (starts.shape[0], arm.dim):
+            raise SurereachError(f"location goals must have shape ({starts.shape[0]}, {arm.dim}), got {goals.shape}")
     else:
         goals = arm.check_postures(goals, "goal postures")
         if goals.shape != starts.shape:
@@ -277,7 +279,7 @@ def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode
     rects = su.rects
     if rects.shape[0]:
         pts = arm.forward(starts)
-        hit = [i for i in range(len(starts)) if arm_hits(pts[i], rects)]
+        hit = [i for i in range(len(starts)) if arm_hits(pts[i], arm.base, rects)]
         if hit:
             raise SurereachError(f"an obstacle covers {len(hit)} start posture(s), the first "
                                  f"{np.round(starts[hit[0]], 4).tolist()}")

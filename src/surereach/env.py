@@ -58,7 +58,8 @@ from gymnasium import spaces
 from gymnasium.core import Env
 from gymnasium.envs.registration import register, registry
 
-from .arm import PlanarArm, arm_hits, forward_one, obstacles_array
+from .arms import PlanarArm, obstacles_array
+from .arms.kinematics import arm_hits, arm_points
 from .errors import SurereachError
 from .simulator import plant_move
 from .validation import Interval, check_int, check_target
@@ -171,9 +172,9 @@ class PlanarReachEnv(Env):
     def _free(self, q: np.ndarray) -> bool:
         if self._rects.shape[0] == 0:
             return True
-        pts = np.empty((q.shape[0], 2))
-        forward_one(q, self.arm.lengths, pts)
-        return not arm_hits(pts, self._rects)
+        pts = np.empty((self.arm.n_points, self.arm.dim))
+        arm_points(q, self._spec, pts)
+        return not arm_hits(pts, self._spec.base, self._rects)
 
     def _draw_free_posture(self, what: str) -> np.ndarray:
         r = self._rects
@@ -210,7 +211,7 @@ class PlanarReachEnv(Env):
         else:
             q = self._draw_free_posture("start")
         self._q = np.array(q, dtype=np.float64)
-        forward_one(self._q, self.arm.lengths, self._pts)
+        arm_points(self._q, self._spec, self._pts)
         if options.get("target") is not None:
             t = check_target(self.arm.reach, options["target"], inner=self.arm.inner_reach)
             self._target = t

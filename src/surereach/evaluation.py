@@ -4,7 +4,8 @@
 the first the start posture, the second giving the goal (its hand location for a
 location goal, the posture itself for a posture goal). "20 sets" are 20 such draws.
 A posture is valid when it lies within the joint limits; the 27 are drawn so that
-their hand positions are at least `min_separation` apart, so that no trial starts
+their hand positions are at least `min_separation` apart (0.4 for a planar arm, a
+fixed fraction of the reach in 3-D: SEPARATION_OF_REACH), so that no trial starts
 already at its goal (and QoP's straight-line distance is never tiny).
 """
 
@@ -18,9 +19,12 @@ from .params import MODES, ReachParams, check_mode
 from .validation import check_int
 
 __all__ = ["learning_curve", "start_goal_set", "evaluate", "evaluate_all", "table1", "summarize_runs", "markdown_table1",
-           "N_POSTURES", "PAPER_TABLE1", "FIG3_START", "FIG3_TARGET", "FIG3_OBSTACLES"]
+           "N_POSTURES", "SEPARATION_OF_REACH", "PAPER_TABLE1", "FIG3_START", "FIG3_TARGET", "FIG3_OBSTACLES"]
 
 N_POSTURES = 27
+SEPARATION_OF_REACH = 0.23
+"""The hands' least distance apart in the 702-trial protocol of an arm in 3-D, as a fraction
+of its reach: 0.4 of the default planar arm's 1.74, the planar protocol's separation."""
 
 FIG3_START = (1.15, -1.93, -0.62)
 """Start posture of the Fig. 3 scene (one reaching movement without and with two obstacles)."""
@@ -41,35 +45,41 @@ PAPER_TABLE1 = {
 """Table 1 of the paper: location goals, mean over 100 runs x 20 sets of 702 trials."""
 
 
-def start_goal_set(arm, seed: int = 0, min_separation: float = 0.4, obstacles=()) -> tuple[np.ndarray, np.ndarray]:
+def start_goal_set(arm, seed: int = 0, min_separation: float | None = None,
+                   obstacles=()) -> tuple[np.ndarray, np.ndarray]:
     """27 random valid postures and all 702 ordered pairs of them.
 
     Returns (starts, goal_postures), each (702, n_joints); the location goal of a pair
     is arm.hand(goal_postures). With obstacles, postures touching one are redrawn.
     """
-    from .arm import arm_hits, obstacles_array
+    from .arms.kinematics import arm_hits
+    if min_separation is None:
+        min_separation = 0.4 if arm.dim == 2 else SEPARATION_OF_REACH * arm.reach
     rng = np.random.default_rng(seed)
-    rects = obstacles_array(obstacles)
+    rects = arm.obstacles(obstacles)
+    base = arm.base
     chosen: list[np.ndarray] = []
-    hands = np.empty((N_POSTURES, 2))
+    hands = np.empty((N_POSTURES, arm.dim))
     blocked = 0
     for attempt in range(20_000):
         q = arm.random_postures(1, rng)[0]
         pts = arm.forward(q)
-        if rects.shape[0] and arm_hits(pts, rects):
+        if rects.shape[0] and arm_hits(pts, base, rects):
             blocked += 1
             if attempt >= 1000 and blocked > 0.99 * (attempt + 1):
                 raise SurereachError(f"the obstacles touch {blocked} of {attempt + 1} random postures: "
                                      "there is no room for start and goal postures; make them smaller "
                                      "or move them away from the arm's base")
             continue
-        if np.all(np.hypot(*(hands[: len(chosen)] - pts[-1]).T) >= min_separation):
+        apart = (np.hypot(*(hands[: len(chosen)] - pts[-1]).T) if arm.dim == 2
+                 else np.linalg.norm(hands[: len(chosen)] - pts[-1], axis=1))
+        if np.all(apart >= min_separation):
             hands[len(chosen)] = pts[-1]
             chosen.append(q)
             if len(chosen) == N_POSTURES:
                 break
     else:
-        raise SurereachError(f"could not draw {N_POSTURES} postures with hands {min_separation} apart; "
+        raise SurereachError(f"could not draw {N_POSTURES} postures with hands {min_separation:g} apart; "
                              "lower min_separation")
     P = np.array(chosen)
     i, j = np.nonzero(~np.eye(N_POSTURES, dtype=bool))

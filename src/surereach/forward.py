@@ -165,9 +165,9 @@ def local_predict(models, c, q, r):
 class ForwardModel:
     """Per posture node, the running statistics of its samples' postures and arm points."""
 
-    def __init__(self, n_joints: int, n_points: int, capacity: int = 1024) -> None:
-        self.n_joints, self.n_points = int(n_joints), int(n_points)
-        m = 2 * self.n_points
+    def __init__(self, n_joints: int, n_points: int, dim: int = 2, capacity: int = 1024) -> None:
+        self.n_joints, self.n_points, self.dim = int(n_joints), int(n_points), int(dim)
+        m = self.dim * self.n_points
         self.count = np.zeros(capacity)
         self.mean_q = np.zeros((capacity, n_joints))
         self.c_qq = np.zeros((capacity, n_joints, n_joints))
@@ -190,7 +190,7 @@ class ForwardModel:
 
     def update(self, winners: np.ndarray, postures: np.ndarray, points: np.ndarray, commands: np.ndarray) -> None:
         """Learn from babbling steps: posture winners (T,), postures (T, nj), the arm's
-        points (T, P, 2), the executed commands (T, nj)."""
+        points (T, P, dim), the executed commands (T, nj)."""
         self.ensure_rows(int(winners.max()) + 1 if winners.size else 0)
         flat = np.ascontiguousarray(points.reshape(points.shape[0], -1))
         forward_update(winners, postures, flat, commands, self.count, self.mean_q, self.c_qq, self.mean_x,
@@ -208,6 +208,9 @@ class ForwardModel:
         n, nj = self.n_nodes, self.n_joints
         count = self.count[:n]
         if slopes == "hinge":
+            if self.dim != 2:
+                raise SurereachError("hinge slopes read the learned points as a planar chain; for an arm in 3-D "
+                                     "use slopes='fit'")
             if self.n_points != nj:
                 raise SurereachError(f"hinge slopes need one point per joint, this model has {self.n_points} points "
                                      f"for {nj} joints")
@@ -235,7 +238,7 @@ class ForwardModel:
 
     def set_arrays(self, arrays: dict[str, np.ndarray], n_nodes: int) -> None:
         """Restore saved statistics for n_nodes posture nodes (checked)."""
-        nj, m = self.n_joints, 2 * self.n_points
+        nj, m = self.n_joints, self.dim * self.n_points
         a = {k: np.asarray(arrays[k], np.float64) for k in ("count", "mean_q", "c_qq", "mean_x", "c_xq", "q_lo",
                                                             "q_hi", "step")}
         shapes = {"count": (n_nodes,), "mean_q": (n_nodes, nj), "c_qq": (n_nodes, nj, nj), "mean_x": (n_nodes, m),

@@ -32,16 +32,16 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from .arm import arm_hits, obstacles_array
+from .arms.kinematics import arm_hits
 from .nearest import NodeIndex, index_nearest
 
 __all__ = ["PlanningGraph", "PostureGraph", "MappingColumns", "Planner", "GoalKind", "Activation", "plan",
            "propagate", "activate_location", "obstacle_inhibition", "heap_push", "heap_pop", "predicted_hits",
-           "edge_cost", "in_edge_costs", "distance_field", "route_node"]
+           "edge_cost", "hand_distance", "in_edge_costs", "distance_field", "route_node"]
 
 
 class GoalKind(IntEnum):
-    """What a reaching goal is: a hand location (x, y) or a posture (joint angles)."""
+    """What a reaching goal is: a hand location or a posture (joint angles)."""
 
     LOCATION = 0
     POSTURE = 1
@@ -83,7 +83,7 @@ class PostureGraph(NamedTuple):
     in_src: np.ndarray
     """Source of each in-edge, for propagation."""
     expected_hand: np.ndarray
-    """Where the mapping expects each node's hand (n_nodes, 2); NaN without weights."""
+    """Where the mapping expects each node's hand (n_nodes, dim); NaN without weights."""
 
 
 class MappingColumns(NamedTuple):
@@ -291,7 +291,7 @@ def edge_cost(u, v, kind, node_hand, nodes):
     location goal, of its posture movement for a posture goal."""
     d2 = 0.0
     if kind == GoalKind.LOCATION:
-        for i in range(2):
+        for i in range(node_hand.shape[1]):
             d2 += (node_hand[u, i] - node_hand[v, i]) ** 2
     else:
         for i in range(nodes.shape[1]):
@@ -308,6 +308,17 @@ def in_edge_costs(in_indptr, in_src, node_hand, nodes):
             out[GoalKind.LOCATION, k] = edge_cost(in_src[k], s, GoalKind.LOCATION, node_hand, nodes)
             out[GoalKind.POSTURE, k] = edge_cost(in_src[k], s, GoalKind.POSTURE, node_hand, nodes)
     return out
+
+
+@nb.njit(cache=True, inline="always")
+def hand_distance(node_hand, p, goal):
+    """The distance of node p's hand from the goal (hypot in the plane, as planar results were measured)."""
+    if node_hand.shape[1] == 2:
+        return math.hypot(node_hand[p, 0] - goal[0], node_hand[p, 1] - goal[1])
+    d2 = 0.0
+    for i in range(node_hand.shape[1]):
+        d2 += (node_hand[p, i] - goal[i]) ** 2
+    return math.sqrt(d2)
 
 
 @nb.njit(cache=True)
@@ -337,7 +348,7 @@ def distance_field(task, planner, node_hand, in_cost, seed_weight, nodes, in_ind
         for p in range(n):
             if a_ext[p] > 0.0 and not inhibited[p] and not dropped[p]:
                 seeded[p] = True
-                dist[p] = seed_weight * math.hypot(node_hand[p, 0] - goal[0], node_hand[p, 1] - goal[1])
+                dist[p] = seed_weight * hand_distance(node_hand, p, goal)
                 size = heap_push(keys, vals, size, -dist[p], p)
                 if best < 0 or dist[p] < dist[best]:
                     best = p
@@ -417,22 +428,22 @@ class PlanningGraph:
 
 
 @nb.njit(cache=True)
-def predicted_hits(points, known, rects):
-    """For each posture node: whether its predicted arm (base, then points[p]) meets a rectangle."""
+def predicted_hits(points, known, base, rects):
+    """For each posture node: whether its predicted arm (base, then points[p]) meets an obstacle."""
     out = np.zeros(points.shape[0], np.bool_)
     for p in range(points.shape[0]):
         if known[p]:
-            out[p] = arm_hits(points[p], rects)
+            out[p] = arm_hits(points[p], base, rects)
     return out
 
 
 def predicted_points(model) -> tuple[np.ndarray, np.ndarray]:
     """Where the mapping places each posture node's elbow, wrist and hand: the location
-    node of its strongest weight in each space. Returns points (n_posture, n_joints, 2)
+    node of its strongest weight in each space. Returns points (n_posture, n_points, dim)
     and whether every space had a weight for the node."""
     n = model.posture_net.n_nodes
     names = model.arm.point_names
-    points = np.zeros((n, len(names), 2))
+    points = np.zeros((n, len(names), model.arm.dim))
     known = np.ones(n, np.bool_)
     for s, name in enumerate(names):
         l, has = model.mappings[name].strongest(n)
@@ -443,7 +454,7 @@ def predicted_points(model) -> tuple[np.ndarray, np.ndarray]:
 
 def expected_locations(model, name: str = "hand") -> np.ndarray:
     """Where each posture node puts a point of the arm, as the mapping knows it: the
-    weight-averaged position of the location nodes it maps to (n_posture, 2); NaN for a
+    weight-averaged position of the location nodes it maps to (n_posture, dim); NaN for a
     node without weights. Learned data only, used by the approach phase."""
     return model.mappings[name].weighted_mean(model.location_nets[name].nodes, model.posture_net.n_nodes)
 
@@ -458,23 +469,25 @@ def obstacle_inhibition(model, graph: PlanningGraph, obstacles, tau: float, marg
     inverse kinematics marks as "possibly causing crashes" between those points: a
     posture node whose predicted arm (the strongest-mapped location node in each space,
     joined by straight segments from the base) meets an obstacle grown by `margin` on
-    every side (so near a corner up to sqrt(2) * margin away).
+    every side (so near a corner up to sqrt(dim) * margin away).
     """
-    rects = obstacles_array(obstacles)
+    rects = model.arm.obstacles(obstacles)
+    d = model.arm.dim
     inhibited = np.zeros(graph.n_nodes, np.bool_)
     if rects.shape[0] == 0:
         return inhibited
     for name, net in model.location_nets.items():
         X = net.nodes
-        dx = np.maximum(np.maximum(rects[None, :, 0] - X[:, None, 0], X[:, None, 0] - rects[None, :, 2]), 0.0)
-        dy = np.maximum(np.maximum(rects[None, :, 1] - X[:, None, 1], X[:, None, 1] - rects[None, :, 3]), 0.0)
-        near = np.flatnonzero(np.any(np.hypot(dx, dy) <= margin, axis=1))
+        # each node's distance from each box, per axis: how far it lies outside the box's range
+        out = np.maximum(np.maximum(rects[None, :, :d] - X[:, None, :], X[:, None, :] - rects[None, :, d:]), 0.0)
+        dist = np.hypot(out[..., 0], out[..., 1]) if d == 2 else np.sqrt(np.sum(out ** 2, axis=-1))
+        near = np.flatnonzero(np.any(dist <= margin, axis=1))
         indptr, p_idx, w = graph.cols[name]
         for l in near:
             a, b = indptr[l], indptr[l + 1]
             inhibited[p_idx[a:b][w[a:b] >= tau]] = True
     if rule == "segments":
         points, known = predicted_points(model)
-        grown = rects + np.array([-margin, -margin, margin, margin])
-        inhibited |= predicted_hits(points, known, grown)
+        grown = rects + np.array([-margin] * d + [margin] * d)
+        inhibited |= predicted_hits(points, known, model.arm.base, grown)
     return inhibited

@@ -32,7 +32,7 @@ import numba as nb
 import numpy as np
 from numba.extending import overload
 
-from .arm import ArmSpec, arm_hits, arm_step, forward_one, standard_normal
+from .arms.kinematics import ArmSpec, arm_hits, arm_points, arm_step, standard_normal
 from .planning import GoalKind, PostureGraph, plan
 from .nearest import NodeIndex
 
@@ -65,7 +65,7 @@ class Task(NamedTuple):
     """One goal and its plan, as the controllers read them."""
 
     goal: np.ndarray
-    """A hand target (2,) or a goal posture (n_joints,)."""
+    """A hand target (dim,) or a goal posture (n_joints,)."""
     goal_kind: int
     """A planning.GoalKind."""
     goal_node: int
@@ -96,9 +96,11 @@ def at_goal(q, pts, task, c):
     is within tolerance of the goal posture."""
     goal, tol = task.goal, task.tol
     if task.goal_kind == GoalKind.LOCATION:
-        dx = pts[pts.shape[0] - 1, 0] - goal[0]
-        dy = pts[pts.shape[0] - 1, 1] - goal[1]
-        return dx * dx + dy * dy <= tol * tol
+        h = pts.shape[0] - 1
+        d2 = 0.0
+        for r in range(pts.shape[1]):
+            d2 += (pts[h, r] - goal[r]) ** 2
+        return d2 <= tol * tol
     if c == task.goal_node:
         return True
     d2 = 0.0
@@ -193,11 +195,11 @@ def plant_move(q, qp, cmd, noise, arm, rects, pts):
     for j in range(q.shape[0]):
         qp[j] = q[j]
     arm_step(q, cmd, noise, arm.lo, arm.hi, arm.max_step)
-    forward_one(q, arm.lengths, pts)
-    if rects.shape[0] > 0 and arm_hits(pts, rects):
+    arm_points(q, arm, pts)
+    if rects.shape[0] > 0 and arm_hits(pts, arm.base, rects):
         for j in range(q.shape[0]):
             q[j] = qp[j]
-        forward_one(q, arm.lengths, pts)
+        arm_points(q, arm, pts)
         return True
     return False
 
@@ -212,11 +214,13 @@ def reach_trial(q0, task, body, cfg, state, rng_state, rects, step_cap, traj, ha
     qp = q0.copy()
     cmd = np.empty(nj)
     noise = np.zeros(nj)
-    pts = np.empty((nj, 2))
-    forward_one(q, arm.lengths, pts)
+    h, dim = arm.point_joint.shape[0] - 1, arm.base.shape[0]
+    pts = np.empty((h + 1, dim))
+    arm_points(q, arm, pts)
     for j in range(nj):
         traj[0, j] = q[j]
-    hands[0, 0], hands[0, 1] = pts[nj - 1, 0], pts[nj - 1, 1]
+    for r in range(dim):
+        hands[0, r] = pts[h, r]
     controller_start(q, pts, task, body, cfg, state)
     steps = 0
     while True:
@@ -231,12 +235,21 @@ def reach_trial(q0, task, body, cfg, state, rng_state, rects, step_cap, traj, ha
         steps += 1
         for j in range(nj):
             traj[steps, j] = q[j]
-        hands[steps, 0], hands[steps, 1] = pts[nj - 1, 0], pts[nj - 1, 1]
+        for r in range(dim):
+            hands[steps, r] = pts[h, r]
         if task.goal_kind == GoalKind.LOCATION and at_goal(q, pts, task, -1):
             return steps, Reason.REACHED
         if steps >= step_cap:
             return steps, Reason.STEP_CAP
         controller_moved(q, qp, pts, task, body, cfg, state)
+
+
+@nb.njit(cache=True, inline="always")
+def _distance(a, b):
+    d2 = 0.0
+    for r in range(a.shape[0]):
+        d2 += (a[r] - b[r]) ** 2
+    return math.sqrt(d2)
 
 
 @nb.njit(cache=True)
@@ -248,12 +261,17 @@ def trajectory_metrics(traj, hands, steps, goal, goal_kind):
     nj = traj.shape[1]
     path = 0.0
     if goal_kind == GoalKind.LOCATION:
-        px, py = hands[0, 0], hands[0, 1]
-        straight = math.hypot(px - goal[0], py - goal[1])
+        if hands.shape[1] == 2:     # the plane: hypot, as every stored planar result was measured
+            px, py = hands[0, 0], hands[0, 1]
+            straight = math.hypot(px - goal[0], py - goal[1])
+            for s in range(1, steps + 1):
+                path += math.hypot(hands[s, 0] - px, hands[s, 1] - py)
+                px, py = hands[s, 0], hands[s, 1]
+            return path, straight, math.hypot(px - goal[0], py - goal[1])
+        straight = _distance(hands[0], goal)
         for s in range(1, steps + 1):
-            path += math.hypot(hands[s, 0] - px, hands[s, 1] - py)
-            px, py = hands[s, 0], hands[s, 1]
-        return path, straight, math.hypot(px - goal[0], py - goal[1])
+            path += _distance(hands[s], hands[s - 1])
+        return path, straight, _distance(hands[steps], goal)
     d2 = 0.0
     for j in range(nj):
         d2 += (traj[0, j] - goal[j]) ** 2
@@ -270,7 +288,7 @@ def trajectory_metrics(traj, hands, steps, goal, goal_kind):
 
 
 class Trials(NamedTuple):
-    """A batch of trials: start postures (T, n_joints), goals (T, 2) or (T, n_joints) and
+    """A batch of trials: start postures (T, n_joints), goals (T, dim) or (T, n_joints) and
     each trial's noise seed (T,) uint64."""
 
     starts: np.ndarray
@@ -305,7 +323,7 @@ def run_trials(trials, order, goal_kind, planner, spread, tol, body, cfg, state,
     nj = starts.shape[1]
     act = np.zeros(body.index.nodes.shape[0])
     traj = np.empty((step_cap + 1, nj))
-    hands = np.empty((step_cap + 1, 2))
+    hands = np.empty((step_cap + 1, body.arm.base.shape[0]))
     rng = np.zeros(1, np.uint64)
     goal_node, fb, act_max = -1, False, 0.0
     for k in range(order.shape[0]):

@@ -3,7 +3,7 @@ location targets, and the constraints parameter fields declare (Interval, Option
 
 Parameter dataclasses declare a constraint beside each field (params.py) and the
 shared base class checks them; the CLI reads the same constraints for its option types
-and choices. Postures are checked against the arm they belong to (PlanarArm.check_postures).
+and choices. Postures are checked against the arm they belong to (Arm.check_postures).
 """
 
 from __future__ import annotations
@@ -29,29 +29,41 @@ def check_int(name: str, value, minimum: int = 0, kind: str | None = None) -> in
     return int(value)
 
 
-def check_targets(reach: float, targets, name: str = "target", inner: float = 0.0) -> np.ndarray:
-    """Location targets (x, y) as a finite float array (..., 2), each within `reach` of
-    the arm's base at (0, 0) and no nearer to it than `inner` (PlanarArm.inner_reach)."""
+def _coords(dim: int) -> str:
+    return "two numbers (x, y)" if dim == 2 else "three numbers (x, y, z)"
+
+
+def check_targets(reach: float, targets, name: str = "target", inner: float = 0.0, base=None) -> np.ndarray:
+    """Location targets as a finite float array (..., dim), each within `reach` of the arm's
+    base (default the origin of the plane, (0, 0); its length gives dim) and no nearer to it
+    than `inner` (the arm's inner_reach)."""
+    base = np.zeros(2) if base is None else np.asarray(base, dtype=np.float64)
+    dim = base.shape[0]
     try:
         x = np.array(targets, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise SurereachError(f"{name} must be two numbers (x, y), got {targets!r}") from exc
-    if x.ndim == 0 or x.shape[-1] != 2:
-        raise SurereachError(f"{name} must be two numbers (x, y), got shape {x.shape}")
+        raise SurereachError(f"{name} must be {_coords(dim)}, got {targets!r}") from exc
+    if x.ndim == 0 or x.shape[-1] != dim:
+        other = {2: ": a target in the plane, for an arm in 3-D?",
+                 3: ": a target in 3-D, for a planar arm?"}.get(x.shape[-1] if x.ndim else 0, "") \
+            if x.ndim and x.shape[-1] in (2, 3) else ""
+        raise SurereachError(f"{name} must be {_coords(dim)}, got shape {x.shape}{other}")
     if not np.all(np.isfinite(x)):
         raise SurereachError(f"{name} must be finite, got {targets!r}")
-    dist = np.hypot(x[..., 0], x[..., 1])
+    at = "(" + ", ".join(f"{v:g}" for v in base.tolist()) + ")"
+    dist = np.sqrt(np.sum((x - base) ** 2, axis=-1)) if dim != 2 else np.hypot(x[..., 0] - base[0],
+                                                                                x[..., 1] - base[1])
     far = dist > reach + 1e-9
     if far.any():
         first = x[far][0].tolist()
-        where = f"the arm reaches at most {reach:g} from its base at (0, 0)"
+        where = f"the arm reaches at most {reach:g} from its base at {at}"
         if x.ndim == 1:
             raise SurereachError(f"{name} {first} is outside the workspace: {where}")
         raise SurereachError(f"{int(far.sum())} {name}(s) lie outside the workspace ({where}), the first {first}")
     near = dist < inner - 1e-9
     if near.any():
         first = x[near][0].tolist()
-        where = f"the hand cannot come nearer than {inner:.3g} to the base at (0, 0) within the joint limits"
+        where = f"the hand cannot come nearer than {inner:.3g} to the base at {at} within the joint limits"
         if x.ndim == 1:
             raise SurereachError(f"{name} {first} is inside the ring around the base the arm cannot reach: {where}")
         raise SurereachError(f"{int(near.sum())} {name}(s) lie inside the ring around the base the arm cannot reach "
@@ -59,11 +71,11 @@ def check_targets(reach: float, targets, name: str = "target", inner: float = 0.
     return x
 
 
-def check_target(reach: float, target, name: str = "target", inner: float = 0.0) -> np.ndarray:
-    """One location target as a finite (2,) array within `reach` of the base and no nearer than `inner`."""
-    x = check_targets(reach, target, name, inner)
-    if x.shape != (2,):
-        raise SurereachError(f"{name} must be two numbers (x, y), got shape {x.shape}")
+def check_target(reach: float, target, name: str = "target", inner: float = 0.0, base=None) -> np.ndarray:
+    """One location target as a finite (dim,) array within `reach` of the base and no nearer than `inner`."""
+    x = check_targets(reach, target, name, inner, base)
+    if x.ndim != 1:
+        raise SurereachError(f"{name} must be {_coords(x.shape[-1])}, got shape {x.shape}")
     return x
 
 

@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ..dls import gram2
+from ..dls import damped_solve
 from ..planning import GoalKind
 from ..simulator import CONTINUE, Reason, at_goal
 from ..nearest import index_nearest
@@ -110,8 +110,9 @@ def approach_command(q, hand, goal, c, g, nodes, max_step, cmd):
     nj = q.shape[0]
     if not np.isfinite(expected[c, 0]):
         return False
+    dim = hand.shape[0]
     A = np.eye(nj) * 1e-6
-    B = np.zeros((2, nj))
+    B = np.zeros((dim, nj))
     count = 0
     for side in range(2):
         lo_k = out_indptr[c] if side == 0 else in_indptr[c]
@@ -125,22 +126,23 @@ def approach_command(q, hand, goal, c, g, nodes, max_step, cmd):
                 di = nodes[v, i] - nodes[c, i]
                 for j in range(nj):
                     A[i, j] += di * (nodes[v, j] - nodes[c, j])
-                for r in range(2):
+                for r in range(dim):
                     B[r, i] += (expected[v, r] - expected[c, r]) * di
     if count < 2:
         return False
     J = B.copy()
     _solve_spd_rows(A, J)                    # J = B A^-1 (A symmetric positive definite)
-    a00, a01, a11 = gram2(J, 0.01)
-    e0 = goal[0] - hand[0]
-    e1 = goal[1] - hand[1]
-    det = a00 * a11 - a01 * a01
-    y = np.empty(2)
-    y[0] = (a11 * e0 - a01 * e1) / det
-    y[1] = (a00 * e1 - a01 * e0) / det
+    e = np.empty(dim)
+    for r in range(dim):
+        e[r] = goal[r] - hand[r]
+    y = np.empty(dim)
+    damped_solve(J, e, 0.01, y)
     s = 0.0
     for j in range(nj):
-        cmd[j] = J[0, j] * y[0] + J[1, j] * y[1]
+        v = J[0, j] * y[0]
+        for r in range(1, dim):
+            v += J[r, j] * y[r]
+        cmd[j] = v
         s = max(s, abs(cmd[j]) / max_step[j])
     if s > 1.0:
         for j in range(nj):

@@ -78,7 +78,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ..arm import arm_hits
+from ..arms.kinematics import arm_hits
 from ..dls import gram2
 from ..forward import SLOPES, LocalModels, local_predict
 from ..nearest import WALK_SKIN, Walk, index_nearest, index_nearest_from, index_nearest_walk, new_walk
@@ -93,6 +93,10 @@ __all__ = ["StraightParams", "inhibit", "StraightSlot", "StraightConfig", "Strai
            "HAND_STEP", "NULL_GAIN", "LOOKAHEAD", "STALL_WINDOW", "STALL_PROGRESS", "ROLLOUT_STEPS", "MAX_STALLS",
            "DAMPING", "CLEARANCE", "NODE_CLEARANCE", "ROLLOUT_SLACK", "RECHECK", "SEED_WEIGHT",
            "DETOUR", "DROP_RADIUS", "line_is_free", "drop_seeds"]
+
+_ORIGIN = np.zeros(2)
+"""The base of a planar arm, where its first segment starts."""
+
 
 @dataclass(frozen=True)
 class StraightParams(Params):
@@ -238,6 +242,7 @@ def build(model, params, mode: str, rects=None):
     """Config and state from the learned model only (the arm is not read but for its
     number of joints)."""
     from ..errors import SurereachError
+    _planar_only(model)
     if model.forward.empty:
         raise SurereachError("the straight controller needs the learned forward model, and this model has none "
                              "(a model file of format 1): learn_more(steps) fills it in")
@@ -268,12 +273,21 @@ def _inhibited(lm, points, rects) -> np.ndarray:
     if not len(rects):
         return np.zeros(n, np.bool_)
     node_grown = rects + np.array([-NODE_CLEARANCE, -NODE_CLEARANCE, NODE_CLEARANCE, NODE_CLEARANCE])
-    return predicted_hits(np.ascontiguousarray(points.reshape(n, -1, 2)), lm.known, np.ascontiguousarray(node_grown))
+    return predicted_hits(np.ascontiguousarray(points.reshape(n, -1, 2)), lm.known, _ORIGIN,
+                          np.ascontiguousarray(node_grown))
+
+
+def _planar_only(model) -> None:
+    from ..errors import SurereachError
+    if model.arm.dim != 2:
+        raise SurereachError(f"the straight controller moves the hand in the plane: it needs a planar arm (this "
+                             f"one moves in {model.arm.dim}-D); use controller='graph' or 'approach'")
 
 
 def inhibit(model, graph, rects, params) -> np.ndarray:
     """The posture nodes whose arm, as the forward model predicts it at the node, comes within
     NODE_CLEARANCE of an obstacle (the ones the distance field avoids)."""
+    _planar_only(model)
     lm = model.local_models(params.slopes)
     return _inhibited(lm, _node_points(model, lm), np.asarray(rects, np.float64).reshape(-1, 4))
 
@@ -406,7 +420,7 @@ def _blocked(q, cmd, c, routed, rects, models, nxt, pts, inhibited, index):
     for p in range(pts.shape[0]):
         pts[p, 0] = local_predict(models, c, nxt, 2 * p)
         pts[p, 1] = local_predict(models, c, nxt, 2 * p + 1)
-    return arm_hits(pts, rects)
+    return arm_hits(pts, _ORIGIN, rects)
 
 
 @nb.njit(cache=True, inline="always")

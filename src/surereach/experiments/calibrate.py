@@ -41,7 +41,7 @@ from typing import Callable, ClassVar
 
 import numpy as np
 
-from ..arm import PlanarArm
+from ..arms import PlanarArm
 from ..body import BodyModel
 from ..errors import SurereachError
 from ..evaluation import PAPER_TABLE1, TABLE1_METRICS, evaluate

@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-from ..arm import PlanarArm
+from ..arms import PlanarArm
 from ..errors import SurereachError
 from ..evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
 from ..exploration import names as strategy_names

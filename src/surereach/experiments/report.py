@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..arm import PlanarArm
+from ..arms import PlanarArm
 from ..control import Trajectory
 from ..errors import SurereachError
 from ..evaluation import PAPER_TABLE1, TABLE1_METRICS

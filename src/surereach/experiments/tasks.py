@@ -11,7 +11,7 @@ import time
 import numpy as np
 
 from .. import plugins
-from ..arm import PlanarArm
+from ..arms import PlanarArm
 from ..body import BodyModel
 from ..evaluation import evaluate
 from ..parallel import threads

@@ -20,7 +20,8 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ..arm import PlanarArm, arm_step, forward_one
+from ..arms import Arm
+from ..arms.kinematics import arm_points, arm_step
 from ..errors import SurereachError
 from ..nearest import NodeIndex, index_nearest_from
 from ..params import Params, param
@@ -197,7 +198,7 @@ def goal_babble(q, command, streams, redraw, arm, model, cfg, path, hint, postur
     there is no snapshot). q, command, path and hint are updated in place.
     """
     redraw_u, new_commands, noise, target_u = streams.redraw_u, streams.new_commands, streams.noise, streams.target_u
-    lo, hi, max_step, lengths = arm.lo, arm.hi, arm.max_step, arm.lengths
+    lo, hi, max_step = arm.lo, arm.hi, arm.max_step
     index, mean_q, hand_x, hand_jac, known = model.index, model.mean_q, model.hand_x, model.hand_jac, model.known
     q_lo, q_hi, step, targets, cum = model.q_lo, model.q_hi, model.step, model.targets, model.cum
     speed, expand, explore = cfg.speed, cfg.expand, cfg.explore
@@ -210,7 +211,7 @@ def goal_babble(q, command, streams, redraw, arm, model, cfg, path, hint, postur
     cmd = np.empty(nj)
     c = hint[0]
     if n > 0:
-        forward_one(q, lengths, pts)     # the sensed arm; after each step again, read by the next
+        arm_points(q, arm, pts)     # the sensed arm; after each step again, read by the next
     for t in range(redraw_u.shape[0]):
         if redraw_u[t] < redraw:
             for j in range(nj):
@@ -241,7 +242,7 @@ def goal_babble(q, command, streams, redraw, arm, model, cfg, path, hint, postur
             commands[t, j] = min(max(cmd[j], -max_step[j]), max_step[j])
         errors[t] = np.nan
         if n > 0:
-            forward_one(q, lengths, pts)
+            arm_points(q, arm, pts)
             c, _ = index_nearest_from(q, index, c)
             if known[c]:
                 px, py = hand_x[c, 0], hand_x[c, 1]
@@ -264,7 +265,10 @@ class GoalBabbler(Babbler):
     first snapshot with learned nodes the movements are random babbling's.
     """
 
-    def __init__(self, arm: PlanarArm, params, seed: int) -> None:
+    def __init__(self, arm: Arm, params, seed: int) -> None:
+        if arm.dim != 2:
+            raise SurereachError(f"{params.exploration} babbling moves the hand in the plane: it needs a planar arm "
+                                 f"(this one moves in {arm.dim}-D); use exploration='random'")
         super().__init__(arm, params, seed)
         self.params = params
         self.refresh_every = params.explore_every
@@ -277,7 +281,7 @@ class GoalBabbler(Babbler):
         self._set_snapshot(Snapshot(np.zeros((0, nj)), np.zeros((0, nj)), np.zeros((0, 2)), np.zeros((0, 2, nj)),
                                     np.zeros(0, bool), np.zeros((nj, 2)), np.zeros(nj), np.zeros((0, 2))))
 
-    def change_arm(self, arm: PlanarArm, bounds: np.ndarray) -> None:
+    def change_arm(self, arm: Arm, bounds: np.ndarray) -> None:
         super().change_arm(arm, bounds)
         self.bounds = np.array(bounds, np.float64)
         self._set_snapshot(self.snapshot)

@@ -14,7 +14,8 @@ import json
 import numba as nb
 import numpy as np
 
-from ..arm import PlanarArm, arm_step
+from ..arms import Arm
+from ..arms.kinematics import arm_step
 
 __all__ = ["babble", "Babbler", "STRATEGY"]
 
@@ -44,13 +45,13 @@ class Babbler:
     refresh_every = 0
     """Steps between two refresh(model) calls; 0: it never reads the model."""
 
-    def __init__(self, arm: PlanarArm, params, seed: int) -> None:
+    def __init__(self, arm: Arm, params, seed: int) -> None:
         self.arm = arm
         self.amplitude = float(params.babble_amplitude)
         self.redraw = float(params.babble_redraw)
         ss = np.random.SeedSequence(seed)
         self._rngs = [np.random.Generator(np.random.PCG64(s)) for s in ss.spawn(3)]
-        self.posture = arm.joint_limits.mean(axis=1).copy()
+        self.posture = np.nan_to_num(arm.joint_limits.mean(axis=1))   # a continuous joint starts at 0
         self.command = self._rngs[1].uniform(-self.amplitude, self.amplitude, arm.n_joints)
 
     def run(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -73,7 +74,7 @@ class Babbler:
     def record(self, hand_winners: np.ndarray) -> None:
         """See the hand location winners of the last run's steps; random babbling does not."""
 
-    def change_arm(self, arm: PlanarArm, bounds: np.ndarray) -> None:
+    def change_arm(self, arm: Arm, bounds: np.ndarray) -> None:
         """Babble with `arm` from now on (as many joints), starting from the current posture
         moved into its limits; bounds: the box of every posture learned so far."""
         self.arm = arm

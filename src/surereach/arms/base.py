@@ -1,0 +1,177 @@
+"""What every body offers the rest of the package: :class:`Arm`, the one interface of the
+arm seam.
+
+An arm has joints with limits, a maximum step per movement and motor noise; it senses
+points (elbow, wrist, ..., the hand last) in 2 or 3 dimensions; it moves, and its
+segments (base to first point, then point to point) may meet obstacles. Subclasses give
+the kinematics as an :class:`~surereach.arms.kinematics.ArmSpec` (``spec``) and their
+description (``to_dict`` / ``from_dict``, ``kind``); everything else is written here once,
+on the seam's kernels.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from ..errors import SurereachError
+from ..validation import check_target, check_targets
+from .kinematics import ArmSpec, arm_hits, arm_points_many, arm_step
+from .obstacle import obstacles_array
+
+__all__ = ["Arm", "as_float_array"]
+
+
+def _has_non_number(value) -> bool:
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        return True
+    if isinstance(value, np.ndarray):
+        return value.dtype.kind not in "iuf"
+    if isinstance(value, (list, tuple)):
+        return any(_has_non_number(v) for v in value)
+    return False
+
+
+def as_float_array(name: str, value, shape: tuple[int, ...] | None = None) -> np.ndarray:
+    """value as a finite float array (of `shape`), or a one-line SurereachError naming `name`."""
+    if _has_non_number(value):
+        raise SurereachError(f"{name} must be numbers, got {value!r}")
+    try:
+        a = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise SurereachError(f"{name} must be numbers, got {value!r}") from exc
+    if shape is not None and a.shape != shape:
+        raise SurereachError(f"{name} must have shape {shape}, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise SurereachError(f"{name} must be finite, got {value!r}")
+    return a
+
+
+class Arm:
+    """A body: the interface every module reads (learning, reaching, evaluation, the
+    environment, files). Subclasses set ``joint_limits`` (n_joints, 2), ``max_step``
+    (n_joints,), ``noise`` and implement ``_build_spec``, ``point_names``, ``to_dict``,
+    ``from_dict``, ``reach`` and ``kind``."""
+
+    kind: str = ""
+    """The name ``to_dict`` records (surereach.arms.arm_from_dict reads it)."""
+    joint_limits: np.ndarray
+    max_step: np.ndarray
+    noise: float
+
+    # -- description -------------------------------------------------------------------
+    @property
+    def n_joints(self) -> int:
+        return int(self.joint_limits.shape[0])
+
+    @property
+    def point_names(self) -> tuple[str, ...]:
+        """Names of the sensed points, base to hand; the last is always "hand"."""
+        raise NotImplementedError
+
+    @property
+    def n_points(self) -> int:
+        return len(self.point_names)
+
+    @property
+    def dim(self) -> int:
+        """The dimension of the space the points live in (2 or 3)."""
+        return int(self.spec().base.shape[0])
+
+    @property
+    def base(self) -> np.ndarray:
+        """Where the first segment starts (dim,)."""
+        return self.spec().base
+
+    @property
+    def reach(self) -> float:
+        """Largest distance of the hand from the base."""
+        raise NotImplementedError
+
+    @property
+    def inner_reach(self) -> float:
+        """A lower bound of the hand's distance from the base: no target nearer is reachable."""
+        return 0.0
+
+    def spec(self) -> ArmSpec:
+        """The arm as the kernels read it (built once: an arm does not change)."""
+        return self._spec
+
+    @functools.cached_property
+    def _spec(self) -> ArmSpec:
+        return self._build_spec()
+
+    def _build_spec(self) -> ArmSpec:
+        raise NotImplementedError
+
+    def to_dict(self) -> dict:
+        raise NotImplementedError
+
+    def __eq__(self, other: object) -> bool:
+        return type(other) is type(self) and self.to_dict() == other.to_dict()
+
+    def __hash__(self) -> int:
+        return hash(repr(self.to_dict()))
+
+    # -- kinematics --------------------------------------------------------------------
+    def check_postures(self, postures, name: str = "posture") -> np.ndarray:
+        """Postures as a float array (..., n_joints), finite and within the joint limits."""
+        q = as_float_array(name, postures)
+        if q.ndim == 0 or q.shape[-1] != self.n_joints:
+            raise SurereachError(f"{name} must have {self.n_joints} joint angles (last axis), got shape {q.shape}")
+        lo, hi = self.joint_limits[:, 0], self.joint_limits[:, 1]
+        if np.any(q < lo) or np.any(q > hi):
+            raise SurereachError(f"{name} {np.round(q, 4).tolist()} is outside the joint limits "
+                                 f"{self.joint_limits.tolist()}")
+        return q
+
+    def forward(self, postures) -> np.ndarray:
+        """The sensed points, shape (..., n_points, dim), the hand last (vectorised)."""
+        q = as_float_array("postures", postures)
+        if q.ndim == 0 or q.shape[-1] != self.n_joints:
+            raise SurereachError(f"postures must have {self.n_joints} joint angles (last axis), got shape {q.shape}")
+        flat = np.ascontiguousarray(q.reshape(-1, self.n_joints))
+        out = np.empty((flat.shape[0], self.n_points, self.dim))
+        arm_points_many(flat, self.spec(), out)
+        return out.reshape(q.shape[:-1] + (self.n_points, self.dim))
+
+    def hand(self, postures) -> np.ndarray:
+        """Hand positions, shape (..., dim)."""
+        return self.forward(postures)[..., -1, :]
+
+    def step(self, posture, command, rng: np.random.Generator | None = None) -> np.ndarray:
+        """The posture after executing `command` once (with noise drawn from `rng`)."""
+        q = self.check_postures(posture).copy()
+        cmd = as_float_array("command", command, (self.n_joints,))
+        noise = (rng.standard_normal(self.n_joints) * self.noise if rng is not None and self.noise > 0
+                 else np.zeros(self.n_joints))
+        arm_step(q, cmd, noise, self.joint_limits[:, 0], self.joint_limits[:, 1], self.max_step)
+        return q
+
+    def random_postures(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """n postures uniform within the joint limits."""
+        lo, hi = self.joint_limits[:, 0], self.joint_limits[:, 1]
+        return lo + (hi - lo) * rng.random((n, self.n_joints))
+
+    # -- obstacles ---------------------------------------------------------------------
+    def obstacles(self, obstacles) -> np.ndarray:
+        """Obstacles as kernels read them (n, 2 dim): rectangles for a planar arm, boxes in 3-D."""
+        return obstacles_array(obstacles, self.dim)
+
+    def collides(self, posture, obstacles) -> bool:
+        """Whether any segment of the arm in `posture` meets any obstacle (exact test)."""
+        boxes = self.obstacles(obstacles)
+        if boxes.shape[0] == 0:
+            return False
+        pts = self.forward(self.check_postures(posture))
+        return bool(arm_hits(pts, self.base, boxes))
+
+    # -- targets -----------------------------------------------------------------------
+    def check_targets(self, targets, name: str = "target") -> np.ndarray:
+        """Hand targets as a float array (..., dim) within the arm's reach of its base."""
+        return check_targets(self.reach, targets, name, self.inner_reach, self.base)
+
+    def check_target(self, target, name: str = "target") -> np.ndarray:
+        """One hand target (dim,) within the arm's reach of its base."""
+        return check_target(self.reach, target, name, self.inner_reach, self.base)

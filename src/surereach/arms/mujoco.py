@@ -1,0 +1,284 @@
+"""Serial arms read from MuJoCo models (MJCF or URDF): :func:`from_mujoco`, :func:`pusher`.
+
+The chain is read once from the compiled model's constants (body_pos, body_quat, jnt_pos,
+jnt_axis, jnt_range, qpos0, body_ipos) and then runs on surereach's own kernels: MuJoCo is
+needed to read a model, never to move the arm. Our joint angles are MuJoCo's qpos.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import SurereachError
+from .planar import DEFAULT_MAX_STEP, DEFAULT_NOISE
+from .serial import SerialArm
+
+__all__ = ["from_mujoco", "pusher", "PUSHER_JOINTS", "PUSHER_POINTS"]
+
+PUSHER_JOINTS = ("r_shoulder_pan_joint", "r_shoulder_lift_joint", "r_upper_arm_roll_joint", "r_elbow_flex_joint",
+                 "r_forearm_roll_joint", "r_wrist_flex_joint", "r_wrist_roll_joint")
+"""The 7 hinge joints of Gymnasium's Pusher arm, base to hand."""
+PUSHER_POINTS = {"shoulder": "r_upper_arm_link", "elbow": "r_elbow_flex_link", "wrist": "r_wrist_flex_link",
+                 "hand": "tips_arm:com"}
+"""Pusher's sensed points; the hand is tips_arm's centre of mass, where Pusher's reward reads
+the fingertip (get_body_com("tips_arm")), 0.1 m beyond the wrist."""
+
+
+def _mujoco():
+    try:
+        import mujoco
+    except ImportError:
+        raise SurereachError("reading MuJoCo models needs the mujoco package: pip install 'surereach[mujoco]'") \
+            from None
+    return mujoco
+
+
+def _quat_mat(q: np.ndarray) -> np.ndarray:
+    """The rotation matrix of a unit quaternion (w, x, y, z), MuJoCo's convention."""
+    w, x, y, z = q / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def _axis_mat(a: np.ndarray, angle: float) -> np.ndarray:
+    """The rotation by `angle` about the unit axis a (Rodrigues)."""
+    k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+
+
+def from_mujoco(path, joints=None, points=None, max_step=0.05, noise: float = 0.0) -> SerialArm:
+    """The serial arm of a MuJoCo model's chain of hinge joints.
+
+    Parameters
+    ----------
+    path : str or Path
+        An MJCF or URDF file (MuJoCo compiles both).
+    joints : sequence of str, optional
+        Names of the hinge joints of the chain, base to hand (each joint's body above the
+        next one's). Default: every hinge joint of the model, which must form one chain.
+    points : sequence of str or dict {name: str}, optional
+        The sensed points, base to hand: a body name (its origin, MuJoCo's xpos) or
+        "body:com" (its centre of mass, xipos). A list names them by these strings, the last
+        "hand"; a dict's last name must be "hand". Default: the origins of the joints'
+        bodies after the first joint's (those that do not coincide with the previous point)
+        and, as the hand, the centre of mass of the last body below the last joint's along
+        single children.
+    max_step, noise : float
+        As :class:`~surereach.arms.serial.SerialArm`'s (radians).
+
+    Returns
+    -------
+    SerialArm
+        In the model's world coordinates; its joint angles are MuJoCo's qpos of the joints,
+        its limits their ranges (continuous where a joint is not limited).
+    """
+    mujoco = _mujoco()
+    path = Path(path)
+    if not path.is_file():
+        raise SurereachError(f"MuJoCo model file {str(path)!r} does not exist")
+    try:
+        m = mujoco.MjModel.from_xml_path(str(path))
+    except Exception as exc:   # MuJoCo raises ValueError with its compiler's message
+        lines = [ln.strip() for ln in str(exc).strip().splitlines()] or [type(exc).__name__]
+        # the first line, and the next when it only announces it ("XML parse error 15:")
+        first = " ".join(lines[:2]) if lines[0].endswith(":") else lines[0]
+        raise SurereachError(f"MuJoCo cannot read {str(path)!r}: {first}") from None
+    hinge = int(mujoco.mjtJoint.mjJNT_HINGE)
+    jname = [m.joint(i).name for i in range(m.njnt)]
+    bname = [m.body(i).name for i in range(m.nbody)]
+    hinges = [i for i in range(m.njnt) if int(m.jnt_type[i]) == hinge]
+    listed = ", ".join(jname[i] or f"#{i}" for i in hinges) or "none"
+    parent = m.body_parentid
+
+    def ancestry(b: int) -> list[int]:
+        """Bodies from b's child of the world down to b."""
+        path_ = []
+        while b != 0:
+            path_.append(b)
+            b = int(parent[b])
+        return path_[::-1]
+
+    # -- the chain's joints --------------------------------------------------------------
+    if joints is None:
+        chain = hinges   # MuJoCo numbers joints depth first: ancestors come first
+        if not chain:
+            raise SurereachError(f"{path.name} has no hinge joints")
+    else:
+        if isinstance(joints, str) or not hasattr(joints, "__iter__"):
+            raise SurereachError(f"joints must be a list of hinge joint names, got {joints!r}")
+        chain = []
+        for name in joints:
+            if not isinstance(name, str) or name not in jname:
+                raise SurereachError(f"{path.name} has no joint {name!r}; its hinge joints: {listed}")
+            i = jname.index(name)
+            if int(m.jnt_type[i]) != hinge:
+                raise SurereachError(f"joint {name!r} of {path.name} is not a hinge joint; its hinge joints: {listed}")
+            chain.append(i)
+        if not chain:
+            raise SurereachError(f"joints must name at least one hinge joint of {path.name}: {listed}")
+    if len(set(chain)) != len(chain):
+        raise SurereachError(f"joints must not repeat, got {[jname[i] for i in chain]!r}")
+    bodies = [int(m.jnt_bodyid[i]) for i in chain]
+    for a, b, ia, ib in zip(bodies, bodies[1:], chain, chain[1:]):
+        if a == b:
+            raise SurereachError(f"joints {jname[ia]!r} and {jname[ib]!r} sit on one body ({bname[a]!r}): two "
+                                 f"joints on one body are not supported yet")
+        if a not in ancestry(b):
+            hint = "pass joints= naming one chain" if joints is None else "name them base to hand, along one chain"
+            raise SurereachError(f"the joints do not form one chain: {jname[ib]!r} is not below {jname[ia]!r} "
+                                 f"({path.name}'s hinge joints: {listed}); {hint}")
+    depth = {b: j for j, b in enumerate(bodies)}
+
+    def frame_of(b: int) -> int:
+        """The deepest chain joint at or above body b, -1 for none."""
+        for c in ancestry(b)[::-1]:
+            if c in depth:
+                return depth[c]
+        return -1
+
+    def walk(top: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+        """Body b's origin and orientation in chain joint `top`'s frame (the world's for -1),
+        folding in the fixed bodies between: xpos = xpos_parent + xmat_parent body_pos,
+        xmat = xmat_parent quat(body_quat); a joint's body sits at -jnt_pos of its anchor."""
+        below = ancestry(b)
+        if top < 0:
+            pos, rot = np.zeros(3), np.eye(3)
+        else:
+            pos, rot = np.zeros(3) - m.jnt_pos[chain[top]], np.eye(3)
+            below = below[below.index(bodies[top]) + 1:]
+        for c in below:
+            pos = pos + rot @ m.body_pos[c]
+            rot = rot @ _quat_mat(m.body_quat[c])
+        return pos, rot
+
+    # -- fixed transforms: the anchor of joint j in joint j - 1's frame, and its frame's turn
+    n = len(chain)
+    frame_pos, frame_rot, axes = np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3))
+    for j, (i, b) in enumerate(zip(chain, bodies)):
+        pos, rot = walk(j - 1, b)
+        frame_pos[j] = pos + rot @ m.jnt_pos[i]
+        axes[j] = m.jnt_axis[i] / np.linalg.norm(m.jnt_axis[i])
+        # MuJoCo turns the body by qpos - qpos0: fold the reference turn into the fixed one
+        # so that our angle is MuJoCo's qpos
+        frame_rot[j] = rot @ _axis_mat(axes[j], -float(m.qpos0[m.jnt_qposadr[i]]))
+
+    # every other joint must move no body of the chain, or the chain is not what MuJoCo computes
+    def check_moved_only_by_chain(b: int, what: str) -> None:
+        for c in ancestry(b):
+            for i in range(m.body_jntadr[c], m.body_jntadr[c] + m.body_jntnum[c]):
+                if i not in chain:
+                    raise SurereachError(f"joint {jname[i] or i!r} of {path.name} moves {what} but is not in the "
+                                         f"chain: name it in joints= (hinges only) or choose another chain")
+
+    for i, b in zip(chain, bodies):
+        check_moved_only_by_chain(b, f"the body of joint {jname[i]!r}")
+
+    # -- the sensed points -----------------------------------------------------------------
+    def locate(b: int, com: bool, what: str) -> tuple[int, np.ndarray]:
+        """Body b's origin (or centre of mass) as (chain joint, offset in its frame)."""
+        if bodies[0] not in ancestry(b):
+            raise SurereachError(f"{what}: body {bname[b] or b!r} is not below the first joint "
+                                 f"{jname[chain[0]]!r}, so it never moves")
+        check_moved_only_by_chain(b, what)
+        j = frame_of(b)
+        pos, rot = walk(j, b)
+        return j, pos + rot @ m.body_ipos[b] if com else pos
+
+    def point(spec) -> tuple[int, np.ndarray]:
+        body, _, part = spec.partition(":") if isinstance(spec, str) else ("", "", "")
+        if part not in ("", "com") or body not in bname[1:]:
+            raise SurereachError(f"point {spec!r}: {path.name} has no body {body or spec!r} (a point is a body name "
+                                 f"or 'body:com'); its bodies: {', '.join(x for x in bname[1:] if x)}")
+        return locate(bname.index(body), part == "com", f"point {spec!r}")
+
+    if points is None:
+        pts, names = [], []
+        for j in range(1, n):
+            p = (j, np.zeros(3) - m.jnt_pos[chain[j]])
+            if not _same(p, pts[-1] if pts else None, axes, frame_pos, frame_rot):
+                pts.append(p)
+                names.append(bname[bodies[j]] or f"body{bodies[j]}")
+        tip = bodies[-1]
+        while True:
+            children = [c for c in range(1, m.nbody) if parent[c] == tip]
+            if len(children) != 1:
+                break
+            tip = children[0]
+        j, off = locate(tip, True, "the hand")
+        if pts and _same((j, off), pts[-1], axes, frame_pos, frame_rot):
+            pts.pop(), names.pop()   # the hand is the point there
+        pts.append((j, off))
+        names.append("hand")
+    else:
+        if isinstance(points, dict):
+            names, specs = list(points), list(points.values())
+            if not names or names[-1] != "hand":
+                raise SurereachError(f"the last name of points must be 'hand' (the hand is the last point), got "
+                                     f"{names!r}")
+        elif isinstance(points, str) or not hasattr(points, "__iter__"):
+            raise SurereachError(f"points must be a list of body names or a dict {{name: body}}, got {points!r}")
+        else:
+            specs = list(points)
+            if not specs:
+                raise SurereachError("points must name at least the hand")
+            names = [str(s) for s in specs[:-1]] + ["hand"]
+        found = [point(s) for s in specs]
+        # base to hand; the hand after any point moving with its joint
+        order = sorted(range(len(found)), key=lambda k: (found[k][0], k == len(found) - 1))
+        if order[-1] != len(found) - 1:
+            late = names[order[-1]]
+            raise SurereachError(f"point {late!r} moves with a joint beyond the hand's: the hand must be the last "
+                                 f"point")
+        pts, names = [found[k] for k in order], [names[k] for k in order]
+
+    lim = [tuple(m.jnt_range[i]) if m.jnt_limited[i] else None for i in chain]
+    return SerialArm(frame_pos, frame_rot, axes, lim, pts, point_names=names, max_step=max_step, noise=noise,
+                     joint_names=[jname[i] for i in chain])
+
+
+def _canonical(p, axes, frame_pos, frame_rot):
+    """A point (joint, offset) moved to the earliest joint frame it is fixed in: a point on
+    joint j's axis does not turn with q[j], so it sits at frame_pos[j] + frame_rot[j] offset
+    in joint j - 1's frame."""
+    j, off = p
+    while j > 0 and np.linalg.norm(np.cross(axes[j], off)) <= 1e-12:
+        off = frame_pos[j] + frame_rot[j] @ off
+        j -= 1
+    return j, off
+
+
+def _same(p, q, axes, frame_pos, frame_rot) -> bool:
+    """Whether points p and q (or the base, for q None) coincide in every posture, to 1e-12."""
+    j, a = _canonical(p, axes, frame_pos, frame_rot)
+    if q is None:   # the base never moves: a point fixed on the first joint's axis is there
+        return j == 0 and np.linalg.norm(np.cross(axes[0], a)) <= 1e-12
+    k, b = _canonical(q, axes, frame_pos, frame_rot)
+    return j == k and np.linalg.norm(a - b) <= 1e-12
+
+
+def pusher_path() -> Path:
+    """Gymnasium's Pusher-v5 model file (installed with gymnasium, nothing downloaded)."""
+    # found without importing gymnasium.envs.mujoco, which needs its rendering's packages
+    spec = importlib.util.find_spec("gymnasium")
+    path = None if spec is None or not spec.submodule_search_locations else \
+        Path(list(spec.submodule_search_locations)[0]) / "envs" / "mujoco" / "assets" / "pusher_v5.xml"
+    if path is None or not path.is_file():
+        raise SurereachError("the Pusher arm is read from gymnasium's envs/mujoco/assets/pusher_v5.xml, not found: "
+                             "pip install 'gymnasium>=1.0'")
+    return path
+
+
+def pusher(max_step=DEFAULT_MAX_STEP, noise: float = DEFAULT_NOISE) -> SerialArm:
+    """Gymnasium's Pusher-v5 arm: its 7 joints (:data:`PUSHER_JOINTS`), sensing shoulder,
+    elbow, wrist and hand (:data:`PUSHER_POINTS`) in the model's world coordinates.
+
+    The defaults of max_step and noise are the planar default arm's (0.089 and 0.008 rad):
+    Pusher's joint ranges (1.1 to 4 rad) are of the planar arm's order (5.8 rad).
+    """
+    _mujoco()
+    return from_mujoco(pusher_path(), PUSHER_JOINTS, PUSHER_POINTS, max_step=max_step, noise=noise)
