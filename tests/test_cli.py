@@ -118,6 +118,28 @@ def test_learn_other_arm_and_suffix(tmp_path, capsys):
     assert m.posture_net.nodes.shape[1] == 2
 
 
+def test_learn_and_reach_with_an_arm_in_3d(tmp_path, capsys):
+    pytest.importorskip("mujoco")
+    out = tmp_path / "pusher.npz"
+    code, stdout, _ = run(capsys, "learn", "--arm", "pusher", "--steps", 3000, "--out", out, "--quiet",
+                          "--theta-p", "0.5", "--theta-l", "0.106", "--noise", "0")
+    assert code == 0
+    m = sr.BodyModel.load(out)
+    assert m.arm == sr.arms.pusher(noise=0.0) and m.location_net.nodes.shape[1] == 3
+    code, stdout, _ = run(capsys, "info", out)
+    assert code == 0 and "arm: serial, 7 joints" in stdout and "'hand'" in stdout
+    start = m.posture_net.nodes[0]
+    target = m.arm.hand(m.posture_net.nodes[5])
+    code, stdout, err = run(capsys, "reach", out, "--start", *start, "--target", *target, "--tolerance", 0.106)
+    assert code == 0, err
+    code, _, err = run(capsys, "reach", out, "--start", *start, "--target", 0.3, 0.1)
+    assert_one_line_error(code, err, "three numbers (x, y, z)")
+    code, _, err = run(capsys, "learn", "--arm", "pusher", "--lengths", 1, 1, "--steps", 10, "--out", out)
+    assert_one_line_error(code, err, "--lengths shape the planar arm, not --arm pusher")
+    code, _, err = run(capsys, "learn", "--arm", tmp_path / "missing.xml", "--steps", 10, "--out", out)
+    assert_one_line_error(code, err, "missing.xml")
+
+
 def test_info_text_and_json(model_file, model, capsys):
     code, out, _ = run(capsys, "info", model_file)
     assert code == 0

@@ -65,12 +65,16 @@ def _composed_given(cls, args) -> dict:
             if getattr(args, f"{cls.__name__}.{name}", None) is not None}
 
 
-ARM_OPTIONS = ("lengths", "joint_limit", "max_step", "noise")
+ARM_OPTIONS = ("arm", "lengths", "joint_limit", "max_step", "noise")
 
 
 def _add_arm_options(p: argparse.ArgumentParser) -> None:
     from .arms.planar import DEFAULT_JOINT_LIMIT, DEFAULT_LENGTHS, DEFAULT_MAX_STEP, DEFAULT_NOISE
     g = p.add_argument_group("arm")
+    g.add_argument("--arm", default=None, metavar="ARM",
+                   help="the body: planar (default; shaped by --lengths and --joint-limit), pusher (Gymnasium's "
+                        "Pusher arm, 7 joints in 3-D) or an MJCF or URDF file (its chain of hinge joints; needs "
+                        "surereach[mujoco])")
     g.add_argument("--lengths", type=float, nargs="+", default=None,
                    help=f"segment lengths, base to hand; their number is the number of joints (default "
                         f"{' '.join(map(str, DEFAULT_LENGTHS))})")
@@ -83,7 +87,12 @@ def _add_arm_options(p: argparse.ArgumentParser) -> None:
 
 
 def _arm_from_args(args):
-    from .arms import PlanarArm
+    from .arms import PlanarArm, named_arm
+    if args.arm not in (None, "planar"):
+        planar = [f"--{a.replace('_', '-')}" for a in ("lengths", "joint_limit") if getattr(args, a) is not None]
+        if planar:
+            raise SurereachError(f"{' and '.join(planar)} shape the planar arm, not --arm {args.arm}")
+        return named_arm(args.arm, args.max_step, args.noise)
     kw = {}
     if args.lengths is not None:
         kw["lengths"] = args.lengths
@@ -160,8 +169,12 @@ def cmd_info(args) -> int:
         return 0
     print(f"{args.model}: format {s['format_version']}, {s['steps']:,} learning steps, seed {s['seed']}")
     a = s["arm"]
-    print(f"arm: {len(a['lengths'])} segments {a['lengths']}, joint limits {a['joint_limits']}, "
-          f"max step {a['max_step']}, noise {a['noise']}")
+    if "lengths" in a:
+        print(f"arm: {len(a['lengths'])} segments {a['lengths']}, joint limits {a['joint_limits']}, "
+              f"max step {a['max_step']}, noise {a['noise']}")
+    else:
+        print(f"arm: {a['kind']}, {len(a['joint_names'])} joints {a['joint_names']}, sensing {a['point_names']}, "
+              f"joint limits {a['joint_limits']}, max step {a['max_step']}, noise {a['noise']}")
     print("parameters: " + ", ".join(f"{k}={v}" for k, v in s["params"].items()))
     for name, n in s["networks"].items():
         print(f"{name:>16}: {n['nodes']:6d} nodes {n['edges']:7d} edges (mean out-degree {n['mean_out_degree']})")
@@ -534,7 +547,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = _command(sub, "reach", cmd_reach, help="reach for a location (or posture) goal with a learned model")
     p.add_argument("model")
     p.add_argument("--start", type=float, nargs="+", required=True, metavar="ANGLE", help="start posture (rad)")
-    p.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"), help="hand location goal")
+    p.add_argument("--target", type=float, nargs="+", metavar="X",
+                   help="hand location goal: X Y (X Y Z for an arm in 3-D)")
     p.add_argument("--goal-posture", type=float, nargs="+", metavar="ANGLE", help="posture goal (rad)")
     p.add_argument("--mode", default="STD", type=str.upper, choices=MODES, help="configuration (default STD)")
     p.add_argument("--obstacle", type=float, nargs=4, action="append", metavar=("X0", "Y0", "X1", "Y1"),

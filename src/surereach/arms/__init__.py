@@ -17,8 +17,8 @@ from .mujoco import from_mujoco, pusher
 from .planar import PlanarArm
 from .serial import SerialArm
 
-__all__ = ["Arm", "ArmSpec", "Obstacle", "PlanarArm", "SerialArm", "arm_from_dict", "from_mujoco", "obstacles_array",
-           "pusher"]
+__all__ = ["Arm", "ArmSpec", "Obstacle", "PlanarArm", "SerialArm", "arm_from_dict", "from_mujoco", "named_arm",
+           "obstacles_array", "pusher"]
 
 KINDS = {"planar": PlanarArm, "serial": SerialArm}
 """The kinds of arm a ``to_dict`` may name (its "kind"; a planar arm's dict names none)."""
@@ -32,3 +32,22 @@ def arm_from_dict(d: dict) -> Arm:
     if kind not in KINDS:
         raise SurereachError(f"unknown kind of arm {kind!r}: one of {', '.join(map(repr, KINDS))}")
     return KINDS[kind].from_dict(d)
+
+
+NAMED = ("planar", "pusher")
+"""The bodies named_arm knows by name (besides model files)."""
+
+
+def named_arm(name: str, max_step: float | None = None, noise: float | None = None) -> Arm:
+    """The body a command line names: "planar" (the default planar arm), "pusher" (Gymnasium's
+    Pusher arm, :func:`pusher`) or the path of an MJCF or URDF file (:func:`from_mujoco`, its
+    whole chain of hinge joints); max_step and noise override the body's own."""
+    from pathlib import Path
+    kw = {k: v for k, v in (("max_step", max_step), ("noise", noise)) if v is not None}
+    if name == "planar":
+        return PlanarArm(**kw)
+    if name == "pusher":
+        return pusher(**kw)
+    if Path(name).suffix.lower() in (".xml", ".mjcf", ".urdf") or Path(name).exists():
+        return from_mujoco(name, **kw)
+    raise SurereachError(f"unknown arm {name!r}: give 'planar', 'pusher' or an MJCF or URDF file (.xml, .urdf)")

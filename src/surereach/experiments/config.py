@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-from ..arms import PlanarArm
+from ..arms import Arm, PlanarArm, arm_from_dict
 from ..errors import SurereachError
 from ..evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
 from ..exploration import names as strategy_names
@@ -58,7 +58,7 @@ def normalize(config):
     out = {}
     for k, v in config.items():
         if k == "arm" and isinstance(v, dict):
-            v = PlanarArm.from_dict(v).to_dict()
+            v = arm_from_dict(v).to_dict()
         elif k == "learning" and isinstance(v, dict):
             v = LearningParams.from_dict(v).to_dict()
         elif k == "reach" and isinstance(v, dict):
@@ -88,8 +88,8 @@ class _Experiment:
     """Learning parameters (paper defaults)."""
     reach: ReachParams = field(default_factory=ReachParams)
     """Reaching parameters (paper defaults)."""
-    arm: PlanarArm = field(default_factory=PlanarArm)
-    """The arm (our calibrated default geometry)."""
+    arm: Arm = field(default_factory=PlanarArm)
+    """The arm (our calibrated default planar geometry, or any surereach.arms.Arm)."""
 
     name: ClassVar[str] = ""
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..arms import PlanarArm
+from ..arms import arm_from_dict
 from ..control import Trajectory
 from ..errors import SurereachError
 from ..evaluation import PAPER_TABLE1, TABLE1_METRICS
@@ -110,7 +110,7 @@ def _report_obstacles(rows, out):
                               "Obstacles: 702 trials without and with two obstacles", out, "obstacles")
     first = min(rows, key=lambda r: r["seed"])
     cfg = first["config"]
-    arm = PlanarArm.from_dict(cfg["arm"])
+    arm = arm_from_dict(cfg["arm"])
     trajs = []
     for name, rects in (("free", np.zeros((0, 4))), ("obstacles", np.array(cfg["obstacles"], float))):
         e = first["result"]["example"][name]

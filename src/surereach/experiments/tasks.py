@@ -11,7 +11,7 @@ import time
 import numpy as np
 
 from .. import plugins
-from ..arms import PlanarArm
+from ..arms import arm_from_dict
 from ..body import BodyModel
 from ..evaluation import evaluate
 from ..parallel import threads
@@ -43,7 +43,7 @@ def run_task(spec: dict) -> dict:
 def _run_task(spec: dict) -> dict:
     t0 = time.perf_counter()
     config, seed = spec["config"], int(spec["seed"])
-    arm = PlanarArm.from_dict(config["arm"])
+    arm = arm_from_dict(config["arm"])
     model = BodyModel(arm, LearningParams.from_dict(config["learning"]), seed=seed)
     kind = config["kind"]
     out: dict = {}
@@ -71,7 +71,7 @@ def _run_task(spec: dict) -> dict:
             model.learn_more(config["steps"])
             out["before"] = {"steps": model.steps, **_sizes(model), "location": _evaluate(model, config, "STD")}
             start = model.steps
-            model.change_arm(PlanarArm.from_dict(config["new_arm"]))
+            model.change_arm(arm_from_dict(config["new_arm"]))
             out["checkpoints"].append({"after": 0, **_sizes(model), "location": _evaluate(model, config, "STD")})
         else:
             start = 0

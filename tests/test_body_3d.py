@@ -1,0 +1,136 @@
+"""A body model of an arm in 3-D (Gymnasium's Pusher arm): learning, reaching with every
+controller that reads 3-D hands, obstacles as boxes, model files, and the one-line errors
+of targets of the wrong dimension."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import surereach as sr
+from surereach.arms import SerialArm, arm_from_dict, named_arm, pusher
+from surereach.arms.kinematics import arm_hits
+
+pytest.importorskip("mujoco")
+
+PARAMS = sr.LearningParams(theta_p=0.5, theta_l=0.106)
+TOL = sr.ReachParams(tolerance=0.106)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return sr.learn(pusher(), steps=30_000, params=PARAMS, seed=3, progress=False)
+
+
+def test_it_learns_location_spaces_of_3d_points(model):
+    assert model.arm.dim == 3 and list(model.location_nets) == ["shoulder", "elbow", "wrist", "hand"]
+    hand = model.location_net.nodes
+    assert hand.shape[1] == 3 and model.location_net.n_nodes > 100
+    # every hand node lies where the hand went: within the reach of the base
+    assert np.all(np.linalg.norm(hand - model.arm.base, axis=1) <= model.arm.reach + 1e-9)
+    assert model.predict(model.posture_net.nodes[:5], slopes="fit").shape == (5, 4, 3)
+
+
+@pytest.mark.parametrize("controller", ["graph", "approach"])
+def test_it_reaches_3d_targets(model, controller):
+    r = sr.evaluate(model, "STD", params=TOL.replace(controller=controller))
+    assert r["trials_per_set"] == 702
+    assert r["reached"] >= (450 if controller == "graph" else 500), r
+    assert r["mean_final_distance"] < 0.25
+
+
+def test_one_reach_ends_within_tolerance_and_the_hands_are_the_arms(model):
+    starts, goals = sr.start_goal_set(model.arm, 5)
+    for i in range(0, 702, 100):
+        t = model.reach(starts[i], model.arm.hand(goals[i]), params=TOL.replace(controller="approach"), seed=i)
+        assert t.hands.shape == (t.steps + 1, 3)
+        np.testing.assert_array_equal(t.hands, model.arm.hand(t.postures))
+        if t.success:
+            assert np.linalg.norm(t.hands[-1] - model.arm.hand(goals[i])) <= TOL.tolerance
+
+
+def test_the_protocol_keeps_hands_a_fraction_of_the_reach_apart():
+    arm = pusher()
+    starts, goals = sr.start_goal_set(arm, 0)
+    hands = arm.hand(np.unique(starts, axis=0))
+    d = np.linalg.norm(hands[:, None] - hands[None], axis=2)[np.triu_indices(27, 1)]
+    assert len(hands) == 27 and d.min() >= sr.evaluation.SEPARATION_OF_REACH * arm.reach
+
+
+def test_a_box_is_never_entered(model):
+    starts, goals = sr.start_goal_set(model.arm, 7)
+    hands = model.arm.hand(goals)
+    centre = np.median(hands, axis=0)
+    box = sr.Obstacle.box(centre - 0.06, centre + 0.06)
+    free = [i for i in range(0, 702, 9)
+            if not model.arm.collides(starts[i], [box])
+            and not (np.all(hands[i] >= box.lo) and np.all(hands[i] <= box.hi))]
+    spec = model.arm.spec()
+    boxes = model.arm.obstacles([box])
+    entered = 0
+    for i in free[:40]:
+        t = model.reach(starts[i], hands[i], obstacles=[box], params=TOL, seed=i)
+        entered += sum(bool(arm_hits(p, spec.base, boxes)) for p in model.arm.forward(t.postures))
+    assert entered == 0
+    # the box is where the arm goes: without the refusal some movement would enter it
+    t_all = [model.reach(starts[i], hands[i], params=TOL, seed=i) for i in free[:40]]
+    assert any(model.arm.collides(q, [box]) for t in t_all for q in t.postures)
+
+
+def test_a_3d_model_saves_loads_and_continues_learning_identically(model, tmp_path):
+    path = model.save(tmp_path / "pusher.npz")
+    again = sr.BodyModel.load(path)
+    assert again.fingerprint() == model.fingerprint() and again.arm == model.arm
+    assert isinstance(again.arm, SerialArm)
+    a = sr.learn(pusher(), steps=6_000, params=PARAMS, seed=5, progress=False)
+    b = sr.learn(pusher(), steps=3_000, params=PARAMS, seed=5, progress=False)
+    b.save(tmp_path / "half.npz")
+    b = sr.BodyModel.load(tmp_path / "half.npz").learn_more(3_000)
+    assert a.fingerprint() == b.fingerprint()
+
+
+def test_a_model_file_of_another_arm_is_refused(model, tmp_path):
+    """The metadata's arm is checked against what was learned: a file whose arm was swapped
+    for a longer one is inconsistent."""
+    from surereach import model_file
+    arrays, meta = model_file.read(model.save(tmp_path / "pusher.npz"))
+    arm = meta["arm"]
+    arm["frame_pos"][3] = [0.8, 0.0, 0.0]             # a much longer upper arm
+    assert arm_from_dict(arm) != model.arm
+    meta["arm"] = arm
+    model_file.write(tmp_path / "swapped.npz", arrays, meta, True)
+    with pytest.raises(sr.SurereachError, match="do not follow from its metadata's arm"):
+        sr.BodyModel.load(tmp_path / "swapped.npz")
+
+
+def test_targets_of_the_wrong_dimension_are_one_line_errors(model):
+    start = sr.start_goal_set(model.arm, 0)[0][0]
+    with pytest.raises(sr.SurereachError, match=r"three numbers \(x, y, z\).*a target in the plane, for an arm in 3-D"):
+        model.reach(start, (0.3, 0.2))
+    planar = sr.learn(steps=2_000, seed=0, progress=False)
+    with pytest.raises(sr.SurereachError, match=r"two numbers \(x, y\).*a target in 3-D, for a planar arm"):
+        planar.reach((0.1, 0.2, 0.3), (0.5, 0.5, 0.1))
+    with pytest.raises(sr.SurereachError, match="outside the workspace"):
+        model.reach(start, model.arm.base + np.array([0.0, 0.0, 2.0]))
+    with pytest.raises(sr.SurereachError, match="is a rectangle, but the arm moves in 3-D"):
+        model.reach(start, model.arm.hand(start), obstacles=[sr.Obstacle(0, 0, 1, 1)])
+
+
+def test_what_reads_the_plane_only_refuses_a_3d_arm_in_one_line(model):
+    start = sr.start_goal_set(model.arm, 0)[0][0]
+    with pytest.raises(sr.SurereachError, match="straight controller moves the hand in the plane"):
+        model.reach(start, model.arm.hand(start), params=sr.ReachParams(controller="straight"))
+    for strategy in ("goal", "curiosity"):
+        with pytest.raises(sr.SurereachError, match=f"{strategy} babbling moves the hand in the plane"):
+            sr.BodyModel(pusher(), sr.LearningParams(exploration=strategy))
+    with pytest.raises(sr.SurereachError, match="hinge slopes read the learned points as a planar chain"):
+        model.local_models("hinge")
+
+
+def test_named_arms():
+    assert named_arm("planar") == sr.PlanarArm() and named_arm("pusher", noise=0.0) == pusher(noise=0.0)
+    assert named_arm("planar", max_step=0.05).max_step.tolist() == [0.05] * 3
+    with pytest.raises(sr.SurereachError, match="unknown arm 'robot'"):
+        named_arm("robot")
+    with pytest.raises(sr.SurereachError, match="nothing.xml"):
+        named_arm("nothing.xml")
