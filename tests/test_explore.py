@@ -538,3 +538,11 @@ def test_cli_refuses_a_bad_model_file_before_serving(tmp_path):
     r = subprocess.run([sys.executable, "-m", "surereach", "explore", str(bad), "--no-browser"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and r.stderr.startswith("surereach: error:") and len(r.stderr.splitlines()) == 1
+
+
+def test_a_model_in_3d_is_refused_in_one_line():
+    pytest.importorskip("mujoco")
+    from surereach.explore import Explorer
+    m = sr.BodyModel(sr.arms.pusher())
+    with pytest.raises(sr.SurereachError, match="the explorer draws planar arms only, and this model's arm moves in 3-D"):
+        Explorer(m, learn_to=0)

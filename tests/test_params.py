@@ -123,3 +123,15 @@ def test_trace_length_bounds_the_number_of_active_nodes(lam, cutoff):
     while (1 - lam) ** (s_max + 1) >= cutoff:
         s_max += 1
     assert p.trace_length >= s_max + 1
+
+
+def test_for_arm_carries_the_paper_s_thresholds_over_by_scale():
+    assert surereach.LearningParams.for_arm(surereach.PlanarArm()) == surereach.LearningParams()
+    assert surereach.ReachParams.for_arm(surereach.PlanarArm()) == surereach.ReachParams()
+    seven = surereach.PlanarArm([2.4 / 7] * 7, joint_limits=(-2.0, 2.0))
+    lp = surereach.LearningParams.for_arm(seven, eps_p=0.1)
+    assert lp.theta_p == 0.611 and lp.theta_l == 0.276 and lp.eps_p == 0.1
+    assert surereach.ReachParams.for_arm(seven, controller="straight").tolerance == 0.276
+    small = surereach.PlanarArm([0.5, 0.37])
+    assert surereach.LearningParams.for_arm(small).theta_p == 0.327
+    assert surereach.ReachParams.for_arm(small).tolerance == 0.1

@@ -362,6 +362,16 @@ class LearningParams(Composed):
     _choice, _own, _kind = "exploration", "exploration_params", "strategy"
 
     @classmethod
+    def for_arm(cls, arm, **changes) -> "LearningParams":
+        """The recommended learning parameters for `arm`: the paper's thresholds carried over
+        by scale, theta_P = 0.4 sqrt(n_joints / 3) (a node spans about as much of the diagonal
+        of posture space; the rule of the many-joint benchmarks) and theta_L = 0.2 reach / 1.74
+        (the default planar arm's reach), to 3 significant digits; the rest the defaults. At the
+        default planar arm these are the defaults. `changes` override any field."""
+        joints, workspace = arm_scale(arm)
+        return cls(**{"theta_p": _sig3(0.4 * joints), "theta_l": _sig3(0.2 * workspace), **changes})
+
+    @classmethod
     def _registry(cls) -> dict:
         return registry.STRATEGIES
 
@@ -380,6 +390,18 @@ class LearningParams(Composed):
         if not math.isfinite(steps) or steps > MAX_TRACE:
             return MAX_TRACE + 2
         return int(math.ceil(steps)) + 2
+
+
+def arm_scale(arm) -> tuple[float, float]:
+    """How an arm's spaces compare with the default planar arm's, for the ``for_arm``
+    parameters: (sqrt(n_joints / 3), the diagonal of posture space grows so; reach / the
+    default arm's reach, the size of the workspace)."""
+    from .arms.planar import DEFAULT_LENGTHS
+    return math.sqrt(arm.n_joints / 3), arm.reach / float(sum(DEFAULT_LENGTHS))
+
+
+def _sig3(v: float) -> float:
+    return float(f"{v:.3g}")
 
 
 @dataclass(frozen=True, init=False)
@@ -418,6 +440,14 @@ class ReachParams(Composed):
     flat keywords; its fields read back as attributes of the ReachParams."""
 
     _choice, _own, _kind = "controller", "controller_params", "controller"
+
+    @classmethod
+    def for_arm(cls, arm, **changes) -> "ReachParams":
+        """The recommended reaching parameters for `arm`: the tolerances carried over by scale as
+        LearningParams.for_arm's thresholds (tolerance 0.2 reach / 1.74, posture_tolerance
+        0.2 sqrt(n_joints / 3)), the rest the defaults. `changes` override any field."""
+        joints, workspace = arm_scale(arm)
+        return cls(**{"tolerance": _sig3(0.2 * workspace), "posture_tolerance": _sig3(0.2 * joints), **changes})
 
     @classmethod
     def _registry(cls) -> dict:
