@@ -39,6 +39,13 @@ def test_it_reaches_3d_targets(model, controller):
     assert r["mean_final_distance"] < 0.25
 
 
+def test_the_straight_controller_reaches_in_3d_with_fitted_slopes(model):
+    rp = sr.ReachParams.for_arm(model.arm, controller="straight")
+    assert rp.slopes == "fit" and rp.tolerance == 0.106
+    r = sr.evaluate(model, "STD", params=rp)
+    assert r["reached"] >= 690 and r["qop"] < 8.0, r
+
+
 def test_one_reach_ends_within_tolerance_and_the_hands_are_the_arms(model):
     starts, goals = sr.start_goal_set(model.arm, 5)
     for i in range(0, 702, 100):
@@ -118,7 +125,7 @@ def test_targets_of_the_wrong_dimension_are_one_line_errors(model):
 
 def test_what_reads_the_plane_only_refuses_a_3d_arm_in_one_line(model):
     start = sr.start_goal_set(model.arm, 0)[0][0]
-    with pytest.raises(sr.SurereachError, match="straight controller moves the hand in the plane"):
+    with pytest.raises(sr.SurereachError, match="hinge slopes read the learned points as a planar chain"):
         model.reach(start, model.arm.hand(start), params=sr.ReachParams(controller="straight"))
     for strategy in ("goal", "curiosity"):
         with pytest.raises(sr.SurereachError, match=f"{strategy} babbling moves the hand in the plane"):

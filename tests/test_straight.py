@@ -225,11 +225,11 @@ def test_its_kernels_read_no_arm_geometry():
     assert reached >= 9
 
 
-def test_the_builder_reads_the_arm_for_its_number_of_joints_and_dimension_only():
+def test_the_builder_reads_the_arm_for_its_number_of_joints_dimension_and_base_only():
     m = model()
 
     class Joints:
-        n_joints, dim = m.arm.n_joints, m.arm.dim
+        n_joints, dim, base = m.arm.n_joints, m.arm.dim, m.arm.base
 
         def __getattr__(self, name):
             raise AssertionError(f"the straight controller's builder read arm.{name}")
@@ -263,7 +263,7 @@ def test_the_lines_jacobian_is_the_hinges_where_the_model_puts_them(slopes):
     for q in m.arm.random_postures(20, rng):
         c = int(m.posture_net.nearest(q[None])[0][0])
         hand = rng.normal(size=2)
-        got = _hand_jacobian(q, hand[0], hand[1], c, su.cfg, np.zeros((2, 3))).copy()
+        got = _hand_jacobian(q, hand, c, su.cfg, np.zeros((2, 3))).copy()
         if slopes == "fit":
             want = lm.jac[c, -2:]
         else:

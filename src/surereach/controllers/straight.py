@@ -79,7 +79,7 @@ import numba as nb
 import numpy as np
 
 from ..arms.kinematics import arm_hits
-from ..dls import gram2
+from ..dls import damped_solve
 from ..forward import SLOPES, LocalModels, local_predict
 from ..nearest import WALK_SKIN, Walk, index_nearest, index_nearest_from, index_nearest_walk, new_walk
 from ..planning import (MODE_CODES, GoalKind, Planner, distance_field, in_edge_costs, predicted_hits,
@@ -93,10 +93,6 @@ __all__ = ["StraightParams", "inhibit", "StraightSlot", "StraightConfig", "Strai
            "HAND_STEP", "NULL_GAIN", "LOOKAHEAD", "STALL_WINDOW", "STALL_PROGRESS", "ROLLOUT_STEPS", "MAX_STALLS",
            "DAMPING", "CLEARANCE", "NODE_CLEARANCE", "ROLLOUT_SLACK", "RECHECK", "SEED_WEIGHT",
            "DETOUR", "DROP_RADIUS", "line_is_free", "drop_seeds"]
-
-_ORIGIN = np.zeros(2)
-"""The base of a planar arm, where its first segment starts."""
-
 
 @dataclass(frozen=True)
 class StraightParams(Params):
@@ -171,14 +167,16 @@ class StraightSlot(IntEnum):
 class StraightConfig(NamedTuple):
     models: LocalModels
     node_hand: np.ndarray
-    """(n_nodes, 2) the hand the forward model predicts at each node's posture."""
+    """(n_nodes, dim) the hand the forward model predicts at each node's posture."""
     planner: Planner
     """Goal activation's inputs (the mode's activation, tau, xi, the hand network and
     mapping), with the controller's own inhibition: the posture nodes whose arm, as the
     forward model predicts it at the node's posture, meets an obstacle grown by
     NODE_CLEARANCE (finer than the mapping's, which knows locations only to theta_L)."""
     rects: np.ndarray
-    """Obstacles (n, 4), grown by CLEARANCE."""
+    """Obstacles (n, 2 dim), grown by CLEARANCE."""
+    base: np.ndarray
+    """(dim,) where the arm is mounted: its predicted arm's first segment starts there."""
     drop_radius: float
     """DROP_RADIUS * theta_P."""
     hinge_at_q: bool
@@ -202,15 +200,15 @@ class StraightState(NamedTuple):
     window: np.ndarray
     """(STALL_WINDOW,) the latest distances to the goal, a ring."""
     jac: np.ndarray
-    """(2, n_joints) scratch: the free joints' hand Jacobian."""
+    """(dim, n_joints) scratch: the free joints' hand Jacobian."""
     free: np.ndarray
     """(n_joints,) scratch: the joints not frozen at their range."""
     pts: np.ndarray
-    """(n_joints, 2) scratch: predicted arm points."""
+    """(n_points, dim) scratch: predicted arm points."""
     nxt: np.ndarray
     """(n_joints,) scratch: the next posture."""
     hand: np.ndarray
-    """(2,) scratch: the hand the line starts from."""
+    """(dim,) scratch: the hand the line starts from."""
     sim_q: np.ndarray
     """(n_joints,) scratch: the anticipated posture."""
     sim_cmd: np.ndarray
@@ -223,43 +221,46 @@ class StraightState(NamedTuple):
     """(n_nodes,) bool: manifold nodes dropped in this trial, near a posture where the line
     stalled (see `drop_seeds`)."""
     jh: np.ndarray
-    """(2, n_joints) scratch: the hand's Jacobian."""
+    """(dim, n_joints) scratch: the hand's Jacobian."""
     walk: Walk
     """The posture nodes near the arm, for the search of the current node after every step."""
 
     @classmethod
-    def new(cls, n_nodes: int, n_joints: int, skin: float) -> "StraightState":
-        """A fresh state for a network of n_nodes, an arm of n_joints and a walk list of that skin."""
+    def new(cls, n_nodes: int, n_joints: int, skin: float, n_points: int | None = None,
+            dim: int = 2) -> "StraightState":
+        """A fresh state for a network of n_nodes, an arm of n_joints sensing n_points (default
+        one per joint) in dim dimensions, and a walk list of that skin."""
         n, nj = n_nodes, n_joints
-        return cls(slots=np.zeros(len(StraightSlot), np.int64), dist=np.full(n, np.inf), goal=np.zeros(max(nj, 2)),
-                   goal_kind=np.full(1, -1, np.int64), window=np.zeros(STALL_WINDOW), jac=np.zeros((2, nj)),
-                   free=np.ones(nj, np.bool_), pts=np.zeros((nj, 2)), nxt=np.zeros(nj), hand=np.zeros(2),
+        P = nj if n_points is None else n_points
+        return cls(slots=np.zeros(len(StraightSlot), np.int64), dist=np.full(n, np.inf), goal=np.zeros(max(nj, dim)),
+                   goal_kind=np.full(1, -1, np.int64), window=np.zeros(STALL_WINDOW), jac=np.zeros((dim, nj)),
+                   free=np.ones(nj, np.bool_), pts=np.zeros((P, dim)), nxt=np.zeros(nj), hand=np.zeros(dim),
                    sim_q=np.zeros(nj), sim_cmd=np.zeros(nj), checked=np.zeros(1), seeded=np.zeros(n, np.bool_),
-                   dropped=np.zeros(n, np.bool_), jh=np.zeros((2, nj)), walk=new_walk(nj, skin))
+                   dropped=np.zeros(n, np.bool_), jh=np.zeros((dim, nj)), walk=new_walk(nj, skin))
 
 
 def build(model, params, mode: str, rects=None):
     """Config and state from the learned model only (the arm is not read but for its
     number of joints)."""
     from ..errors import SurereachError
-    _planar_only(model)
     if model.forward.empty:
         raise SurereachError("the straight controller needs the learned forward model, and this model has none "
                              "(a model file of format 1): learn_more(steps) fills it in")
     lm = model.local_models(params.slopes)
     nodes = model.posture_net.nodes
     n, nj = nodes.shape
+    dim, base = model.arm.dim, model.arm.base
     points = _node_points(model, lm)
-    rects = np.zeros((0, 4)) if rects is None else np.asarray(rects, np.float64).reshape(-1, 4)
-    grown = np.ascontiguousarray(rects + np.array([-CLEARANCE, -CLEARANCE, CLEARANCE, CLEARANCE]))
+    rects = np.zeros((0, 2 * dim)) if rects is None else np.asarray(rects, np.float64).reshape(-1, 2 * dim)
+    grown = np.ascontiguousarray(rects + np.array([-CLEARANCE] * dim + [CLEARANCE] * dim))
     g = model.planning_graph()
-    inhibited = _inhibited(lm, points, rects)
+    inhibited = _inhibited(lm, points, rects, base)
     planner = Planner(MODE_CODES[mode], params.tau, params.xi, params.gamma, inhibited,
                       model.location_net.node_index(), g.cols["hand"])
-    node_hand = np.ascontiguousarray(points[:, -2:])
-    cfg = StraightConfig(lm, node_hand, planner, grown, DROP_RADIUS * model.params.theta_p, params.slopes == "hinge",
-                         in_edge_costs(g.arrays.in_indptr, g.arrays.in_src, node_hand, nodes))
-    return cfg, StraightState.new(n, nj, WALK_SKIN * model.params.theta_p)
+    node_hand = np.ascontiguousarray(points[:, -dim:])
+    cfg = StraightConfig(lm, node_hand, planner, grown, np.array(base, np.float64), DROP_RADIUS * model.params.theta_p,
+                         params.slopes == "hinge", in_edge_costs(g.arrays.in_indptr, g.arrays.in_src, node_hand, nodes))
+    return cfg, StraightState.new(n, nj, WALK_SKIN * model.params.theta_p, points.shape[1] // dim, dim)
 
 
 def _node_points(model, lm) -> np.ndarray:
@@ -268,36 +269,39 @@ def _node_points(model, lm) -> np.ndarray:
     return lm.mean_x + np.einsum("nrj,nj->nr", lm.jac, nodes - lm.mean_q)
 
 
-def _inhibited(lm, points, rects) -> np.ndarray:
-    n = points.shape[0]
+def _inhibited(lm, points, rects, base) -> np.ndarray:
+    n, dim = points.shape[0], base.shape[0]
     if not len(rects):
         return np.zeros(n, np.bool_)
-    node_grown = rects + np.array([-NODE_CLEARANCE, -NODE_CLEARANCE, NODE_CLEARANCE, NODE_CLEARANCE])
-    return predicted_hits(np.ascontiguousarray(points.reshape(n, -1, 2)), lm.known, _ORIGIN,
+    node_grown = rects + np.array([-NODE_CLEARANCE] * dim + [NODE_CLEARANCE] * dim)
+    return predicted_hits(np.ascontiguousarray(points.reshape(n, -1, dim)), lm.known, np.asarray(base, np.float64),
                           np.ascontiguousarray(node_grown))
-
-
-def _planar_only(model) -> None:
-    from ..errors import SurereachError
-    if model.arm.dim != 2:
-        raise SurereachError(f"the straight controller moves the hand in the plane: it needs a planar arm (this "
-                             f"one moves in {model.arm.dim}-D); use controller='graph' or 'approach'")
 
 
 def inhibit(model, graph, rects, params) -> np.ndarray:
     """The posture nodes whose arm, as the forward model predicts it at the node, comes within
     NODE_CLEARANCE of an obstacle (the ones the distance field avoids)."""
-    _planar_only(model)
     lm = model.local_models(params.slopes)
-    return _inhibited(lm, _node_points(model, lm), np.asarray(rects, np.float64).reshape(-1, 4))
+    dim = model.arm.dim
+    return _inhibited(lm, _node_points(model, lm), np.asarray(rects, np.float64).reshape(-1, 2 * dim), model.arm.base)
+
+
+@nb.njit(cache=True, inline="always")
+def _hand_distance(hand, goal):
+    """The hand's distance from a location goal (hypot in the plane, as planar results were measured)."""
+    if hand.shape[0] == 2:
+        return math.hypot(hand[0] - goal[0], hand[1] - goal[1])
+    d2 = 0.0
+    for r in range(hand.shape[0]):
+        d2 += (hand[r] - goal[r]) ** 2
+    return math.sqrt(d2)
 
 
 @nb.njit(cache=True, inline="always")
 def _goal_distance(q, pts, task):
     goal = task.goal
     if task.goal_kind == GoalKind.LOCATION:
-        h = pts.shape[0] - 1
-        return math.hypot(pts[h, 0] - goal[0], pts[h, 1] - goal[1])
+        return _hand_distance(pts[pts.shape[0] - 1], goal)
     d2 = 0.0
     for j in range(q.shape[0]):
         d2 += (q[j] - goal[j]) ** 2
@@ -344,36 +348,39 @@ def start(q, pts, task, body, cfg, state):
 
 @nb.njit(cache=True)
 def _line_location(q, hand, goal, r, jh, lo, hi, step, J, free, nodes, cmd):
-    """The resolved-rate hand step toward goal into cmd with the hand Jacobian jh (2, nj),
+    """The resolved-rate hand step toward goal into cmd with the hand Jacobian jh (dim, nj),
     joints frozen at their learned range, the null space pulling toward route node r with
     what the learned step leaves of each joint (the hand's step is never shrunk for it)."""
     nj = q.shape[0]
-    e0 = goal[0] - hand[0]
-    e1 = goal[1] - hand[1]
-    d = math.hypot(e0, e1)
+    dim = hand.shape[0]
+    e = np.empty(dim)
+    for k in range(dim):
+        e[k] = goal[k] - hand[k]
+    d = _hand_distance(hand, goal)
     if d > HAND_STEP:
-        e0 *= HAND_STEP / d
-        e1 *= HAND_STEP / d
+        for k in range(dim):
+            e[k] *= HAND_STEP / d
+    ez = np.empty(dim)
+    jz = np.empty(dim)
+    y = np.empty(dim)
     free[:] = True
     for _ in range(nj):
         for j in range(nj):
-            J[0, j] = jh[0, j] if free[j] else 0.0
-            J[1, j] = jh[1, j] if free[j] else 0.0
-        a00, a01, a11 = gram2(J, DAMPING)
-        det = a00 * a11 - a01 * a01
-        # the null-space pull z, minus its part the hand task sees: z - J^T A^-1 J z
-        jz0 = 0.0
-        jz1 = 0.0
+            for k in range(dim):
+                J[k, j] = jh[k, j] if free[j] else 0.0
+        # the null-space pull z, minus its part the hand task sees: z - J^T A^-1 J z, A = J J^T + mu^2
+        jz[:] = 0.0
         for j in range(nj):
             z = NULL_GAIN * (nodes[r, j] - q[j]) if free[j] else 0.0
             cmd[j] = z
-            jz0 += J[0, j] * z
-            jz1 += J[1, j] * z
-        y0 = (a11 * (e0 - jz0) - a01 * (e1 - jz1)) / det
-        y1 = (a00 * (e1 - jz1) - a01 * (e0 - jz0)) / det
+            for k in range(dim):
+                jz[k] += J[k, j] * z
+        for k in range(dim):
+            ez[k] = e[k] - jz[k]
+        damped_solve(J, ez, DAMPING, y)
         frozen = False
         for j in range(nj):
-            cmd[j] += J[0, j] * y0 + J[1, j] * y1
+            cmd[j] += _row_dot(J, j, y)
             if free[j] and (q[j] + cmd[j] > hi[j] or q[j] + cmd[j] < lo[j]):
                 free[j] = False
                 frozen = True
@@ -381,21 +388,29 @@ def _line_location(q, hand, goal, r, jh, lo, hi, step, J, free, nodes, cmd):
             break
     # cmd = task t + null part; the null part scaled by the largest a in [0, 1] that keeps
     # every joint within its step (if the task alone exceeds a step, _limit scales it)
-    t0 = (a11 * e0 - a01 * e1) / det
-    t1 = (a00 * e1 - a01 * e0) / det
+    damped_solve(J, e, DAMPING, y)
     a = 1.0
     for j in range(nj):
         if not free[j]:
             cmd[j] = 0.0
             continue
-        t = J[0, j] * t0 + J[1, j] * t1
+        t = _row_dot(J, j, y)
         n = cmd[j] - t
         if n != 0.0:
             a = min(a, max(0.0, (step[j] - (t if n > 0.0 else -t)) / abs(n)))
     for j in range(nj):
         if free[j]:
-            t = J[0, j] * t0 + J[1, j] * t1
+            t = _row_dot(J, j, y)
             cmd[j] = t + a * (cmd[j] - t)
+
+
+@nb.njit(cache=True, inline="always")
+def _row_dot(J, j, y):
+    """(J^T y)[j], summed in row order."""
+    v = J[0, j] * y[0]
+    for k in range(1, y.shape[0]):
+        v += J[k, j] * y[k]
+    return v
 
 
 @nb.njit(cache=True, inline="always")
@@ -405,7 +420,7 @@ def _toward(q, target, cmd):
 
 
 @nb.njit(cache=True)
-def _blocked(q, cmd, c, routed, rects, models, nxt, pts, inhibited, index):
+def _blocked(q, cmd, c, routed, rects, base, models, nxt, pts, inhibited, index):
     """Whether the posture q + cmd is forbidden: its nearest node is inhibited (while the
     current node c is not, leaving an inhibited region being allowed, and c has a route,
     `routed`: where obstacle inhibition leaves no route to the goal the line may still get
@@ -417,10 +432,11 @@ def _blocked(q, cmd, c, routed, rects, models, nxt, pts, inhibited, index):
     n, _ = index_nearest_from(nxt, index, c)
     if routed and inhibited[n] and not inhibited[c]:
         return True
+    dim = pts.shape[1]
     for p in range(pts.shape[0]):
-        pts[p, 0] = local_predict(models, c, nxt, 2 * p)
-        pts[p, 1] = local_predict(models, c, nxt, 2 * p + 1)
-    return arm_hits(pts, _ORIGIN, rects)
+        for k in range(dim):
+            pts[p, k] = local_predict(models, c, nxt, dim * p + k)
+    return arm_hits(pts, base, rects)
 
 
 @nb.njit(cache=True, inline="always")
@@ -438,18 +454,21 @@ def _limit(q, cmd, models):
 
 
 @nb.njit(cache=True)
-def _hand_jacobian(q, hx, hy, c, cfg, out):
-    """The hand's Jacobian at posture q with the hand at (hx, hy): node c's slopes, or with
-    hinge slopes, the hinges where node c's model puts them at q (joint j about point
-    j - 1, the first about the origin), turning the hand where it is, into out (2, nj)."""
+def _hand_jacobian(q, hand, c, cfg, out):
+    """The hand's Jacobian at posture q with the hand at `hand`: node c's slopes, or with
+    hinge slopes (a planar chain), the hinges where node c's model puts them at q (joint j
+    about point j - 1, the first about the origin), turning the hand where it is, into out
+    (dim, nj)."""
     m = cfg.models
     nj = q.shape[0]
+    dim = hand.shape[0]
     if not cfg.hinge_at_q:
-        hr = m.jac.shape[1] - 2
+        hr = m.jac.shape[1] - dim
         for j in range(nj):
-            out[0, j] = m.jac[c, hr, j]
-            out[1, j] = m.jac[c, hr + 1, j]
+            for k in range(dim):
+                out[k, j] = m.jac[c, hr + k, j]
         return out
+    hx, hy = hand[0], hand[1]
     px = 0.0
     py = 0.0
     for j in range(nj):
@@ -462,13 +481,13 @@ def _hand_jacobian(q, hx, hy, c, cfg, out):
 
 
 @nb.njit(cache=True, inline="always")
-def _line(q, hx, hy, task, c, r, cfg, state, nodes, cmd):
-    """The line's command from posture q with the hand at (hx, hy), at node c."""
+def _line(q, sensed, task, c, r, cfg, state, nodes, cmd):
+    """The line's command from posture q with the hand at `sensed` (dim,), at node c."""
     if task.goal_kind == GoalKind.LOCATION:
-        jh = _hand_jacobian(q, hx, hy, c, cfg, state.jh)
         hand = state.hand
-        hand[0] = hx
-        hand[1] = hy
+        for k in range(hand.shape[0]):
+            hand[k] = sensed[k]
+        jh = _hand_jacobian(q, hand, c, cfg, state.jh)
         m = cfg.models
         _line_location(q, hand, task.goal, r, jh, m.q_lo, m.q_hi, m.step, state.jac, state.free, nodes, cmd)
     else:
@@ -515,7 +534,9 @@ def line_is_free(q, task, cfg, state, body):
     nj = q.shape[0]
     for j in range(nj):
         qs[j] = q[j]
-    hr = models.mean_x.shape[1] - 2
+    hand = state.hand
+    dim = hand.shape[0]
+    hr = models.mean_x.shape[1] - dim
     location = task.goal_kind == GoalKind.LOCATION
     mark = np.inf
     c, _ = index_nearest_from(qs, body.index, state.slots[StraightSlot.CUR])
@@ -527,10 +548,10 @@ def line_is_free(q, task, cfg, state, body):
             r = route_node(c, LOOKAHEAD, task.goal_kind, state.dist, cfg.node_hand, nodes, body.graph.out_indptr,
                            body.graph.out_dst)
             last_c = c
-        hx = local_predict(models, c, qs, hr)
-        hy = local_predict(models, c, qs, hr + 1)
+        for k in range(dim):
+            hand[k] = local_predict(models, c, qs, hr + k)
         if location:
-            d = math.hypot(hx - task.goal[0], hy - task.goal[1])
+            d = _hand_distance(hand, task.goal)
         else:
             d2 = 0.0
             for j in range(nj):
@@ -542,8 +563,8 @@ def line_is_free(q, task, cfg, state, body):
             if mark - d < STALL_PROGRESS:
                 return False
             mark = d
-        _line(qs, hx, hy, task, c, r, cfg, state, nodes, cmd)
-        if _blocked(qs, cmd, c, np.isfinite(state.dist[c]), cfg.rects, models, state.nxt, state.pts,
+        _line(qs, hand, task, c, r, cfg, state, nodes, cmd)
+        if _blocked(qs, cmd, c, np.isfinite(state.dist[c]), cfg.rects, cfg.base, models, state.nxt, state.pts,
                     cfg.planner.inhibited, body.index):
             return False
         _limit(qs, cmd, models)
@@ -574,8 +595,8 @@ def command(q, pts, task, body, cfg, state, cmd):
                    body.graph.out_dst)
     pull = s[StraightSlot.BEST] if s[StraightSlot.STALLS] > 0 and s[StraightSlot.BEST] >= 0 else r
     if not s[StraightSlot.ROUTE]:
-        _line(q, pts[h, 0], pts[h, 1], task, c, pull, cfg, state, nodes, cmd)
-        if _blocked(q, cmd, c, np.isfinite(dist[c]), cfg.rects, cfg.models, state.nxt, state.pts, cfg.planner.inhibited,
+        _line(q, pts[h], task, c, pull, cfg, state, nodes, cmd)
+        if _blocked(q, cmd, c, np.isfinite(dist[c]), cfg.rects, cfg.base, cfg.models, state.nxt, state.pts, cfg.planner.inhibited,
                     body.index):
             s[StraightSlot.ROUTE] = 1
             s[StraightSlot.TARGET] = -1
@@ -595,12 +616,12 @@ def command(q, pts, task, body, cfg, state, cmd):
             s[StraightSlot.LAUNCH] = c
             s[StraightSlot.ROUTE] = 0
             s[StraightSlot.SEEN] = 0
-            _line(q, pts[h, 0], pts[h, 1], task, c, pull, cfg, state, nodes, cmd)
-        if _blocked(q, cmd, c, False, cfg.rects, cfg.models, state.nxt, state.pts, cfg.planner.inhibited,
+            _line(q, pts[h], task, c, pull, cfg, state, nodes, cmd)
+        if _blocked(q, cmd, c, False, cfg.rects, cfg.base, cfg.models, state.nxt, state.pts, cfg.planner.inhibited,
                     body.index):
             # the arm predicted one step along the route meets an obstacle: the line, if that is clear
-            _line(q, pts[h, 0], pts[h, 1], task, c, r, cfg, state, nodes, cmd)
-            if _blocked(q, cmd, c, False, cfg.rects, cfg.models, state.nxt, state.pts, cfg.planner.inhibited,
+            _line(q, pts[h], task, c, r, cfg, state, nodes, cmd)
+            if _blocked(q, cmd, c, False, cfg.rects, cfg.base, cfg.models, state.nxt, state.pts, cfg.planner.inhibited,
                         body.index):
                 return Reason.DEAD_END
     _limit(q, cmd, cfg.models)
