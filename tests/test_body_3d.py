@@ -141,3 +141,40 @@ def test_named_arms():
         named_arm("robot")
     with pytest.raises(sr.SurereachError, match="nothing.xml"):
         named_arm("nothing.xml")
+
+
+def test_the_environment_and_the_policy_run_a_3d_arm(model):
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+    from surereach.env import ENV_ID_ANY, ReachEnv
+    env = gym.make(ENV_ID_ANY, arm=model.arm, tolerance=0.106, max_steps=300, render_mode="rgb_array")
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, info = env.reset(seed=3)
+    assert obs.shape == (7 + 3 + 3,) and env.unwrapped.split(obs)[1].shape == (3,)
+    pol = model.policy(params=sr.ReachParams.for_arm(model.arm, controller="straight"))
+    reached = 0
+    for episode in range(5):
+        obs, info = env.reset(seed=episode)
+        pol.reset()
+        done = False
+        while not done:
+            obs, reward, term, trunc, info = env.step(pol(obs))
+            done = term or trunc
+        reached += info["is_success"]
+    assert reached >= 4
+    frame = env.render()
+    assert frame.shape == (400, 400, 3) and frame.std() > 0
+    box = sr.Obstacle.box(model.arm.base - 0.05, model.arm.base + 0.05)
+    with pytest.raises(sr.SurereachError, match="an obstacle covers the arm's base"):
+        ReachEnv(model.arm, obstacles=[box]).reset(seed=0)
+
+
+def test_figures_of_a_3d_arm(model, tmp_path):
+    from surereach import plots
+    starts, goals = sr.start_goal_set(model.arm, 2)
+    box = sr.Obstacle.box(model.arm.hand(goals[3]) + 0.05, model.arm.hand(goals[3]) + 0.15)
+    t = model.reach(starts[3], model.arm.hand(goals[3]), obstacles=[box], params=TOL.replace(controller="approach"))
+    for path in (plots.plot_trajectory(model, t, tmp_path / "t.png"), plots.plot_networks(model, tmp_path / "n.png")):
+        assert path.stat().st_size > 10_000
+    with pytest.raises(sr.SurereachError, match="the goal manifold figure draws a planar arm"):
+        plots.plot_goal_manifold(model, model.arm.hand(goals[3]), tmp_path / "g.png")

@@ -1,9 +1,11 @@
-"""A Gymnasium environment over the planar arm: `surereach/PlanarReach-v0`.
+"""A Gymnasium environment over any arm: `surereach/PlanarReach-v0` (the planar arm by
+default) and `surereach/Reach-v0` (the same task; give it an arm, e.g. ``arm=surereach.arms.pusher()``).
 
-Importing this module registers the environment, so after ``import surereach.env``::
+Importing this module registers the environments, so after ``import surereach.env``::
 
     import gymnasium as gym
     env = gym.make("surereach/PlanarReach-v0", render_mode="rgb_array")
+    env3 = gym.make("surereach/Reach-v0", arm=surereach.arms.pusher())
 
 and, without that import, ``gym.make("surereach.env:surereach/PlanarReach-v0")``. The
 package also declares a ``gymnasium.envs`` entry point (name ``surereach``, value
@@ -13,12 +15,13 @@ form) is what registers it.
 
 The task (one episode): the arm starts in a posture and its hand should reach a target.
 
-- **Observation** (float32, finite bounds): the joint angles (n_joints, within the
-  joint limits), the hand position (2) and the target position (2), each coordinate
-  within +-reach. :meth:`PlanarReachEnv.split` takes one apart.
+- **Observation** (float32): the joint angles (n_joints, within the joint limits; a
+  continuous joint's unbounded), the hand position (dim: 2 for a planar arm, 3 in 3-D) and
+  the target position (dim), each coordinate within reach of the arm's base.
+  :meth:`ReachEnv.split` takes one apart.
 - **Action** (float32 in [-1, 1] per joint): a motor command as a fraction of the arm's
   maximum step, so the joint-angle change is ``action * arm.max_step`` (clipped to
-  [-1, 1] first). The arm executes it as the simulator does (`PlanarArm.step`): motor
+  [-1, 1] first). The arm executes it as the simulator does (`Arm.step`): motor
   noise is added (drawn from ``self.np_random``), the change is clipped to the maximum
   step and the posture to the joint limits.
 - **Reward**: minus the distance from the hand to the target after the step.
@@ -27,7 +30,8 @@ The task (one episode): the arm starts in a posture and its hand should reach a 
 - **Truncation**: after ``max_steps`` steps (default 200) the episode is truncated. The
   limit is the environment's own, so ``env.unwrapped`` truncates too; it is not also
   registered as ``max_episode_steps`` (that would add a second, independent limit).
-- **Obstacles**: axis-aligned rectangles (x0, y0, x1, y1) or :class:`surereach.Obstacle`,
+- **Obstacles**: axis-aligned rectangles (x0, y0, x1, y1) of a planar arm, boxes
+  (``Obstacle.box(lo, hi)``, or (x0, y0, z0, x1, y1, z1)) in 3-D, or :class:`surereach.Obstacle`,
   given to the constructor (every episode) or per episode through
   ``reset(options={"obstacles": [...]})``. As in the reaching simulator
   (`surereach.control`), a movement that would make any segment of the arm meet an
@@ -37,7 +41,7 @@ The task (one episode): the arm starts in a posture and its hand should reach a 
   rewards, the reward of that last step is, by default, what the agent would have
   collected by standing still until the step limit: ``-distance * (steps left + 1)``;
   pass ``collision_penalty=c`` for ``-distance - c`` instead.
-- **Reset options**: ``"target"`` (x, y) inside the reach; ``"start"`` a start posture
+- **Reset options**: ``"target"`` (x, y; x, y, z in 3-D) inside the reach; ``"start"`` a start posture
   within the joint limits; ``"obstacles"`` as above (for this episode only; ``[]`` for
   none). What is not given is drawn from ``self.np_random``: a start posture uniform
   within the joint limits and a target that is the hand of another uniform posture,
@@ -45,7 +49,7 @@ The task (one episode): the arm starts in a posture and its hand should reach a 
   redrawn until no segment touches one.
 - **Rendering**: ``render_mode="rgb_array"`` returns an (H, W, 3) uint8 image of the
   arm, its hand trace this episode, the target with its tolerance circle and the
-  obstacles (Okabe-Ito colours; Matplotlib's Agg canvas).
+  obstacles (Okabe-Ito colours; Matplotlib's Agg canvas; an arm in 3-D in a 3-D view).
 """
 
 from __future__ import annotations
@@ -58,29 +62,31 @@ from gymnasium import spaces
 from gymnasium.core import Env
 from gymnasium.envs.registration import register, registry
 
-from .arms import PlanarArm, obstacles_array
+from .arms import Arm, PlanarArm
 from .arms.kinematics import arm_hits, arm_points
 from .errors import SurereachError
 from .simulator import plant_move
-from .validation import Interval, check_int, check_target
+from .validation import Interval, check_int
 
-__all__ = ["PlanarReachEnv", "ENV_ID", "register_envs"]
+__all__ = ["ReachEnv", "PlanarReachEnv", "ENV_ID", "ENV_ID_ANY", "register_envs"]
 
 ENV_ID = "surereach/PlanarReach-v0"
+ENV_ID_ANY = "surereach/Reach-v0"
 
 
-class PlanarReachEnv(Env):
-    """Reach a hand target with a planar arm (see the module docstring for the task).
+class ReachEnv(Env):
+    """Reach a hand target with an arm (see the module docstring for the task).
 
     Parameters
     ----------
-    arm : PlanarArm, optional
-        The arm (default ``PlanarArm()``: the calibrated default arm).
+    arm : Arm, optional
+        The arm (default ``PlanarArm()``: the calibrated default arm; any
+        :class:`surereach.arms.Arm`, e.g. ``surereach.arms.pusher()``).
     tolerance : float
         The episode terminates when the hand is this close to the target (default 0.2).
     max_steps : int
         The episode is truncated after this many steps (default 200).
-    obstacles : list of Obstacle or (x0, y0, x1, y1)
+    obstacles : list of Obstacle, (x0, y0, x1, y1) or (x0, y0, z0, x1, y1, z1)
         Obstacles of every episode (reset options override them for one episode).
     collision_penalty : float, optional
         Reward of a refused movement is ``-distance - collision_penalty``; the default
@@ -92,13 +98,14 @@ class PlanarReachEnv(Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
-    def __init__(self, arm: PlanarArm | None = None, tolerance: float = 0.2, max_steps: int = 200,
+    def __init__(self, arm: Arm | None = None, tolerance: float = 0.2, max_steps: int = 200,
                  obstacles=(), collision_penalty: float | None = None, render_mode: str | None = None,
                  render_size: int = 400) -> None:
         if arm is None:
             arm = PlanarArm()
-        if not isinstance(arm, PlanarArm):
-            raise SurereachError(f"arm must be a PlanarArm, got {type(arm).__name__}")
+        if not isinstance(arm, Arm):
+            raise SurereachError(f"arm must be an arm (surereach.PlanarArm, surereach.arms.SerialArm, ...), "
+                                 f"got {type(arm).__name__}")
         tolerance = Interval(0.0, math.inf, "neither").check("tolerance", tolerance)
         max_steps = check_int("max_steps", max_steps, 1)
         if collision_penalty is not None:
@@ -113,22 +120,22 @@ class PlanarReachEnv(Env):
         self.collision_penalty = None if collision_penalty is None else float(collision_penalty)
         self.render_mode = render_mode
         self.render_size = int(render_size)
-        self.default_obstacles = obstacles_array(obstacles)
+        self.default_obstacles = arm.obstacles(obstacles)
 
-        nj = arm.n_joints
+        nj, dim = arm.n_joints, arm.dim
         self._spec = arm.spec()
         self._max_step = self._spec.max_step
-        r = arm.reach
-        low = np.concatenate([self._spec.lo, [-r, -r, -r, -r]]).astype(np.float32)
-        high = np.concatenate([self._spec.hi, [r, r, r, r]]).astype(np.float32)
+        r, base = arm.reach, np.tile(arm.base, 2)
+        low = np.concatenate([self._spec.lo, base - r]).astype(np.float32)
+        high = np.concatenate([self._spec.hi, base + r]).astype(np.float32)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(nj,), dtype=np.float32)
 
         self._q = np.zeros(nj)
         self._qp = np.zeros(nj)
-        self._pts = np.zeros((nj, 2))
+        self._pts = np.zeros((arm.n_points, dim))
         self._noise = np.zeros(nj)
-        self._target = np.zeros(2)
+        self._target = np.zeros(dim)
         self._rects = self.default_obstacles
         self._steps = 0
         self._trace: list[np.ndarray] = []
@@ -139,8 +146,8 @@ class PlanarReachEnv(Env):
     def split(self, obs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(joint angles, hand position, target position) of an observation."""
         obs = np.asarray(obs)
-        nj = self.arm.n_joints
-        return obs[..., :nj], obs[..., nj:nj + 2], obs[..., nj + 2:nj + 4]
+        nj, dim = self.arm.n_joints, self.arm.dim
+        return obs[..., :nj], obs[..., nj:nj + dim], obs[..., nj + dim:nj + 2 * dim]
 
     @property
     def posture(self) -> np.ndarray:
@@ -154,13 +161,15 @@ class PlanarReachEnv(Env):
 
     @property
     def obstacles(self) -> np.ndarray:
-        """This episode's obstacles as an (n, 4) array (x0, y0, x1, y1)."""
+        """This episode's obstacles as an (n, 2 dim) array (x0, y0, x1, y1; lo, hi in 3-D)."""
         return self._rects.copy()
 
     # -- the episode ------------------------------------------------------------------------
     def _hand_distance(self) -> float:
         h = self._pts[-1]
-        return math.hypot(h[0] - self._target[0], h[1] - self._target[1])
+        if h.shape[0] == 2:
+            return math.hypot(h[0] - self._target[0], h[1] - self._target[1])
+        return float(np.sqrt(np.sum((h - self._target) ** 2)))
 
     def _obs(self) -> np.ndarray:
         return np.concatenate([self._q, self._pts[-1], self._target]).astype(np.float32)
@@ -177,9 +186,10 @@ class PlanarReachEnv(Env):
         return not arm_hits(pts, self._spec.base, self._rects)
 
     def _draw_free_posture(self, what: str) -> np.ndarray:
-        r = self._rects
-        if r.shape[0] and np.any((r[:, 0] <= 0) & (r[:, 2] >= 0) & (r[:, 1] <= 0) & (r[:, 3] >= 0)):
-            raise SurereachError("an obstacle covers the arm's base (0, 0), so it touches every posture: "
+        r, base, d = self._rects, self.arm.base, self.arm.dim
+        if r.shape[0] and np.any(np.all((r[:, :d] <= base) & (r[:, d:] >= base), axis=1)):
+            at = "(" + ", ".join(f"{v:g}" for v in base) + ")"
+            raise SurereachError(f"an obstacle covers the arm's base {at}, so it touches every posture: "
                                  "move it away from the base")
         for _ in range(10_000):
             q = self.arm.random_postures(1, self.np_random)[0]
@@ -199,7 +209,7 @@ class PlanarReachEnv(Env):
         if unknown:
             raise SurereachError(f"unknown reset option(s) {sorted(unknown)}: the options are "
                                  "'obstacles', 'target' and 'start'")
-        self._rects = (obstacles_array(options["obstacles"]) if options.get("obstacles") is not None
+        self._rects = (self.arm.obstacles(options["obstacles"]) if options.get("obstacles") is not None
                        else self.default_obstacles)
         if options.get("start") is not None:
             q = self.arm.check_postures(options["start"], "start posture")
@@ -213,7 +223,7 @@ class PlanarReachEnv(Env):
         self._q = np.array(q, dtype=np.float64)
         arm_points(self._q, self._spec, self._pts)
         if options.get("target") is not None:
-            t = check_target(self.arm.reach, options["target"], inner=self.arm.inner_reach)
+            t = self.arm.check_target(options["target"])
             self._target = t
         else:
             for _ in range(1000):
@@ -274,6 +284,10 @@ class PlanarReachEnv(Env):
             FigureCanvasAgg(self._fig)
         fig = self._fig
         fig.clear()
+        if self.arm.dim == 3:
+            self._draw_3d(fig)
+            fig.canvas.draw()
+            return np.ascontiguousarray(np.asarray(fig.canvas.buffer_rgba())[..., :3])
         ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
         r = self.arm.reach * 1.08
         ax.set_xlim(-r, r)
@@ -302,15 +316,41 @@ class PlanarReachEnv(Env):
         rgba = np.asarray(fig.canvas.buffer_rgba())
         return np.ascontiguousarray(rgba[..., :3])
 
+    def _draw_3d(self, fig) -> None:
+        """The arm in 3-D: a perspective of base, points and hand trace, the target, the boxes."""
+        from .plots import OKABE_ITO, draw_boxes
+        ax = fig.add_axes((0.0, 0.0, 1.0, 1.0), projection="3d")
+        base, r = self.arm.base, self.arm.reach
+        for k, set_lim in enumerate((ax.set_xlim, ax.set_ylim, ax.set_zlim)):
+            set_lim(base[k] - r, base[k] + r)
+        ax.set_box_aspect((1, 1, 1))
+        draw_boxes(ax, self._rects)
+        ax.scatter(*self._target, color=OKABE_ITO["vermillion"], s=40, depthshade=False)
+        trace = np.array(self._trace)
+        ax.plot(trace[:, 0], trace[:, 1], trace[:, 2], "-", color=OKABE_ITO["black"], lw=1.0)
+        chain = np.vstack([base, self._pts])
+        colour = OKABE_ITO["orange"] if self._collided else OKABE_ITO["blue"]
+        ax.plot(chain[:, 0], chain[:, 1], chain[:, 2], "-o", color=colour, lw=3, ms=4)
+        d = self._hand_distance()
+        status = (" - movement refused: obstacle" if self._collided
+                  else " - reached" if d <= self.tolerance else "")
+        ax.text2D(0.02, 0.98, f"step {self._steps}, distance {d:.3f}{status}", transform=ax.transAxes,
+                  ha="left", va="top", fontsize=max(6, self.render_size // 45), color=OKABE_ITO["black"])
+
     def close(self) -> None:
         """Release the rendering figure."""
         self._fig = None
 
 
+PlanarReachEnv = ReachEnv
+"""The name of 0.2 (the environment then knew planar arms only)."""
+
+
 def register_envs() -> None:
-    """Register `surereach/PlanarReach-v0` with Gymnasium (idempotent)."""
-    if ENV_ID not in registry:
-        register(id=ENV_ID, entry_point="surereach.env:PlanarReachEnv")
+    """Register `surereach/PlanarReach-v0` and `surereach/Reach-v0` with Gymnasium (idempotent)."""
+    for env_id in (ENV_ID, ENV_ID_ANY):
+        if env_id not in registry:
+            register(id=env_id, entry_point="surereach.env:ReachEnv")
 
 
 register_envs()

@@ -55,6 +55,34 @@ def save_figure(fig, out) -> Path:
     return out
 
 
+def _planar_only(arm, what: str) -> None:
+    if arm.dim != 2:
+        raise SurereachError(f"the {what} figure draws a planar arm, and this one moves in {arm.dim}-D: "
+                             "figures of an arm in 3-D are the networks and the trajectories")
+
+
+def draw_boxes(ax, boxes) -> None:
+    """Boxes (lo, hi) (n, 6) as translucent faces in a 3-D axes."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+    faces = ((0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5))
+    for b in np.asarray(boxes, np.float64).reshape(-1, 6):
+        lo, hi = b[:3], b[3:]
+        c = np.array([(x, y, z) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        ax.add_collection3d(Poly3DCollection([c[list(f)] for f in faces], facecolor="#555555", alpha=0.3,
+                                             edgecolor="#333333", linewidths=0.5))
+
+
+def _workspace_3d(ax, arm) -> None:
+    base, r = arm.base, arm.reach
+    for k, set_lim in enumerate((ax.set_xlim, ax.set_ylim, ax.set_zlim)):
+        set_lim(base[k] - r, base[k] + r)
+    ax.set_box_aspect((1, 1, 1))
+    ax.scatter(*base, marker="s", color=OKABE_ITO["black"], s=25, depthshade=False, label="base")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.set_zlabel("z")
+
+
 def _workspace(ax, arm) -> None:
     t = np.linspace(0, 2 * np.pi, 400)
     r = arm.reach
@@ -75,12 +103,20 @@ def plot_networks(model, out, max_arrows: int = 400, seed: int = 0) -> Path:
     from matplotlib.collections import LineCollection
 
     fig = plt.figure(figsize=(13, 6))
-    ax = fig.add_subplot(1, 2, 1)
     net = model.location_net
     nodes, edges = net.nodes, net.edges
-    _workspace(ax, model.arm)
-    ax.add_collection(LineCollection(nodes[edges], colors=OKABE_ITO["sky"], linewidths=0.4, alpha=0.6))
-    ax.plot(nodes[:, 0], nodes[:, 1], ".", color=OKABE_ITO["blue"], ms=3, label=f"{net.n_nodes} hand nodes")
+    if model.arm.dim == 3:
+        from mpl_toolkits.mplot3d.art3d import Line3DCollection
+        ax = fig.add_subplot(1, 2, 1, projection="3d")
+        _workspace_3d(ax, model.arm)
+        ax.add_collection(Line3DCollection(nodes[edges], colors=OKABE_ITO["sky"], linewidths=0.3, alpha=0.5))
+        ax.scatter(nodes[:, 0], nodes[:, 1], nodes[:, 2], s=2, color=OKABE_ITO["blue"], depthshade=False,
+                   label=f"{net.n_nodes} hand nodes")
+    else:
+        ax = fig.add_subplot(1, 2, 1)
+        _workspace(ax, model.arm)
+        ax.add_collection(LineCollection(nodes[edges], colors=OKABE_ITO["sky"], linewidths=0.4, alpha=0.6))
+        ax.plot(nodes[:, 0], nodes[:, 1], ".", color=OKABE_ITO["blue"], ms=3, label=f"{net.n_nodes} hand nodes")
     ax.set_title(f"Hand location space: {net.n_nodes} nodes, {net.n_edges} edges\n"
                  f"(theta_L = {model.params.theta_l:g}, {model.steps:,} learning steps)")
     ax.legend(loc="upper right", fontsize=8)
@@ -126,10 +162,10 @@ def draw_trajectory(ax, arm, traj, every: int | None = None, title: str | None =
     from matplotlib.patches import Circle, Rectangle
 
     P = traj.postures
-    pts = arm.forward(P)
-    base = np.zeros((len(P), 1, 2))
-    chain = np.concatenate([base, pts], axis=1)
+    chain = _chains(arm, P)
     every = every or max(1, len(P) // 25)
+    if arm.dim == 3:
+        return _draw_trajectory_3d(ax, arm, traj, chain, every, title)
     _workspace(ax, arm)
     for k in range(0, len(P) - 1, every):
         ax.plot(chain[k, :, 0], chain[k, :, 1], "-", color=OKABE_ITO["grey"], lw=1.0, alpha=0.35)
@@ -153,10 +189,32 @@ def draw_trajectory(ax, arm, traj, every: int | None = None, title: str | None =
     ax.legend(loc="lower left", fontsize=7)
 
 
+def _draw_trajectory_3d(ax, arm, traj, chain, every, title) -> None:
+    _workspace_3d(ax, arm)
+    for k in range(0, len(chain) - 1, every):
+        ax.plot(*chain[k].T, "-", color=OKABE_ITO["grey"], lw=1.0, alpha=0.35)
+    ax.plot(*chain[0].T, "o-", color=OKABE_ITO["orange"], lw=2.5, ms=4, label="start posture")
+    ax.plot(*chain[-1].T, "o-", color=OKABE_ITO["blue"], lw=2.5, ms=4, label="final posture")
+    ax.plot(*traj.hands.T, "-", color=OKABE_ITO["black"], lw=1.2, label="hand trace")
+    draw_boxes(ax, traj.obstacles)
+    if traj.goal_kind == "location":
+        ax.scatter(*traj.goal, color=OKABE_ITO["vermillion"], s=50, depthshade=False, label="target")
+    else:
+        ax.plot(*_chains(arm, traj.goal).T, "--", color=OKABE_ITO["vermillion"], lw=2, label="goal posture")
+    status = "reached" if traj.success else f"failed: {traj.reason}"
+    ax.set_title(title or f"{traj.mode}, {traj.goal_kind} goal: {status} in {traj.steps} steps, QoP {traj.qop:.2f}")
+    ax.legend(loc="lower left", fontsize=7)
+
+
+def _axes_kw(arm) -> dict:
+    """subplot keywords for an arm's workspace: a 3-D projection in 3-D."""
+    return {"projection": "3d"} if arm.dim == 3 else {}
+
+
 def plot_trajectory(model, traj, out) -> Path:
     """One reaching movement (see draw_trajectory)."""
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    fig, ax = plt.subplots(figsize=(6.5, 6.5), subplot_kw=_axes_kw(model.arm))
     draw_trajectory(ax, model.arm, traj)
     return save_figure(fig, out)
 
@@ -164,7 +222,8 @@ def plot_trajectory(model, traj, out) -> Path:
 def plot_trajectories(model, trajs, titles, out, suptitle: str = "") -> Path:
     """Several reaching movements side by side (the paper's Fig. 3 layout)."""
     plt = pyplot()
-    fig, axes = plt.subplots(1, len(trajs), figsize=(6.5 * len(trajs), 6.5), squeeze=False)
+    fig, axes = plt.subplots(1, len(trajs), figsize=(6.5 * len(trajs), 6.5), squeeze=False,
+                             subplot_kw=_axes_kw(model.arm))
     for ax, traj, title in zip(axes[0], trajs, titles):
         status = "reached" if traj.success else f"failed ({traj.reason})"
         draw_trajectory(ax, model.arm, traj, title=f"{title}\n{traj.mode}: {status} in {traj.steps} steps, "
@@ -180,7 +239,8 @@ def animate_trajectory(model, traj, out, fps: int = 20) -> Path:
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     arm = model.arm
-    chain = np.concatenate([np.zeros((len(traj.postures), 1, 2)), arm.forward(traj.postures)], axis=1)
+    _planar_only(arm, "animated trajectory")
+    chain = _chains(arm, traj.postures)
     fig, ax = plt.subplots(figsize=(5, 5))
     draw_trajectory(ax, arm, traj)
     for line in list(ax.lines)[1:]:
@@ -218,8 +278,10 @@ def _goal_set_words(g) -> str:
 
 
 def _chains(arm, postures) -> np.ndarray:
+    """The arm's base and points (..., n_points + 1, dim) of postures (..., n_joints)."""
     pts = arm.forward(postures)
-    return np.concatenate([np.zeros(pts.shape[:-2] + (1, 2)), pts], axis=-2)
+    base = np.broadcast_to(arm.base, pts.shape[:-2] + (1, arm.dim))
+    return np.concatenate([base, pts], axis=-2)
 
 
 def _posture_axes(fig, pos, model):
@@ -256,6 +318,7 @@ def plot_goal_manifold(model, target, out, mode: str = "STD", params=None, max_g
     from matplotlib.patches import Circle
 
     from .control import goal_set
+    _planar_only(model.arm, "goal manifold")
     g = goal_set(model, target, mode, params)
     arm, net, pn = model.arm, model.location_net, model.posture_net
     nodes, w = g.nodes, g.weights
@@ -317,6 +380,7 @@ def plot_activity(model, target, out, mode: str = "STD", params=None, obstacles=
     position (arm.forward of its posture) in the workspace, with the target, the obstacles
     and, if `start` is given, the start posture and the node the arm would start from.
     """
+    _planar_only(model.arm, "activity")
     plt = pyplot()
     from matplotlib.colors import LogNorm
     from matplotlib.patches import Circle, Rectangle

@@ -1,4 +1,4 @@
-"""The learned controller as a policy for a Gymnasium loop (surereach/PlanarReach-v0)."""
+"""The learned controller as a policy for a Gymnasium loop (surereach/PlanarReach-v0, surereach/Reach-v0)."""
 
 from __future__ import annotations
 
@@ -15,8 +15,8 @@ __all__ = ["ReachPolicy"]
 class ReachPolicy:
     """The learned controller as a policy: a callable obs -> action for a Gymnasium loop.
 
-    The observation is [joint angles (n_joints), hand (x, y), target (x, y)], as in
-    surereach/PlanarReach-v0; the action is the motor command divided by the arm's
+    The observation is [joint angles (n_joints), hand (dim), target (dim)], as in
+    surereach/PlanarReach-v0 and surereach/Reach-v0; the action is the motor command divided by the arm's
     maximum step (in [-1, 1]). A new target (or :meth:`reset`) plans anew: goal
     activation, propagation, current node. The same controller kernels run the
     simulator's trials, so the policy moves exactly as :func:`surereach.control.reach`
@@ -31,7 +31,7 @@ class ReachPolicy:
         nj = model.arm.n_joints
         self._act = np.zeros(self.setup.body.index.nodes.shape[0])
         self._cmd = np.zeros(nj)
-        self._pts = np.zeros((nj, 2))
+        self._pts = np.zeros((model.arm.n_points, model.arm.dim))
         self.reset()
 
     def reset(self) -> None:
@@ -41,16 +41,17 @@ class ReachPolicy:
         self.status: str | None = None
 
     def __call__(self, obs) -> np.ndarray:
-        nj = self.model.arm.n_joints
+        nj, dim = self.model.arm.n_joints, self.model.arm.dim
         obs = np.asarray(obs, dtype=np.float64).ravel()
-        if obs.shape != (nj + 4,) or not np.all(np.isfinite(obs)):
-            raise SurereachError(f"observation must be {nj + 4} finite numbers (joint angles, hand x y, "
-                                 f"target x y), got shape {obs.shape}")
+        xyz = "x y" if dim == 2 else "x y z"
+        if obs.shape != (nj + 2 * dim,) or not np.all(np.isfinite(obs)):
+            raise SurereachError(f"observation must be {nj + 2 * dim} finite numbers (joint angles, hand {xyz}, "
+                                 f"target {xyz}), got shape {obs.shape}")
         q = np.clip(obs[:nj], self.model.arm.joint_limits[:, 0], self.model.arm.joint_limits[:, 1])
-        target = obs[nj + 2:]
+        target = obs[nj + dim:]
         su = self.setup
         # Only the hand is sensed: the controllers read the last row of the points.
-        self._pts[-1] = obs[nj:nj + 2]
+        self._pts[-1] = obs[nj:nj + dim]
         if self._task is None or not np.array_equal(target, self._task.goal):
             self.reset()
             kind = int(GoalKind.LOCATION)
