@@ -90,11 +90,11 @@ def run_trials(act, arm, starts, targets, cfg: Config, seed: int) -> dict:
     """Run every trial in the environment at once (one batched policy call per step).
 
     act(obs_batch) -> action_batch. Returns per-trial success, steps, path, straight, final."""
-    from surereach.env import PlanarReachEnv
+    from surereach.env import ReachEnv
     n = len(starts)
-    envs = [PlanarReachEnv(arm, tolerance=cfg.tolerance, max_steps=cfg.eval_steps) for _ in range(n)]
+    envs = [ReachEnv(arm, tolerance=cfg.tolerance, max_steps=cfg.eval_steps) for _ in range(n)]
     obs = np.empty((n, envs[0].observation_space.shape[0]), np.float32)
-    hand = np.empty((n, 2))
+    hand = np.empty((n, arm.dim))
     for i, env in enumerate(envs):
         obs[i], _ = env.reset(seed=seed + i, options={"start": starts[i], "target": targets[i]})
         hand[i] = arm.hand(starts[i])
@@ -128,9 +128,9 @@ def run_policy_trials(policy, arm, starts, targets, cfg: Config, seed: int) -> d
     """The body model's controller as a Gymnasium policy (model.policy) on the same trials,
     in the same environment, one trial at a time; a trial also ends when the controller
     gives up (policy.status: stuck or dead end)."""
-    from surereach.env import PlanarReachEnv
+    from surereach.env import ReachEnv
     n = len(starts)
-    env = PlanarReachEnv(arm, tolerance=cfg.tolerance, max_steps=cfg.eval_steps)
+    env = ReachEnv(arm, tolerance=cfg.tolerance, max_steps=cfg.eval_steps)
     out = {"success": np.zeros(n, bool), "steps": np.zeros(n, np.int64), "path": np.zeros(n),
            "straight": np.linalg.norm(arm.hand(starts) - targets, axis=1), "final": np.zeros(n)}
     for i in range(n):
@@ -167,10 +167,10 @@ def train(algo: str, cfg: Config, arm):
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.monitor import Monitor
 
-    import surereach.env  # noqa: F401  registers surereach/PlanarReach-v0
+    import surereach.env  # noqa: F401  registers surereach/Reach-v0
 
     torch.set_num_threads(cfg.threads)
-    env = Monitor(gym.make("surereach/PlanarReach-v0", arm=arm, tolerance=cfg.tolerance,
+    env = Monitor(gym.make("surereach/Reach-v0", arm=arm, tolerance=cfg.tolerance,
                            max_steps=cfg.train_episode))
     cls = {"sac": SAC, "ppo": PPO}[algo]
     kwargs = {"train_freq": cfg.sac_train_freq, "gradient_steps": 1} if algo == "sac" else {}
@@ -211,6 +211,9 @@ def main(argv=None) -> int:
     ap.add_argument("--paths", metavar="DIR", help="save each agent's hand paths on the first trial "
                     "set at the first tolerance (.npz) into DIR")
     ap.add_argument("--out", default=None, help="write the results as JSON here")
+    ap.add_argument("--no-policy", action="store_true", help="skip the body model run as a policy in the environment")
+    ap.add_argument("--arm", default="planar", help="planar (default), pusher or an MJCF/URDF file "
+                    "(surereach.arms.named_arm); learning and reaching parameters are for_arm's")
     a = ap.parse_args(argv)
     cfg = Config(algos=[x for x in (a.algo or ["sac"]) if x != "none"], timesteps=a.timesteps, seed=a.seed, train_episode=a.train_episode,
                  eval_steps=a.eval_steps, sac_train_freq=a.sac_train_freq,
@@ -220,15 +223,15 @@ def main(argv=None) -> int:
     from bench_core import machine
     from surereach.params import ReachParams
 
-    arm = sr.PlanarArm()
+    arm = sr.arms.named_arm(a.arm)
     trial_seed = cfg.seed if cfg.trial_seed is None else cfg.trial_seed
     starts, targets = trial_set(arm, trial_seed)
     results = {"config": asdict(cfg), "machine": machine()}
 
     t0 = time.perf_counter()
-    model = sr.learn(arm, steps=cfg.timesteps, seed=cfg.seed, progress=False)
+    model = sr.learn(arm, steps=cfg.timesteps, params=sr.LearningParams.for_arm(arm), seed=cfg.seed, progress=False)
     learn_s = time.perf_counter() - t0
-    ev = sr.evaluate(model, "STD", seed=trial_seed, params=ReachParams(tolerance=cfg.tolerance))
+    ev = sr.evaluate(model, "STD", seed=trial_seed, params=ReachParams.for_arm(arm, tolerance=cfg.tolerance))
     results["body_model"] = {"reached": ev["reached"], "of": 702, "qop": ev["qop"], "mean_steps": ev["mean_steps"],
                              "median_steps": ev["median_steps"], "mean_final_distance": ev["mean_final_distance"],
                              "learn_seconds": learn_s,
@@ -237,7 +240,7 @@ def main(argv=None) -> int:
     print(f"body model (STD, {cfg.timesteps:,} babbling steps, {learn_s:.1f} s): {ev['reached']:.0f}/702 reached, "
           f"QoP {ev['qop']:.2f}, mean steps {ev['mean_steps']:.1f}", flush=True)
 
-    if hasattr(model, "policy"):
+    if not a.no_policy:
         t0 = time.perf_counter()
         s = summarise(run_policy_trials(model.policy(mode="STD"), arm, starts, targets, cfg, trial_seed),
                       cfg.train_episode)

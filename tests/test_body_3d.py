@@ -39,9 +39,9 @@ def test_it_reaches_3d_targets(model, controller):
     assert r["mean_final_distance"] < 0.25
 
 
-def test_the_straight_controller_reaches_in_3d_with_fitted_slopes(model):
+def test_the_straight_controller_reaches_in_3d_with_pooled_slopes(model):
     rp = sr.ReachParams.for_arm(model.arm, controller="straight")
-    assert rp.slopes == "fit" and rp.tolerance == 0.106
+    assert rp.slopes == "pooled" and rp.tolerance == 0.106
     r = sr.evaluate(model, "STD", params=rp)
     assert r["reached"] >= 690 and r["qop"] < 8.0, r
 

@@ -57,6 +57,29 @@ def test_the_statistics_are_those_of_a_batch_fit_of_each_nodes_samples():
     np.testing.assert_allclose(lm.jac[3], J, atol=1e-6)
 
 
+def test_pooled_slopes_are_the_fit_of_the_samples_of_a_node_and_its_neighbours():
+    rng = np.random.default_rng(4)
+    T, nj, P = 600, 3, 2
+    winners = rng.integers(0, 6, T).astype(np.int32)
+    postures = rng.uniform(-2, 2, (T, nj)) + winners[:, None]        # nodes apart, as a network's are
+    points = rng.normal(size=(T, P, 3))
+    fm = ForwardModel(nj, P, 3)
+    fm.ensure_rows(6)
+    fm.update(winners, postures, points, np.zeros((T, nj)))
+    pairs = np.array([[0, 1], [1, 2], [0, 3], [4, 5]])
+    lm = fm.local_models("pooled", pairs)
+    neighbours = {0: {0, 1, 3}, 1: {1, 0, 2}, 2: {2, 1}, 3: {3, 0}, 4: {4, 5}, 5: {5, 4}}
+    for c, group in neighbours.items():
+        mine = np.isin(winners, sorted(group))
+        n, mq, mx, cqq, cxq = batch_fit(np.zeros(mine.sum(), np.int32), postures[mine],
+                                        points[mine].reshape(-1, P, 3))[0]
+        J = cxq @ np.linalg.inv(cqq + RIDGE * n * np.eye(nj))
+        np.testing.assert_allclose(lm.jac[c], J, atol=1e-9)
+        np.testing.assert_array_equal(lm.mean_q[c], fm.mean_q[c])        # centred at the node's own means
+    with pytest.raises(SurereachError, match="pooled slopes need the posture graph's node pairs"):
+        fm.local_models("pooled")
+
+
 def test_an_exactly_linear_arm_is_predicted_exactly():
     """Points that are an affine function of the posture are fitted without error (ridge aside)."""
     rng = np.random.default_rng(1)

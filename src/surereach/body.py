@@ -221,7 +221,11 @@ class BodyModel:
         if self._local is None:
             self._local = {}
         if slopes not in self._local:
-            self._local[slopes] = self.forward.local_models(slopes)
+            pairs = None
+            if slopes == "pooled":          # each node with its graph neighbours, each pair once
+                e = np.sort(self.posture_net.edges.astype(np.int64), axis=1)
+                pairs = np.unique(e[e[:, 0] != e[:, 1]], axis=0)
+            self._local[slopes] = self.forward.local_models(slopes, pairs)
         return self._local[slopes]
 
     def predict(self, postures, slopes: str = "hinge") -> np.ndarray:

@@ -35,17 +35,21 @@ import numpy as np
 from .errors import SurereachError
 from .validation import Options
 
-__all__ = ["ForwardModel", "LocalModels", "forward_update", "local_predict", "hinge_jacobians", "RIDGE", "SLOPES"]
+__all__ = ["ForwardModel", "LocalModels", "forward_update", "local_predict", "hinge_jacobians", "pooled_moments",
+           "RIDGE", "SLOPES"]
 
 RIDGE = 1e-4
 """Ridge per sample on C_qq (rad^2): directions a node's samples barely span get a
 Jacobian shrunk toward zero instead of a noisy one."""
-SLOPES = ("hinge", "fit")
+SLOPES = ("hinge", "fit", "pooled")
 """Where the local models' slopes J come from: "hinge", the learned mean points of the node
 read as a chain of hinges (joint j turns the points after it about point j - 1, the
-first about the origin of hand space, the shoulder); "fit", the least-squares fit of the
-node's samples, which assumes nothing about the body but needs many samples per node
-(about 5 per node at 7 joints after 500,000 steps: too few for 14 slopes)."""
+first about the origin of hand space, the shoulder; planar chains only); "fit", the
+least-squares fit of the node's samples, which assumes nothing about the body but needs
+many samples per node (about 5 per node at 7 planar joints after 500,000 steps: too few
+for 14 slopes); "pooled", the same fit of the samples of the node and its posture-graph
+neighbours together (about ten times the samples, over a region a few theta_P wide;
+assumes nothing about the body either)."""
 
 
 def hinge_jacobians(mean_x: np.ndarray, hand_only: bool = False) -> np.ndarray:
@@ -133,6 +137,36 @@ def ridge_slopes(c_qq, c_xq, ridge):
     return jac
 
 
+def pooled_moments(count, mean_q, c_qq, mean_x, c_xq, pairs):
+    """Each node's sample statistics merged with those of the nodes `pairs` (m, 2) links it to
+    (both ways, each pair once, no self pairs): (count, C_qq, C_xq) of the pooled samples
+    about their pooled mean, exactly as if one node had won them all (the merge of
+    Welford statistics, about the node's own mean first so no large sums cancel)."""
+    n = count.shape[0]
+    src = np.concatenate([np.arange(n), pairs[:, 0], pairs[:, 1]])
+    dst = np.concatenate([np.arange(n), pairs[:, 1], pairs[:, 0]])
+    w = count[dst]
+    dq = mean_q[dst] - mean_q[src]                         # the neighbour's mean about the node's
+    dx = mean_x[dst] - mean_x[src]
+    tot = np.zeros(n)
+    np.add.at(tot, src, w)
+    sq = np.zeros_like(mean_q)
+    np.add.at(sq, src, w[:, None] * dq)
+    sx = np.zeros_like(mean_x)
+    np.add.at(sx, src, w[:, None] * dx)
+    cqq = np.zeros_like(c_qq)
+    np.add.at(cqq, src, c_qq[dst] + w[:, None, None] * dq[:, :, None] * dq[:, None, :])
+    cxq = np.zeros_like(c_xq)
+    np.add.at(cxq, src, c_xq[dst] + w[:, None, None] * dx[:, :, None] * dq[:, None, :])
+    # from about the node's own mean to about the pooled mean
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mq = np.where(tot[:, None] > 0, sq / tot[:, None], 0.0)
+        mx = np.where(tot[:, None] > 0, sx / tot[:, None], 0.0)
+    cqq -= tot[:, None, None] * mq[:, :, None] * mq[:, None, :]
+    cxq -= tot[:, None, None] * mx[:, :, None] * mq[:, None, :]
+    return tot, cqq, cxq
+
+
 class LocalModels(NamedTuple):
     """The forward model as kernels read it: one affine model per posture node."""
 
@@ -201,9 +235,10 @@ class ForwardModel:
         """No sample learned yet (for example a model saved before forward models existed)."""
         return not np.any(self.count[: self.n_nodes] > 0)
 
-    def local_models(self, slopes: str = "hinge") -> LocalModels:
+    def local_models(self, slopes: str = "hinge", pairs: np.ndarray | None = None) -> LocalModels:
         """Each node's affine model: its mean posture and mean points, and slopes (SLOPES)
-        from the mean points ("hinge") or from its statistics ("fit", ridge RIDGE per sample)."""
+        from the mean points ("hinge"), from its statistics ("fit", ridge RIDGE per sample) or
+        from its and its neighbours' ("pooled": `pairs`, the posture graph's node pairs)."""
         slopes = Options(SLOPES).check("slopes", slopes)
         n, nj = self.n_nodes, self.n_joints
         count = self.count[:n]
@@ -215,8 +250,14 @@ class ForwardModel:
                 raise SurereachError(f"hinge slopes need one point per joint, this model has {self.n_points} points "
                                      f"for {nj} joints")
             jac = hinge_jacobians(self.mean_x[:n])
-        else:
+        elif slopes == "fit":
             jac = ridge_slopes(self.c_qq[:n], self.c_xq[:n], RIDGE * count + 1e-12)
+        else:
+            if pairs is None:
+                raise SurereachError("pooled slopes need the posture graph's node pairs")
+            tot, cqq, cxq = pooled_moments(count, self.mean_q[:n], self.c_qq[:n], self.mean_x[:n], self.c_xq[:n],
+                                           np.asarray(pairs, np.int64).reshape(-1, 2))
+            jac = ridge_slopes(cqq, cxq, RIDGE * tot + 1e-12)
         return LocalModels(self.mean_q[:n].copy(), self.mean_x[:n].copy(), np.ascontiguousarray(jac), count > 0,
                            self.q_lo.copy(), self.q_hi.copy(), self.step.copy())
 

@@ -445,11 +445,11 @@ class ReachParams(Composed):
     def for_arm(cls, arm, **changes) -> "ReachParams":
         """The recommended reaching parameters for `arm`: the tolerances carried over by scale as
         LearningParams.for_arm's thresholds (tolerance 0.2 reach / 1.74, posture_tolerance
-        0.2 sqrt(n_joints / 3)), the straight controller's slopes "fit" for an arm in 3-D (its
+        0.2 sqrt(n_joints / 3)), the straight controller's slopes "pooled" for an arm in 3-D (its
         hinge slopes read a planar chain), the rest the defaults. `changes` override any field."""
         joints, workspace = arm_scale(arm)
         if arm.dim != 2 and changes.get("controller") == "straight" and "slopes" not in changes:
-            changes["slopes"] = "fit"       # hinge slopes read a planar chain
+            changes["slopes"] = "pooled"    # hinge slopes read a planar chain
         return cls(**{"tolerance": _sig3(0.2 * workspace), "posture_tolerance": _sig3(0.2 * joints), **changes})
 
     @classmethod
