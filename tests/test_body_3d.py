@@ -127,9 +127,6 @@ def test_what_reads_the_plane_only_refuses_a_3d_arm_in_one_line(model):
     start = sr.start_goal_set(model.arm, 0)[0][0]
     with pytest.raises(sr.SurereachError, match="hinge slopes read the learned points as a planar chain"):
         model.reach(start, model.arm.hand(start), params=sr.ReachParams(controller="straight"))
-    for strategy in ("goal", "curiosity"):
-        with pytest.raises(sr.SurereachError, match=f"{strategy} babbling moves the hand in the plane"):
-            sr.BodyModel(pusher(), sr.LearningParams(exploration=strategy))
     with pytest.raises(sr.SurereachError, match="hinge slopes read the learned points as a planar chain"):
         model.local_models("hinge")
 
@@ -178,3 +175,37 @@ def test_figures_of_a_3d_arm(model, tmp_path):
         assert path.stat().st_size > 10_000
     with pytest.raises(sr.SurereachError, match="the goal manifold figure draws a planar arm"):
         plots.plot_goal_manifold(model, model.arm.hand(goals[3]), tmp_path / "g.png")
+
+
+def _distance_to_the_moving_goal(babbler, arm, steps=300):
+    d = []
+    for _ in range(steps):
+        babbler.run(1)
+        d.append(np.linalg.norm(babbler.path[:3] - arm.hand(babbler.posture)))
+    return float(np.median(d))
+
+
+@pytest.mark.parametrize("strategy", ["goal", "curiosity"])
+def test_goal_babbling_moves_the_hand_toward_3d_goals(strategy, tmp_path):
+    arm = pusher()
+    lp = sr.LearningParams.for_arm(arm, exploration=strategy, explore_every=1000)
+    assert lp.goal_speed == 0.0265 and lp.goal_expand == 0.212
+    m = sr.learn(arm, steps=6_000, params=lp, seed=2, progress=False)
+    b = m._babbler
+    assert b.snapshot.hand_x.shape[1] == 3 and b.snapshot.targets.shape[1] == 3 and b.path.shape == (7,)
+    assert b.path[6] == 1.0 and np.isfinite(b._errors).sum() > 500
+    half = sr.learn(arm, steps=3_000, params=lp, seed=2, progress=False)
+    half.save(tmp_path / "g.npz")
+    assert sr.BodyModel.load(tmp_path / "g.npz").learn_more(3_000).fingerprint() == m.fingerprint()
+
+
+def test_the_explorer_s_inverse_step_follows_the_goal_in_3d():
+    """Without the random share the hand follows the moving goal (the learned 3-D hand model
+    and the inverse step point the right way); with only the random share it does not."""
+    arm = pusher()
+    near = {}
+    for share in (0.0, 1.0):
+        lp = sr.LearningParams.for_arm(arm, exploration="goal", explore_every=1000, explore_noise=share)
+        near[share] = _distance_to_the_moving_goal(sr.learn(arm, steps=20_000, params=lp, seed=2,
+                                                            progress=False)._babbler, arm)
+    assert near[0.0] < 0.3 < near[1.0], near

@@ -366,10 +366,17 @@ class LearningParams(Composed):
         """The recommended learning parameters for `arm`: the paper's thresholds carried over
         by scale, theta_P = 0.4 sqrt(n_joints / 3) (a node spans about as much of the diagonal
         of posture space; the rule of the many-joint benchmarks) and theta_L = 0.2 reach / 1.74
-        (the default planar arm's reach), to 3 significant digits; the rest the defaults. At the
-        default planar arm these are the defaults. `changes` override any field."""
+        (the default planar arm's reach), to 3 significant digits, and so a goal-babbling
+        strategy's goal_speed and goal_expand (lengths in hand space); the rest the defaults. At
+        the default planar arm these are the defaults. `changes` override any field."""
         joints, workspace = arm_scale(arm)
-        return cls(**{"theta_p": _sig3(0.4 * joints), "theta_l": _sig3(0.2 * workspace), **changes})
+        scaled = {"theta_p": _sig3(0.4 * joints), "theta_l": _sig3(0.2 * workspace)}
+        if changes.get("exploration", "random") != "random":
+            entry = registry.STRATEGIES.lookup(changes["exploration"])
+            for name, default in (("goal_speed", 0.05), ("goal_expand", 0.4)):    # hand-space lengths
+                if entry.params is not None and name in {f.name for f in fields(entry.params)}:
+                    scaled[name] = _sig3(default * workspace)
+        return cls(**{**scaled, **changes})
 
     @classmethod
     def _registry(cls) -> dict:

@@ -136,7 +136,7 @@ def approach_command(q, hand, goal, c, g, nodes, max_step, cmd):
     for r in range(dim):
         e[r] = goal[r] - hand[r]
     y = np.empty(dim)
-    damped_solve(J, e, 0.01, y)
+    damped_solve(J, e, 0.01, y, np.ones(nj))
     s = 0.0
     for j in range(nj):
         v = J[0, j] * y[0]

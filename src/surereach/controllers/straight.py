@@ -363,6 +363,7 @@ def _line_location(q, hand, goal, r, jh, lo, hi, step, J, free, nodes, cmd):
     ez = np.empty(dim)
     jz = np.empty(dim)
     y = np.empty(dim)
+    ones = np.ones(nj)
     free[:] = True
     for _ in range(nj):
         for j in range(nj):
@@ -377,7 +378,7 @@ def _line_location(q, hand, goal, r, jh, lo, hi, step, J, free, nodes, cmd):
                 jz[k] += J[k, j] * z
         for k in range(dim):
             ez[k] = e[k] - jz[k]
-        damped_solve(J, ez, DAMPING, y)
+        damped_solve(J, ez, DAMPING, y, ones)
         frozen = False
         for j in range(nj):
             cmd[j] += _row_dot(J, j, y)
@@ -388,7 +389,7 @@ def _line_location(q, hand, goal, r, jh, lo, hi, step, J, free, nodes, cmd):
             break
     # cmd = task t + null part; the null part scaled by the largest a in [0, 1] that keeps
     # every joint within its step (if the task alone exceeds a step, _limit scales it)
-    damped_solve(J, e, DAMPING, y)
+    damped_solve(J, e, DAMPING, y, ones)
     a = 1.0
     for j in range(nj):
         if not free[j]:

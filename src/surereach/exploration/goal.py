@@ -22,6 +22,7 @@ import numpy as np
 
 from ..arms import Arm
 from ..arms.kinematics import arm_points, arm_step
+from ..dls import damped_solve
 from ..errors import SurereachError
 from ..nearest import NodeIndex, index_nearest_from
 from ..params import Params, param
@@ -60,9 +61,10 @@ class Snapshot(NamedTuple):
     mean_q: np.ndarray
     """Each node's mean posture (n, n_joints), of its learned local model."""
     hand_x: np.ndarray
-    """Each node's mean hand (n, 2)."""
+    """Each node's mean hand (n, dim)."""
     hand_jac: np.ndarray
-    """Each node's hand Jacobian (n, 2, n_joints), the forward model's hinge slopes."""
+    """Each node's hand Jacobian (n, dim, n_joints): the forward model's hinge slopes (a
+    planar arm), its pooled slopes in 3-D."""
     known: np.ndarray
     """Whether the node has samples (n,) bool."""
     range: np.ndarray
@@ -70,7 +72,7 @@ class Snapshot(NamedTuple):
     step: np.ndarray
     """The largest step each joint was seen to take (n_joints,)."""
     targets: np.ndarray
-    """The hand location nodes (m, 2) the goal targets are drawn about."""
+    """The hand location nodes (m, dim) the goal targets are drawn about."""
 
 
 class GoalModel(NamedTuple):
@@ -109,7 +111,7 @@ class Streams(NamedTuple):
     noise: np.ndarray
     """(n, n_joints) the motor noise."""
     target_u: np.ndarray
-    """(n, 3) uniform: the goal path's next target."""
+    """(n, 1 + dim) uniform: the goal path's next target (a region, then a point about it)."""
 
 
 DAMPING = 0.1
@@ -123,8 +125,8 @@ learned range (within one maximum step of it)."""
 @nb.njit(cache=True)
 def _pick_target(u, targets, cum, expand, out):
     """A new goal-path target: a region drawn by the cumulative weights `cum` (u[0]), then a
-    point uniform in the disc of radius `expand` about it (u[1], u[2]), so the explored
-    region grows at its borders."""
+    point uniform in the disc (ball, in 3-D) of radius `expand` about it (u[1:]), so the
+    explored region grows at its borders."""
     lo, hi = 0, cum.shape[0] - 1
     while lo < hi:
         mid = (lo + hi) // 2
@@ -132,47 +134,51 @@ def _pick_target(u, targets, cum, expand, out):
             lo = mid + 1
         else:
             hi = mid
-    r = expand * math.sqrt(u[1])
-    a = 2.0 * math.pi * u[2]
-    out[0] = targets[lo, 0] + r * math.cos(a)
-    out[1] = targets[lo, 1] + r * math.sin(a)
+    if out.shape[0] == 2:
+        r = expand * math.sqrt(u[1])
+        a = 2.0 * math.pi * u[2]
+        out[0] = targets[lo, 0] + r * math.cos(a)
+        out[1] = targets[lo, 1] + r * math.sin(a)
+        return
+    r = expand * u[1] ** (1.0 / 3.0)
+    z = 1.0 - 2.0 * u[2]                    # uniform on the sphere: z uniform, the azimuth uniform
+    a = 2.0 * math.pi * u[3]
+    s = math.sqrt(max(0.0, 1.0 - z * z))
+    out[0] = targets[lo, 0] + r * s * math.cos(a)
+    out[1] = targets[lo, 1] + r * s * math.sin(a)
+    out[2] = targets[lo, 2] + r * z
 
 
 @nb.njit(cache=True, inline="always")
-def _weighted_dls(J, ex, ey, w, dq):
-    """dq = W J^T (J W J^T + damping^2 I)^-1 e for the 2 x nj Jacobian J, W = diag(w)."""
-    a = DAMPING * DAMPING
-    b = 0.0
-    d = DAMPING * DAMPING
+def _weighted_dls(J, e, w, y, dq):
+    """dq = W J^T (J W J^T + damping^2 I)^-1 e for the dim x nj Jacobian J, W = diag(w); y scratch."""
+    damped_solve(J, e, DAMPING * DAMPING, y, w)
     for j in range(J.shape[1]):
-        a += w[j] * J[0, j] * J[0, j]
-        b += w[j] * J[0, j] * J[1, j]
-        d += w[j] * J[1, j] * J[1, j]
-    det = a * d - b * b
-    vx = (d * ex - b * ey) / det
-    vy = (a * ey - b * ex) / det
-    for j in range(J.shape[1]):
-        dq[j] = w[j] * (J[0, j] * vx + J[1, j] * vy)
+        v = J[0, j] * y[0]
+        for k in range(1, y.shape[0]):
+            v += J[k, j] * y[k]
+        dq[j] = w[j] * v
 
 
 @nb.njit(cache=True)
-def inverse_step(J, ex, ey, q, q_lo, q_hi, max_step, w, dq):
-    """The explorer's step dq toward a hand error (ex, ey) with hand Jacobian J (2 x nj): damped
+def inverse_step(J, e, q, q_lo, q_hi, max_step, w, dq):
+    """The explorer's step dq toward a hand error e (dim,) with hand Jacobian J (dim x nj): damped
     least squares, again with the joints that would press into an end of their learned range
     (q_lo, q_hi; within a maximum step of it) weighted LIMIT_WEIGHT, so the others take over
     (the arm does not stall at a limit, where it could follow no goal); scaled to the largest
     step. w is scratch space."""
     nj = q.shape[0]
+    y = np.empty(e.shape[0])
     for j in range(nj):
         w[j] = 1.0
-    _weighted_dls(J, ex, ey, w, dq)
+    _weighted_dls(J, e, w, y, dq)
     pressed = False
     for j in range(nj):
         if (dq[j] < 0.0 and q[j] - q_lo[j] < max_step[j]) or (dq[j] > 0.0 and q_hi[j] - q[j] < max_step[j]):
             w[j] = LIMIT_WEIGHT
             pressed = True
     if pressed:
-        _weighted_dls(J, ex, ey, w, dq)
+        _weighted_dls(J, e, w, y, dq)
     scale = 1.0
     for j in range(nj):
         if abs(dq[j]) * scale > max_step[j]:
@@ -192,8 +198,8 @@ def goal_babble(q, command, streams, redraw, arm, model, cfg, path, hint, postur
     seen and the largest step each joint was seen to take: the step at posture q is
     `inverse_step` with the hand Jacobian of q's nearest node, toward the goal from the sensed
     hand, within that learned step (the explorer knows its body from what it learned, not from
-    the arm: the ArmSpec `arm` is the plant's, which moves the arm). path = [goal x, goal y,
-    target x, target y, has goal]; hint[0] is the nearest node of q. errors[t]: the snapshot's
+    the arm: the ArmSpec `arm` is the plant's, which moves the arm). path = [goal (dim),
+    target (dim), has goal]; hint[0] is the nearest node of q. errors[t]: the snapshot's
     hand prediction error at the posture after step t (NaN where its node has no samples or
     there is no snapshot). q, command, path and hint are updated in place.
     """
@@ -205,7 +211,10 @@ def goal_babble(q, command, streams, redraw, arm, model, cfg, path, hint, postur
     nj = q.shape[0]
     n = index.nodes.shape[0]
     m = targets.shape[0]
-    pts = np.empty((nj, 2))
+    h, dim = arm.point_joint.shape[0] - 1, arm.base.shape[0]
+    pts = np.empty((h + 1, dim))
+    err = np.empty(dim)
+    has = 2 * dim
     dq = np.empty(nj)
     w = np.empty(nj)
     cmd = np.empty(nj)
@@ -219,20 +228,25 @@ def goal_babble(q, command, streams, redraw, arm, model, cfg, path, hint, postur
         for j in range(nj):
             cmd[j] = command[j]
         if m > 0 and n > 0 and known[c]:
-            if path[4] == 0.0:
-                path[0], path[1] = pts[nj - 1, 0], pts[nj - 1, 1]
-                _pick_target(target_u[t], targets, cum, expand, path[2:4])
-                path[4] = 1.0
-            gx, gy = path[2] - path[0], path[3] - path[1]
-            dist = math.sqrt(gx * gx + gy * gy)
+            if path[has] == 0.0:
+                for k in range(dim):
+                    path[k] = pts[h, k]
+                _pick_target(target_u[t], targets, cum, expand, path[dim:has])
+                path[has] = 1.0
+            d2 = 0.0
+            for k in range(dim):
+                d2 += (path[dim + k] - path[k]) * (path[dim + k] - path[k])
+            dist = math.sqrt(d2)
             if dist <= speed:
-                path[0], path[1] = path[2], path[3]
-                _pick_target(target_u[t], targets, cum, expand, path[2:4])
+                for k in range(dim):
+                    path[k] = path[dim + k]
+                _pick_target(target_u[t], targets, cum, expand, path[dim:has])
             else:
-                path[0] += gx / dist * speed
-                path[1] += gy / dist * speed
-            inverse_step(hand_jac[c], path[0] - pts[nj - 1, 0], path[1] - pts[nj - 1, 1], q, q_lo, q_hi,
-                         step, w, dq)
+                for k in range(dim):
+                    path[k] += (path[dim + k] - path[k]) / dist * speed
+            for k in range(dim):
+                err[k] = path[k] - pts[h, k]
+            inverse_step(hand_jac[c], err, q, q_lo, q_hi, step, w, dq)
             for j in range(nj):
                 held = min(max(command[j], -step[j]), step[j])
                 cmd[j] = (1.0 - explore) * dq[j] + explore * held
@@ -245,14 +259,22 @@ def goal_babble(q, command, streams, redraw, arm, model, cfg, path, hint, postur
             arm_points(q, arm, pts)
             c, _ = index_nearest_from(q, index, c)
             if known[c]:
-                px, py = hand_x[c, 0], hand_x[c, 1]
-                for j in range(nj):
-                    px += hand_jac[c, 0, j] * (q[j] - mean_q[c, j])
-                    py += hand_jac[c, 1, j] * (q[j] - mean_q[c, j])
-                errors[t] = math.sqrt((px - pts[nj - 1, 0]) ** 2 + (py - pts[nj - 1, 1]) ** 2)
+                d2 = 0.0
+                for k in range(dim):
+                    p = hand_x[c, k]
+                    for j in range(nj):
+                        p += hand_jac[c, k, j] * (q[j] - mean_q[c, j])
+                    d2 += (p - pts[h, k]) ** 2
+                errors[t] = math.sqrt(d2)
     hint[0] = c
 
 
+
+
+def _hand_rows(lm, dim: int):
+    """The hand's rows of local models (mean_x (n, dim), jac (n, dim, nj)), as hand_models gives
+    them for a planar arm."""
+    return lm._replace(mean_x=np.ascontiguousarray(lm.mean_x[:, -dim:]), jac=np.ascontiguousarray(lm.jac[:, -dim:]))
 
 
 class GoalBabbler(Babbler):
@@ -266,20 +288,17 @@ class GoalBabbler(Babbler):
     """
 
     def __init__(self, arm: Arm, params, seed: int) -> None:
-        if arm.dim != 2:
-            raise SurereachError(f"{params.exploration} babbling moves the hand in the plane: it needs a planar arm "
-                                 f"(this one moves in {arm.dim}-D); use exploration='random'")
         super().__init__(arm, params, seed)
         self.params = params
         self.refresh_every = params.explore_every
         self.bounds = np.array(arm.joint_limits, np.float64)
         self._goal_rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed).spawn(4)[3]))
-        self.path = np.zeros(5)
+        self.path = np.zeros(2 * arm.dim + 1)
         self.hint = np.zeros(1, np.int64)
-        nj = arm.n_joints
+        nj, dim = arm.n_joints, arm.dim
         self._errors = np.zeros(0)
-        self._set_snapshot(Snapshot(np.zeros((0, nj)), np.zeros((0, nj)), np.zeros((0, 2)), np.zeros((0, 2, nj)),
-                                    np.zeros(0, bool), np.zeros((nj, 2)), np.zeros(nj), np.zeros((0, 2))))
+        self._set_snapshot(Snapshot(np.zeros((0, nj)), np.zeros((0, nj)), np.zeros((0, dim)), np.zeros((0, dim, nj)),
+                                    np.zeros(0, bool), np.zeros((nj, 2)), np.zeros(nj), np.zeros((0, dim))))
 
     def change_arm(self, arm: Arm, bounds: np.ndarray) -> None:
         super().change_arm(arm, bounds)
@@ -312,7 +331,7 @@ class GoalBabbler(Babbler):
         net, f = model.posture_net, model.forward
         if net.n_nodes == 0 or f.empty:
             return
-        h = f.hand_models()           # a row per posture node
+        h = f.hand_models() if self.arm.dim == 2 else _hand_rows(model.local_models("pooled"), self.arm.dim)
         self._set_snapshot(Snapshot(net.nodes, h.mean_q, h.mean_x, h.jac, h.known, np.stack([h.q_lo, h.q_hi], axis=1),
                                     h.step, model.location_net.nodes), net.copy())
         self.hint[0] = int(self._net.nearest(self.posture)[0])
@@ -322,7 +341,7 @@ class GoalBabbler(Babbler):
         streams = Streams(self._rngs[0].random(steps),
                           self._rngs[1].uniform(-self.amplitude, self.amplitude, (steps, n)),
                           self._rngs[2].standard_normal((steps, n)) * self.arm.noise,
-                          self._goal_rng.random((steps, 3)))
+                          self._goal_rng.random((steps, 1 + self.arm.dim)))
         postures, commands, errors = np.empty((steps, n)), np.empty((steps, n)), np.empty(steps)
         s, p = self.snapshot, self.params
         model = GoalModel(self._net.node_index(), s.mean_q, s.hand_x, s.hand_jac, s.known,
@@ -353,11 +372,11 @@ class GoalBabbler(Babbler):
                     else np.array(self.arm.max_step) for k in Snapshot._fields}
         except KeyError as exc:
             raise SurereachError(f"the saved goal babbling state lacks {exc}") from exc
-        n, nj = snap["nodes"].shape[0], self.arm.n_joints
-        shapes = {"nodes": (n, nj), "mean_q": (n, nj), "hand_x": (n, 2), "hand_jac": (n, 2, nj), "known": (n,),
+        n, nj, dim = snap["nodes"].shape[0], self.arm.n_joints, self.arm.dim
+        shapes = {"nodes": (n, nj), "mean_q": (n, nj), "hand_x": (n, dim), "hand_jac": (n, dim, nj), "known": (n,),
                   "range": (nj, 2), "step": (nj,)}
         if (any(snap[k].shape != v for k, v in shapes.items()) or snap["targets"].ndim != 2
-                or snap["targets"].shape[1] != 2 or path.shape != (5,) or hint.shape != (1,)
+                or snap["targets"].shape[1] != dim or path.shape != (2 * dim + 1,) or hint.shape != (1,)
                 or not (0 <= hint[0] < max(n, 1))):
             raise SurereachError("the saved goal babbling state is invalid")
         self.path, self.hint = path, hint
