@@ -453,3 +453,19 @@ def test_the_rows_already_under_todays_hash_win_as_the_upgrade_keeps_them(tmp_pa
     assert [(r["config_hash"], r["seed"], r["result"]) for r in kept] == \
         [(r["config_hash"], r["seed"], r["result"]) for r in upgraded]
     assert not any("marker" in r["result"] for r in kept)
+
+
+def test_cli_experiments_on_an_arm_in_3d_take_its_scale_or_refuse_in_one_line():
+    pytest.importorskip("mujoco")
+    from surereach.cli import _experiment_from_args, build_parser
+    args = build_parser().parse_args(["experiment", "table1", "--arm", "pusher", "--theta-p", "0.5"])
+    experiment = _experiment_from_args(args)
+    arm = sr.arms.pusher()
+    assert experiment.arm == arm
+    assert experiment.learning == sr.LearningParams.for_arm(arm, theta_p=0.5)
+    assert experiment.reach == ReachParams.for_arm(arm)
+    task = experiment.tasks()[0]
+    assert sr.arms.arm_from_dict(task.config["arm"]) == arm
+    for name in ("obstacles", "exploration", "body-change"):
+        with pytest.raises(sr.SurereachError, match=f"the {name} experiment needs a planar arm"):
+            _experiment_from_args(build_parser().parse_args(["experiment", name, "--arm", "pusher"]))

@@ -137,7 +137,8 @@ def cmd_learn(args) -> int:
             raise SurereachError(f"the checkpoint {args.resume} has learned {model.steps:,} steps, more than "
                                  f"--steps {args.steps:,} (the total to reach)")
     else:
-        model = BodyModel(_arm_from_args(args), LearningParams(**_composed_given(LearningParams, args)),
+        arm = _arm_from_args(args)
+        model = BodyModel(arm, _learning_params(args, arm),
                           seed=args.seed if args.seed is not None else 0)
         if args.steps is None:
             args.steps = 100_000
@@ -195,18 +196,30 @@ def cmd_plot(args) -> int:
     return 0
 
 
-def _reach_params(args):
-    return ReachParams(**_composed_given(ReachParams, args))
+def _reach_params(args, arm=None):
+    """The reaching options given; for an arm in 3-D over ReachParams.for_arm's (its scale)."""
+    given = _composed_given(ReachParams, args)
+    if arm is not None and arm.dim != 2:
+        return ReachParams.for_arm(arm, **given)
+    return ReachParams(**given)
+
+
+def _learning_params(args, arm):
+    """The learning options given; for an arm in 3-D over LearningParams.for_arm's (its scale)."""
+    given = _composed_given(LearningParams, args)
+    if arm.dim != 2:
+        return LearningParams.for_arm(arm, **given)
+    return LearningParams(**given)
 
 
 def _obstacles(args):
     from .arms import Obstacle
-    return [Obstacle(*o) for o in (args.obstacle or [])]
+    return [Obstacle(*o) for o in (args.obstacle or [])] + [Obstacle(*o) for o in (getattr(args, "box", None) or [])]
 
 
 def cmd_reach(args) -> int:
     model = _load(args.model)
-    params = _reach_params(args)
+    params = _reach_params(args, model.arm)
     obstacles = _obstacles(args)
     from .plots import output_path
     if args.plot:
@@ -238,7 +251,7 @@ def cmd_reach(args) -> int:
 def cmd_evaluate(args) -> int:
     from .evaluation import PAPER_TABLE1, evaluate
     model = _load(args.model)
-    params = _reach_params(args)
+    params = _reach_params(args, model.arm)
     modes = args.mode or ["STD"]
     results = {m.upper(): evaluate(model, m, sets=args.sets, seed=args.seed, goal=args.goal,
                                    obstacles=_obstacles(args), params=params) for m in modes}
@@ -350,7 +363,10 @@ def _experiment_from_args(args):
     if any(getattr(args, a) is not None for a in ARM_OPTIONS):
         kw["arm"] = _arm_from_args(args)
     learning = _composed_given(LearningParams, args)
-    if learning:  # over the experiment's own learning defaults (the large run's thresholds)
+    if kw.get("arm") is not None and kw["arm"].dim != 2:      # a body in 3-D: the parameters of its scale
+        kw["learning"] = LearningParams.for_arm(kw["arm"], **learning)
+        kw["reach"] = ReachParams.for_arm(kw["arm"], **_composed_given(ReachParams, args))
+    elif learning:  # over the experiment's own learning defaults (the large run's thresholds)
         kw["learning"] = cls.__dataclass_fields__["learning"].default_factory().replace(**learning)
     return cls(**kw)
 
@@ -552,7 +568,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--goal-posture", type=float, nargs="+", metavar="ANGLE", help="posture goal (rad)")
     p.add_argument("--mode", default="STD", type=str.upper, choices=MODES, help="configuration (default STD)")
     p.add_argument("--obstacle", type=float, nargs=4, action="append", metavar=("X0", "Y0", "X1", "Y1"),
-                   help="a rectangular obstacle (repeatable)")
+                   help="a rectangular obstacle of a planar arm (repeatable)")
+    p.add_argument("--box", type=float, nargs=6, action="append", metavar=("X0", "Y0", "Z0", "X1", "Y1", "Z1"),
+                   help="a box obstacle of an arm in 3-D (repeatable)")
     p.add_argument("--seed", type=int, default=0, help="seed of the motor noise (default 0)")
     p.add_argument("--plot", metavar="PNG", help="draw the movement")
     p.add_argument("--animate", metavar="GIF", help="animate the movement")
@@ -568,6 +586,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sets", type=int, default=1, help="sets of 702 trials (default 1)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first set (default 0)")
     p.add_argument("--obstacle", type=float, nargs=4, action="append", metavar=("X0", "Y0", "X1", "Y1"))
+    p.add_argument("--box", type=float, nargs=6, action="append", metavar=("X0", "Y0", "Z0", "X1", "Y1", "Z1"),
+                   help="a box obstacle of an arm in 3-D (repeatable)")
     p.add_argument("--json", action="store_true")
     _add_composed_options(p, ReachParams, "reaching parameters")
 

@@ -92,10 +92,15 @@ class _Experiment:
     """The arm (our calibrated default planar geometry, or any surereach.arms.Arm)."""
 
     name: ClassVar[str] = ""
+    planar_only: ClassVar[str] = ""
+    """Why the experiment needs a planar arm (its scene or its arms are the plane's), or ""."""
 
     def __post_init__(self) -> None:
         for name, minimum in (("runs", 1), ("sets", 1), ("steps", 1), ("seed", 0)):
             object.__setattr__(self, name, check_int(name, getattr(self, name), minimum))
+        if self.planar_only and self.arm.dim != 2:
+            raise SurereachError(f"the {self.name} experiment needs a planar arm ({self.planar_only}); "
+                                 f"this one moves in {self.arm.dim}-D: table1, sweep and large run on any arm")
 
     def _base(self, learning: LearningParams | None = None) -> dict:
         return {"kind": self.name, "steps": self.steps, "sets": self.sets, "eval_seed": self.seed,
@@ -185,6 +190,7 @@ class Obstacles(_Experiment):
     target: tuple[float, float] = FIG3_TARGET
     """Target of the Fig. 3 movement."""
     name: ClassVar[str] = "obstacles"
+    planar_only: ClassVar[str] = "its scene is the plane's Fig. 3"
 
     def settings(self) -> list[dict]:
         return [{**self._base(), "modes": ["STD"], "obstacles": [list(o) for o in self.obstacles],
@@ -249,6 +255,7 @@ class Exploration(_Experiment):
     checkpoints_more: tuple[int, ...] = (10_000, 20_000, 50_000, 100_000, 200_000, 500_000)
     """Learning steps at which the models of more joints are evaluated."""
     name: ClassVar[str] = "exploration"
+    planar_only: ClassVar[str] = "its arms of more joints are planar chains"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -329,6 +336,7 @@ class BodyChange(_Experiment):
     factor: float = 0.5
     """The share of its range it keeps."""
     name: ClassVar[str] = "body-change"
+    planar_only: ClassVar[str] = "its changes lengthen and shorten planar segments"
 
     def __post_init__(self) -> None:
         super().__post_init__()
