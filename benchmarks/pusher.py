@@ -2,7 +2,8 @@
 steps, reaching the 702-trial protocol, beside a resolved-rate controller with the true
 kinematics (MuJoCo's mj_jac) and SAC (benchmarks/rl_baseline.py --arm pusher).
 
-    python benchmarks/pusher.py --seeds 31 32 33 --md benchmarks/pusher.md [--sac benchmarks/pusher/sac_seed300.json]
+    python benchmarks/pusher.py --seeds 200 201 202 --md benchmarks/pusher.md --json benchmarks/pusher/pusher.json \
+        --sac benchmarks/pusher/sac_seed300.json
 
 Learning seeds and trial sets (trial seed = 100 + learning seed) are apart from those the
 parameters were looked at with (learning seeds 3 and 11, trial seed 100). The parameters are
@@ -153,9 +154,21 @@ def report(results: dict, sac: dict | None) -> str:
         lines.append(f"| {n} | {first[n]['tolerance']:g} | {col('reached')} | {col('qop')} | {col('mean_steps')} | "
                      f"{col('seconds')} |")
     if sac:
+        c = sac["config"]
+        trials = c["trial_seed"] if c.get("trial_seed") is not None else c["seed"]
         for tol, ev in sac.get("sac", {}).get("by_tolerance", {}).items():
-            lines.append(f"| SAC, {sac['config']['timesteps']:,} env steps (seed {sac['config']['seed']}) | {tol} | "
-                         f"{ev['reached']} | {ev['qop']:.3g} | {ev['mean_steps']:.3g} | |")
+            lines.append(f"| SAC, {c['timesteps']:,} env steps (agent seed {c['seed']}; trial set {trials} only) | "
+                         f"{tol} | {ev['reached']:.0f} | {ev['qop']:.3g} | {ev['mean_steps']:.3g} | |")
+        lines += ["", f"SAC trained {sac['sac']['train_seconds']:.0f} s on `surereach/Reach-v0` with the Pusher arm "
+                  f"(episodes of {c['train_episode']} steps, a random start and target each, trained at tolerance "
+                  f"{c['tolerances'][0]}), evaluated deterministically on trial set {trials} for at most "
+                  f"{c['eval_steps']} steps a trial (`benchmarks/rl_baseline.py --arm pusher --algo sac --timesteps "
+                  f"{c['timesteps']} --seed {c['seed']} --tolerances {' '.join(map(str, c['tolerances']))} "
+                  f"--no-policy --eval-steps {c['eval_steps']}`)."]
+        if trials - 100 in results:
+            r = results[trials - 100]
+            lines.append(f"On that trial set the body model's straight controller (learning seed {trials - 100}) "
+                         f"reached {r['straight']['reached']} at 0.03 m, QoP {r['straight']['qop']:.3g}.")
     lines += ["", "Learning 500,000 steps: " + mean_sd([results[s]["learn_seconds"] for s in seeds]) + " s; posture "
               "nodes " + mean_sd([results[s]["posture_nodes"] for s in seeds]) + ", hand nodes " +
               mean_sd([results[s]["hand_nodes"] for s in seeds]) + ".", "",
@@ -171,16 +184,19 @@ def report(results: dict, sac: dict | None) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, nargs="+", default=[31, 32, 33])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[200, 201, 202])
     ap.add_argument("--md", help="write the report as Markdown here")
     ap.add_argument("--json", help="write the raw results as JSON here")
     ap.add_argument("--sac", help="results of benchmarks/rl_baseline.py --arm pusher (JSON) to show beside")
+    ap.add_argument("--from-json", help="report the results of an earlier run (its --json) without running")
     a = ap.parse_args()
     results = {}
-    for s in a.seeds:
+    if a.from_json:
+        results = {int(k): v for k, v in json.load(open(a.from_json)).items()}
+    for s in ([] if a.from_json else a.seeds):
         results[s] = run_seed(s)
         print(json.dumps({s: results[s]}), flush=True)
-    if a.json:
+    if a.json and not a.from_json:
         with open(a.json, "w") as f:
             json.dump(results, f, indent=1)
     sac = json.load(open(a.sac)) if a.sac else None

@@ -41,7 +41,7 @@ def test_it_reaches_3d_targets(model, controller):
 
 def test_the_straight_controller_reaches_in_3d_with_pooled_slopes(model):
     rp = sr.ReachParams.for_arm(model.arm, controller="straight")
-    assert rp.slopes == "pooled" and rp.tolerance == 0.106
+    assert (rp.slopes, rp.tolerance, rp.clearance, rp.node_clearance) == ("pooled", 0.106, 0.0265, 0.0529)
     r = sr.evaluate(model, "STD", params=rp)
     assert r["reached"] >= 690 and r["qop"] < 8.0, r
 

@@ -135,3 +135,6 @@ def test_for_arm_carries_the_paper_s_thresholds_over_by_scale():
     small = surereach.PlanarArm([0.5, 0.37])
     assert surereach.LearningParams.for_arm(small).theta_p == 0.327
     assert surereach.ReachParams.for_arm(small).tolerance == 0.1
+    # the straight controller keeps its planar defaults on a planar arm
+    assert surereach.ReachParams.for_arm(small, controller="straight") == surereach.ReachParams(
+        controller="straight", tolerance=0.1, posture_tolerance=0.163)

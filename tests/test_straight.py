@@ -329,3 +329,16 @@ def test_the_line_is_taken_against_anticipation_only_where_the_route_is_a_long_d
     st.dist[:] *= 1.01 * DETOUR * straight / st.dist[c]
     su.controller.loops.start(q, pts, task, su.body, su.cfg, st)
     assert st.slots[StraightSlot.ROUTE] == 0
+
+
+def test_the_clearances_are_parameters_the_config_reads():
+    m = model()
+    rect = np.array([[0.5, 0.5, 0.7, 0.7]])
+    for clearance, node_clearance in ((0.05, 0.1), (0.02, 0.3)):
+        params = sr.ReachParams(controller="straight", clearance=clearance, node_clearance=node_clearance)
+        cfg, _ = sr.controllers.get("straight").build(m, params, "STD", rect)
+        np.testing.assert_allclose(cfg.rects, rect + [-clearance, -clearance, clearance, clearance])
+        wide = sr.controllers.get("straight").inhibit(m, m.planning_graph(), rect, params)
+        assert np.array_equal(cfg.planner.inhibited, wide)
+    narrow = sr.controllers.get("straight").inhibit(m, m.planning_graph(), rect, params.replace(node_clearance=0.0))
+    assert wide.sum() > narrow.sum() and not np.any(narrow & ~wide)

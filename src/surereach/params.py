@@ -452,11 +452,13 @@ class ReachParams(Composed):
     def for_arm(cls, arm, **changes) -> "ReachParams":
         """The recommended reaching parameters for `arm`: the tolerances carried over by scale as
         LearningParams.for_arm's thresholds (tolerance 0.2 reach / 1.74, posture_tolerance
-        0.2 sqrt(n_joints / 3)), the straight controller's slopes "pooled" for an arm in 3-D (its
-        hinge slopes read a planar chain), the rest the defaults. `changes` override any field."""
+        0.2 sqrt(n_joints / 3)), for an arm in 3-D the straight controller's slopes "pooled" (its
+        hinge slopes read a planar chain) and its clearances scaled so, the rest the defaults. `changes` override any field."""
         joints, workspace = arm_scale(arm)
-        if arm.dim != 2 and changes.get("controller") == "straight" and "slopes" not in changes:
-            changes["slopes"] = "pooled"    # hinge slopes read a planar chain
+        if arm.dim != 2 and changes.get("controller") == "straight":
+            # hinge slopes read a planar chain; the clearances are lengths of the planar workspace
+            changes = {"slopes": "pooled", "clearance": _sig3(0.05 * workspace),
+                       "node_clearance": _sig3(0.1 * workspace), **changes}
         return cls(**{"tolerance": _sig3(0.2 * workspace), "posture_tolerance": _sig3(0.2 * joints), **changes})
 
     @classmethod

@@ -34,10 +34,6 @@ def arm_from_dict(d: dict) -> Arm:
     return KINDS[kind].from_dict(d)
 
 
-NAMED = ("planar", "pusher")
-"""The bodies named_arm knows by name (besides model files)."""
-
-
 def named_arm(name: str, max_step: float | None = None, noise: float | None = None) -> Arm:
     """The body a command line names: "planar" (the default planar arm), "pusher" (Gymnasium's
     Pusher arm, :func:`pusher`) or the path of an MJCF or URDF file (:func:`from_mujoco`, its

@@ -57,9 +57,9 @@ manifold falls apart into pieces, and the nearest piece may be one the line cann
 leave toward the target).
 
 Obstacles: the controller inhibits its own nodes, those whose arm, as the forward model
-predicts it at the node's posture, meets an obstacle grown by `NODE_CLEARANCE` (finer than
+predicts it at the node's posture, meets an obstacle grown by `node_clearance` (finer than
 the mapping's inhibition, which knows locations only to theta_L); every step's predicted
-arm is checked against the obstacles grown by `CLEARANCE`; where inhibition leaves no
+arm is checked against the obstacles grown by `clearance` (StraightParams); where inhibition leaves no
 route to the goal, the line may still get there.
 
 Ends: "reached"; "dead_end" when the route is needed and neither the current node nor
@@ -86,7 +86,7 @@ from ..planning import (MODE_CODES, GoalKind, Planner, distance_field, in_edge_c
                         route_node)
 from ..params import Params, param
 from ..simulator import CONTINUE, Reason, at_goal
-from ..validation import Options
+from ..validation import Interval, Options
 
 __all__ = ["StraightParams", "inhibit", "StraightSlot", "StraightConfig", "StraightState", "build", "start",
            "command", "moved", "CONTROLLER",
@@ -100,7 +100,14 @@ class StraightParams(Params):
 
     slopes: str = param("hinge", Options(SLOPES))
     """Ours: the learned forward model's slopes (surereach.forward.SLOPES), "hinge" (the
-    learned arm points as a chain of hinges) or "fit" (each node's least-squares fit)."""
+    learned arm points as a chain of hinges; a planar arm), "fit" (each node's least-squares
+    fit) or "pooled" (the fit over a node's and its graph neighbours' samples)."""
+    clearance: float = param(0.05, Interval(0.0, math.inf, "left"), optional=True)
+    """Ours: obstacles grow by this much (workspace units) when the next posture's predicted
+    arm is checked (ReachParams.for_arm scales it with the workspace of an arm in 3-D)."""
+    node_clearance: float = param(0.1, Interval(0.0, math.inf, "left"), optional=True)
+    """Ours: obstacles grow by this much when the posture nodes the controller inhibits are
+    found (scaled as clearance)."""
 
 
 HAND_STEP = 0.05
@@ -125,10 +132,10 @@ MAX_STALLS = 20
 """Stalls in a trial after which it ends as "stuck"."""
 DAMPING = 0.01
 """Damping mu^2 of the least-squares step."""
-CLEARANCE = 0.05
-"""Obstacles grow by this much when the next posture's predicted arm is checked."""
-NODE_CLEARANCE = 0.1
-"""Obstacles grow by this much when the nodes the controller inhibits are found."""
+CLEARANCE = StraightParams.clearance
+"""The default of StraightParams.clearance."""
+NODE_CLEARANCE = StraightParams.node_clearance
+"""The default of StraightParams.node_clearance."""
 SEED_WEIGHT = 6.0
 """A manifold node's distance-field value per unit of its predicted hand's distance to the target."""
 DETOUR = 4.0
@@ -172,9 +179,9 @@ class StraightConfig(NamedTuple):
     """Goal activation's inputs (the mode's activation, tau, xi, the hand network and
     mapping), with the controller's own inhibition: the posture nodes whose arm, as the
     forward model predicts it at the node's posture, meets an obstacle grown by
-    NODE_CLEARANCE (finer than the mapping's, which knows locations only to theta_L)."""
+    node_clearance (finer than the mapping's, which knows locations only to theta_L)."""
     rects: np.ndarray
-    """Obstacles (n, 2 dim), grown by CLEARANCE."""
+    """Obstacles (n, 2 dim), grown by StraightParams.clearance."""
     base: np.ndarray
     """(dim,) where the arm is mounted: its predicted arm's first segment starts there."""
     drop_radius: float
@@ -252,9 +259,9 @@ def build(model, params, mode: str, rects=None):
     dim, base = model.arm.dim, model.arm.base
     points = _node_points(model, lm)
     rects = np.zeros((0, 2 * dim)) if rects is None else np.asarray(rects, np.float64).reshape(-1, 2 * dim)
-    grown = np.ascontiguousarray(rects + np.array([-CLEARANCE] * dim + [CLEARANCE] * dim))
+    grown = np.ascontiguousarray(rects + np.array([-params.clearance] * dim + [params.clearance] * dim))
     g = model.planning_graph()
-    inhibited = _inhibited(lm, points, rects, base)
+    inhibited = _inhibited(lm, points, rects, base, params.node_clearance)
     planner = Planner(MODE_CODES[mode], params.tau, params.xi, params.gamma, inhibited,
                       model.location_net.node_index(), g.cols["hand"])
     node_hand = np.ascontiguousarray(points[:, -dim:])
@@ -269,21 +276,22 @@ def _node_points(model, lm) -> np.ndarray:
     return lm.mean_x + np.einsum("nrj,nj->nr", lm.jac, nodes - lm.mean_q)
 
 
-def _inhibited(lm, points, rects, base) -> np.ndarray:
+def _inhibited(lm, points, rects, base, margin: float) -> np.ndarray:
     n, dim = points.shape[0], base.shape[0]
     if not len(rects):
         return np.zeros(n, np.bool_)
-    node_grown = rects + np.array([-NODE_CLEARANCE] * dim + [NODE_CLEARANCE] * dim)
+    node_grown = rects + np.array([-margin] * dim + [margin] * dim)
     return predicted_hits(np.ascontiguousarray(points.reshape(n, -1, dim)), lm.known, np.asarray(base, np.float64),
                           np.ascontiguousarray(node_grown))
 
 
 def inhibit(model, graph, rects, params) -> np.ndarray:
     """The posture nodes whose arm, as the forward model predicts it at the node, comes within
-    NODE_CLEARANCE of an obstacle (the ones the distance field avoids)."""
+    node_clearance of an obstacle (the ones the distance field avoids)."""
     lm = model.local_models(params.slopes)
     dim = model.arm.dim
-    return _inhibited(lm, _node_points(model, lm), np.asarray(rects, np.float64).reshape(-1, 2 * dim), model.arm.base)
+    return _inhibited(lm, _node_points(model, lm), np.asarray(rects, np.float64).reshape(-1, 2 * dim), model.arm.base,
+                      params.node_clearance)
 
 
 @nb.njit(cache=True, inline="always")
