@@ -197,11 +197,13 @@ def cmd_plot(args) -> int:
 
 
 def _reach_params(args, arm=None):
-    """The reaching options given; for an arm in 3-D over ReachParams.for_arm's (its scale)."""
+    """The reaching options given (checked before any model is read); for an arm in 3-D over
+    ReachParams.for_arm's (its scale)."""
     given = _composed_given(ReachParams, args)
+    params = ReachParams(**given)
     if arm is not None and arm.dim != 2:
         return ReachParams.for_arm(arm, **given)
-    return ReachParams(**given)
+    return params
 
 
 def _learning_params(args, arm):
@@ -218,6 +220,7 @@ def _obstacles(args):
 
 
 def cmd_reach(args) -> int:
+    _reach_params(args)
     model = _load(args.model)
     params = _reach_params(args, model.arm)
     obstacles = _obstacles(args)
@@ -250,6 +253,7 @@ def cmd_reach(args) -> int:
 
 def cmd_evaluate(args) -> int:
     from .evaluation import PAPER_TABLE1, evaluate
+    _reach_params(args)
     model = _load(args.model)
     params = _reach_params(args, model.arm)
     modes = args.mode or ["STD"]
@@ -524,6 +528,15 @@ def _add_quiet(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+class _Coordinates(argparse.Action):
+    """A point: two numbers (a planar arm's) or three (an arm in 3-D)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if len(values) not in (2, 3):
+            parser.error(f"{option_string} takes 2 numbers (X Y) or 3 (X Y Z), got {len(values)}")
+        setattr(namespace, self.dest, values)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .experiments.config import CHANGES, NAMES as experiment_names, SWEEP_FIELDS
     from .exploration import names as strategy_names
@@ -563,7 +576,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = _command(sub, "reach", cmd_reach, help="reach for a location (or posture) goal with a learned model")
     p.add_argument("model")
     p.add_argument("--start", type=float, nargs="+", required=True, metavar="ANGLE", help="start posture (rad)")
-    p.add_argument("--target", type=float, nargs="+", metavar="X",
+    p.add_argument("--target", type=float, nargs="+", metavar="X", action=_Coordinates,
                    help="hand location goal: X Y (X Y Z for an arm in 3-D)")
     p.add_argument("--goal-posture", type=float, nargs="+", metavar="ANGLE", help="posture goal (rad)")
     p.add_argument("--mode", default="STD", type=str.upper, choices=MODES, help="configuration (default STD)")
