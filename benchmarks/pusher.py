@@ -126,9 +126,15 @@ def run_seed(seed: int) -> dict:
         entered += sum(arm.collides(q, [box]) for q in t.postures)
         blocked_trials.append(t.reason)
     reasons = {r: blocked_trials.count(r) for r in sorted(set(blocked_trials))}
+    # what the controller avoids against what the box takes: the posture nodes it inhibits (their
+    # predicted arm near the box) and those whose true arm meets it
+    inhibited = sr.controllers.get("straight").inhibit(model, model.planning_graph(), arm.obstacles([box]), rp)
+    true_hit = np.array([arm.collides(q, [box]) for q in model.posture_net.nodes])
     out["obstacle"] = {"trials": int(keep.sum()), "free_reached": int((free["reason"] == 0).sum()),
                        "reached": int(reached), "postures_in_box": int(entered), "reasons": reasons,
-                       "box": [list(box.lo), list(box.hi)]}
+                       "box": [list(box.lo), list(box.hi)],
+                       "box_from_base": float(np.linalg.norm(centre - arm.base)),
+                       "nodes_inhibited": float(inhibited.mean()), "nodes_meeting_box": float(true_hit.mean())}
     t = time.perf_counter()
     rr = true_resolved_rate(arm, starts, targets, STRAIGHT_TOL, seed=trial_seed)
     out["true resolved rate"] = {**summary(rr["success"], rr["steps"], rr["path"], straight),
@@ -178,7 +184,8 @@ def report(results: dict, sac: dict | None) -> str:
         o = results[s]["obstacle"]
         lines.append(f"- seed {s}: {o['trials']} trials, {o['free_reached']} reached without, {o['reached']} with "
                      f"({o['reached'] / max(o['free_reached'], 1):.1%}), {o['postures_in_box']} postures in the box; "
-                     f"endings {o['reasons']}")
+                     f"endings {o['reasons']}; the box {o['box_from_base']:.2f} m from the base, posture nodes "
+                     f"inhibited {o['nodes_inhibited']:.0%} (whose true arm meets it: {o['nodes_meeting_box']:.0%})")
     return "\n".join(lines) + "\n"
 
 

@@ -425,9 +425,8 @@ class BodyModel:
         """Refuse learned statistics that another arm produced (the metadata's arm is the
         one the networks are rebuilt for): every sampled joint angle must lie within its
         limits, and each posture node's mean arm points must be what this arm's forward
-        kinematics gives at the node's mean posture, up to the curvature bound
-        |mean f(q) - f(mean q)| <= sum over segments i up to the point of l_i Var(a_i) / 2
-        (a_i the absolute angle of segment i; |u''| = 1 for u(a) = (cos a, sin a))."""
+        kinematics gives at the node's mean posture, up to the arm's curvature bound
+        |mean f(q) - f(mean q)| (Arm.mean_point_bound)."""
         f, n = self.forward, self.forward.n_nodes
         if n == 0 or not np.any(f.count[:n] > 0):
             return
@@ -440,16 +439,8 @@ class BodyModel:
         known = f.count[:n] > 0
         count = f.count[:n][known]
         cov = f.c_qq[:n][known] / count[:, None, None]
-        nj, arm = self.arm.n_joints, self.arm
-        if isinstance(arm, PlanarArm):
-            # a_k = q_0 + ... + q_k: Var(a_k) sums the covariance's top-left (k+1) x (k+1) block
-            var_a = np.maximum(np.diagonal(cov.cumsum(axis=1).cumsum(axis=2), axis1=1, axis2=2), 0.0)
-            bound = 0.5 * np.cumsum(arm.lengths * var_a, axis=1)
-        else:
-            # Taylor's remainder: |d2 p / dq_i dq_j| <= 2 |p - c_j| <= 4 reach (c_j a joint's centre),
-            # and E |dq|_1^2 <= n tr(Cov): the same bound for every point
-            tr = np.maximum(np.trace(cov, axis1=1, axis2=2), 0.0)
-            bound = (2.0 * nj * arm.reach * tr)[:, None]
+        arm = self.arm
+        bound = arm.mean_point_bound(cov)
         pts = arm.forward(f.mean_q[:n][known])
         err = np.linalg.norm(pts - f.mean_x[:n][known].reshape(-1, arm.n_points, arm.dim), axis=2)
         if np.any(err > bound + 1e-9 * (1.0 + self.arm.reach)):
