@@ -155,11 +155,11 @@ class Arm:
         return lo + (hi - lo) * rng.random((n, self.n_joints))
 
     def mean_point_bound(self, cov: np.ndarray) -> np.ndarray:
-        """An upper bound (k, n_points) of |mean f(q) - f(mean q)|, the distance of each point's
-        mean from the point at the mean posture, for k sets of postures of covariance cov (k,
-        n_joints, n_joints) (model files are checked against it). Taylor's remainder with
-        |d2 p / dq_i dq_j| <= 2 |p - c_j| <= 4 reach (c_j a joint's centre) and
-        E |dq|_1^2 <= n_joints tr(cov): the same for every point."""
+        """An upper bound (k, n_points) of ``norm(mean f(q) - f(mean q))``, the distance of each
+        point's mean from the point at the mean posture, for k sets of postures of covariance
+        cov (k, n_joints, n_joints) (model files are checked against it). Taylor's remainder
+        with ``norm(d2 p / dq_i dq_j) <= 2 norm(p - c_j) <= 4 reach`` (c_j a joint's centre) and
+        ``E norm1(dq)^2 <= n_joints tr(cov)``: the same for every point."""
         tr = np.maximum(np.trace(cov, axis1=1, axis2=2), 0.0)
         return np.repeat((2.0 * self.n_joints * self.reach * tr)[:, None], self.n_points, axis=1)
 

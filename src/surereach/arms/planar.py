@@ -123,7 +123,7 @@ class PlanarArm(Arm):
 
     def mean_point_bound(self, cov: np.ndarray) -> np.ndarray:
         """The planar chain's bound: sum over segments i up to the point of l_i Var(a_i) / 2,
-        a_i the absolute angle of segment i (|u''| = 1 for u(a) = (cos a, sin a))."""
+        a_i the absolute angle of segment i (``norm(u'') = 1`` for ``u(a) = (cos a, sin a)``)."""
         # a_k = q_0 + ... + q_k: Var(a_k) sums the covariance's top-left (k+1) x (k+1) block
         var_a = np.maximum(np.diagonal(cov.cumsum(axis=1).cumsum(axis=2), axis1=1, axis2=2), 0.0)
         return 0.5 * np.cumsum(self.lengths * var_a, axis=1)
