@@ -17,6 +17,7 @@ import reference as ref
 from reference import assert_models_equal, model_arrays_equal
 from surereach import BodyModel, LearningParams, PlanarArm, SurereachError, learn
 from surereach import model_file
+import surereach as sr
 from surereach.body import FORMAT_VERSION
 
 # -- the whole learning loop against the reference -------------------------------------
@@ -520,3 +521,59 @@ def test_unchanged_models_keep_their_files():
     assert set(meta["params"]) == {"theta_p", "theta_l", "eps_p", "eps_l", "alpha", "lam", "alpha_decay",
                                    "decay_count", "location_activity", "trace_cutoff", "weight_floor",
                                    "max_weights", "babble_amplitude", "babble_redraw"}
+
+
+def _recorded(arm, params, seed, steps):
+    """A model learned by babbling, with the babbler's postures and commands recorded."""
+    m = sr.BodyModel(arm, params, seed)
+    log = []
+    run = m._babbler.run
+
+    def recording(n):
+        out = run(n)
+        log.append(out)
+        return out
+    m._babbler.run = recording
+    m.learn_more(steps)
+    return m, np.concatenate([p for p, _ in log]), np.concatenate([c for _, c in log])
+
+
+def _learned_arrays(m):
+    return {k: v for k, v in m._arrays().items() if not k.startswith("babbler/")}
+
+
+@pytest.mark.parametrize("arm", [sr.PlanarArm(), "pusher"])
+def test_learning_from_a_recorded_sequence_is_learning_by_babbling(arm):
+    if arm == "pusher":
+        pytest.importorskip("mujoco")
+        arm = sr.arms.pusher()
+    params = sr.LearningParams.for_arm(arm)
+    babbled, P, C = _recorded(arm, params, 4, 45_000)
+    whole = sr.BodyModel(arm, params, seed=9).learn_from(P, arm.forward(P), C)
+    chunked = sr.BodyModel(arm, params, seed=9)
+    for a, b in ((0, 7_000), (7_000, 30_001), (30_001, 45_000)):
+        chunked.learn_from(P[a:b], arm.forward(P[a:b]), C[a:b], threads=1)
+    want = _learned_arrays(babbled)
+    for m in (whole, chunked):
+        got = _learned_arrays(m)
+        assert got.keys() == want.keys() and m.steps == babbled.steps
+        for k in want:
+            np.testing.assert_array_equal(got[k], want[k], err_msg=k)
+    # default commands: each step's posture change, across calls too (many calls, so some
+    # call's first step crosses an edge whose motor code it enters)
+    a = sr.BodyModel(arm, params)
+    for k in range(0, 6000, 25):
+        a.learn_from(P[k:k + 25], arm.forward(P[k:k + 25]), threads=1)
+    b = sr.BodyModel(arm, params).learn_from(P[:6000], arm.forward(P[:6000]))
+    assert a.fingerprint() == b.fingerprint()
+
+
+def test_learn_from_refuses_bad_records_in_one_line():
+    m = sr.BodyModel()
+    q = m.arm.random_postures(10, np.random.default_rng(0))
+    for args, match in [((q, m.arm.forward(q)[:, :2]), r"points must have shape \(10, 3, 2\)"),
+                        ((q, m.arm.forward(q), q[:5]), "commands must have the shape of the postures"),
+                        ((q[:, :2], m.arm.forward(q)), "postures must have 3 joint angles"),
+                        ((q + 10.0, m.arm.forward(q)), "outside the joint limits")]:
+        with pytest.raises(sr.SurereachError, match=match):
+            m.learn_from(*args)

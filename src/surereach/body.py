@@ -21,6 +21,7 @@ import numpy as np
 
 from . import model_file
 from .arms import Arm, PlanarArm, arm_from_dict
+from .arms.base import as_float_array
 from .errors import SurereachError
 from .exploration import babbler
 from .forward import ForwardModel
@@ -91,6 +92,8 @@ class BodyModel:
                                  for name in self.arm.point_names}
         self._planning = None
         self._local = None
+        self._last_logged: np.ndarray | None = None
+        """The last posture learn_from saw (its default commands start from it)."""
 
     # -- learning ----------------------------------------------------------------------
     @property
@@ -242,14 +245,53 @@ class BodyModel:
         x[~lm.known[c]] = np.nan
         return x.reshape(q.shape[:-1] + (self.arm.n_points, self.arm.dim))
 
+    def learn_from(self, postures, points, commands=None, threads: int | None = None) -> "BodyModel":
+        """Learn from a recorded sequence of movements instead of babbling: the posture after
+        each step (T, n_joints), the sensed points there (T, n_points, dim; ``arm.forward``'s
+        layout, the hand last) and the commands executed (T, n_joints; default each step's
+        posture change, the first from the last posture an earlier call of this model saw, else
+        zero). The same kernels as learn_more: the same data give the same model, whole or
+        in chunks. Babbling (learn_more) afterwards goes on from the babbler's own posture."""
+        q = np.ascontiguousarray(self.arm.check_postures(postures, "postures"))
+        if q.ndim != 2:
+            raise SurereachError(f"postures must have shape (steps, {self.arm.n_joints}), got {q.shape}")
+        T, shape = q.shape[0], (q.shape[0], self.arm.n_points, self.arm.dim)
+        x = np.ascontiguousarray(as_float_array("points", points))
+        if x.shape != shape:
+            raise SurereachError(f"points must have shape {shape} (steps, the arm's points {list(self.arm.point_names)}, "
+                                 f"{self.arm.dim} coordinates), got {x.shape}")
+        if commands is None:
+            before = self._last_logged if self._last_logged is not None else q[0]
+            cmd = np.diff(q, axis=0, prepend=before[None])
+        else:
+            cmd = np.ascontiguousarray(as_float_array("commands", commands))
+            if cmd.shape != q.shape:
+                raise SurereachError(f"commands must have the shape of the postures {q.shape}, got {cmd.shape}")
+        threads = resolve_threads(threads, 1 + len(self.location_nets))
+        pool = ThreadPoolExecutor(threads, thread_name_prefix="surereach-learn") if threads > 1 and T else None
+        try:
+            for a in range(0, T, CHUNK):
+                self._learn_steps(q[a:a + CHUNK], x[a:a + CHUNK], np.ascontiguousarray(cmd[a:a + CHUNK]), pool)
+        finally:
+            if pool is not None:
+                pool.shutdown()
+        if T:
+            self._last_logged = q[-1].copy()
+        return self
+
     def _learn_chunk(self, n: int, pool: ThreadPoolExecutor | None = None) -> None:
-        self._planning = None
-        self._local = None
         every = self._babbler.refresh_every
         if every and self.steps % every == 0:
             self._babbler.refresh(self)
         postures, commands = self._babbler.run(n)
-        points = self.arm.forward(postures)
+        self._babbler.record(self._learn_steps(postures, self.arm.forward(postures), commands, pool))
+
+    def _learn_steps(self, postures: np.ndarray, points: np.ndarray, commands: np.ndarray,
+                     pool: ThreadPoolExecutor | None = None) -> np.ndarray:
+        """One chunk of steps through every learning stage; returns the hand location winners."""
+        self._planning = None
+        self._local = None
+        n = postures.shape[0]
         hand_winners = []
 
         def location(s, name):
@@ -288,8 +330,8 @@ class BodyModel:
                     f.exception()
             for f in futures:
                 f.result()
-        self._babbler.record(hand_winners[0])
         self.steps += n
+        return hand_winners[0]
 
     # -- reaching (Sec. 2.2; control.py, simulator.py and controllers/) -------------------
     def reach(self, start_posture, target_xy, mode: str = "STD", obstacles=(), params=None, seed: int = 0):
