@@ -109,9 +109,6 @@ class BodyModel:
         """The box (dim, 2) of every location space: the square (cube) about the base that
         covers the reach of every arm learned with."""
         arms = [a for _, a in self.previous_arms] + [self.arm]
-        if all(a.dim == 2 and not a.base.any() for a in arms):     # the plane: the base at the origin
-            r = max(a.reach for a in arms)
-            return np.array([(-r, r), (-r, r)])
         lo = np.min([a.base - a.reach for a in arms], axis=0)
         hi = np.max([a.base + a.reach for a in arms], axis=0)
         return np.stack([lo, hi], axis=1)

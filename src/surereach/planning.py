@@ -32,12 +32,12 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from .arms.kinematics import arm_hits
+from .arms.kinematics import arm_hits, point_distance
 from .nearest import NodeIndex, index_nearest
 
 __all__ = ["PlanningGraph", "PostureGraph", "MappingColumns", "Planner", "GoalKind", "Activation", "plan",
            "propagate", "activate_location", "obstacle_inhibition", "heap_push", "heap_pop", "predicted_hits",
-           "edge_cost", "hand_distance", "in_edge_costs", "distance_field", "route_node"]
+           "edge_cost", "in_edge_costs", "distance_field", "route_node"]
 
 
 class GoalKind(IntEnum):
@@ -310,17 +310,6 @@ def in_edge_costs(in_indptr, in_src, node_hand, nodes):
     return out
 
 
-@nb.njit(cache=True, inline="always")
-def hand_distance(node_hand, p, goal):
-    """The distance of node p's hand from the goal (hypot in the plane, as planar results were measured)."""
-    if node_hand.shape[1] == 2:
-        return math.hypot(node_hand[p, 0] - goal[0], node_hand[p, 1] - goal[1])
-    d2 = 0.0
-    for i in range(node_hand.shape[1]):
-        d2 += (node_hand[p, i] - goal[i]) ** 2
-    return math.sqrt(d2)
-
-
 @nb.njit(cache=True)
 def distance_field(task, planner, node_hand, in_cost, seed_weight, nodes, in_indptr, in_src, dist, seeded, dropped):
     """dist <- for every node, the cost of the cheapest path over the posture graph to the
@@ -348,7 +337,7 @@ def distance_field(task, planner, node_hand, in_cost, seed_weight, nodes, in_ind
         for p in range(n):
             if a_ext[p] > 0.0 and not inhibited[p] and not dropped[p]:
                 seeded[p] = True
-                dist[p] = seed_weight * hand_distance(node_hand, p, goal)
+                dist[p] = seed_weight * point_distance(node_hand[p], goal)
                 size = heap_push(keys, vals, size, -dist[p], p)
                 if best < 0 or dist[p] < dist[best]:
                     best = p

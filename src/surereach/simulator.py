@@ -32,7 +32,7 @@ import numba as nb
 import numpy as np
 from numba.extending import overload
 
-from .arms.kinematics import ArmSpec, arm_hits, arm_points, arm_step, standard_normal
+from .arms.kinematics import ArmSpec, arm_hits, arm_points, arm_step, point_distance, standard_normal
 from .planning import GoalKind, PostureGraph, plan
 from .nearest import NodeIndex
 
@@ -244,14 +244,6 @@ def reach_trial(q0, task, body, cfg, state, rng_state, rects, step_cap, traj, ha
         controller_moved(q, qp, pts, task, body, cfg, state)
 
 
-@nb.njit(cache=True, inline="always")
-def _distance(a, b):
-    d2 = 0.0
-    for r in range(a.shape[0]):
-        d2 += (a[r] - b[r]) ** 2
-    return math.sqrt(d2)
-
-
 @nb.njit(cache=True)
 def trajectory_metrics(traj, hands, steps, goal, goal_kind):
     """(path length, straight-line distance from start to goal, final distance to the
@@ -261,17 +253,9 @@ def trajectory_metrics(traj, hands, steps, goal, goal_kind):
     nj = traj.shape[1]
     path = 0.0
     if goal_kind == GoalKind.LOCATION:
-        if hands.shape[1] == 2:     # the plane: hypot, as every stored planar result was measured
-            px, py = hands[0, 0], hands[0, 1]
-            straight = math.hypot(px - goal[0], py - goal[1])
-            for s in range(1, steps + 1):
-                path += math.hypot(hands[s, 0] - px, hands[s, 1] - py)
-                px, py = hands[s, 0], hands[s, 1]
-            return path, straight, math.hypot(px - goal[0], py - goal[1])
-        straight = _distance(hands[0], goal)
         for s in range(1, steps + 1):
-            path += _distance(hands[s], hands[s - 1])
-        return path, straight, _distance(hands[steps], goal)
+            path += point_distance(hands[s], hands[s - 1])
+        return path, point_distance(hands[0], goal), point_distance(hands[steps], goal)
     d2 = 0.0
     for j in range(nj):
         d2 += (traj[0, j] - goal[j]) ** 2

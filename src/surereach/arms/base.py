@@ -20,7 +20,7 @@ from ..validation import check_target, check_targets
 from .kinematics import ArmSpec, arm_hits, arm_points_many, arm_step
 from .obstacle import obstacles_array
 
-__all__ = ["Arm", "as_float_array"]
+__all__ = ["Arm", "as_float_array", "motor_limits"]
 
 
 def _has_non_number(value) -> bool:
@@ -46,6 +46,20 @@ def as_float_array(name: str, value, shape: tuple[int, ...] | None = None) -> np
     if not np.all(np.isfinite(a)):
         raise SurereachError(f"{name} must be finite, got {value!r}")
     return a
+
+
+def motor_limits(max_step, noise, n: int) -> tuple[np.ndarray, float]:
+    """An arm's largest step per joint (a positive number or n of them) as (n,) and its motor
+    noise (a non-negative number of radians), checked."""
+    step = as_float_array("max_step", max_step)
+    if step.ndim == 0:
+        step = np.full(n, float(step))
+    if step.shape != (n,) or np.any(step <= 0):
+        raise SurereachError(f"max_step must be a positive number or {n} positive numbers, got {max_step!r}")
+    noise_a = as_float_array("noise", noise)
+    if noise_a.ndim != 0 or noise_a < 0:
+        raise SurereachError(f"noise must be a non-negative number (radians), got {noise!r}")
+    return step, float(noise_a)
 
 
 class Arm:

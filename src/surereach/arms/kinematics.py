@@ -21,7 +21,7 @@ import numba as nb
 import numpy as np
 
 __all__ = ["ArmSpec", "make_spec", "PLANAR", "SERIAL", "arm_step", "arm_points", "arm_points_many", "arm_hits",
-           "segment_hits_box", "forward_one", "forward_many", "chain_points", "splitmix_next", "standard_normal"]
+           "segment_hits_box", "point_distance", "forward_one", "chain_points", "splitmix_next", "standard_normal"]
 
 PLANAR = 0
 """ArmSpec.kind of a planar chain (segment lengths, each angle relative to the previous segment)."""
@@ -108,13 +108,6 @@ def forward_one(q, lengths, out):
 
 
 @nb.njit(cache=True)
-def forward_many(q, lengths, out):
-    """Joint positions of postures q (n, n_joints) of a planar arm into out (n, n_joints, 2)."""
-    for i in range(q.shape[0]):
-        forward_one(q[i], lengths, out[i])
-
-
-@nb.njit(cache=True)
 def chain_points(q, arm, out):
     """The sensed points of one posture of a serial arm into out (n_points, 3).
 
@@ -164,6 +157,18 @@ def arm_points_many(q, arm, out):
     """The sensed points of postures q (n, n_joints) into out (n, n_points, dim)."""
     for i in range(q.shape[0]):
         arm_points(q[i], arm, out[i])
+
+
+@nb.njit(cache=True, inline="always")
+def point_distance(a, b):
+    """The distance of points a and b (dim,): hypot in the plane (as every planar result was
+    measured), the root of the summed squares in 3-D."""
+    if a.shape[0] == 2:
+        return math.hypot(a[0] - b[0], a[1] - b[1])
+    d2 = 0.0
+    for r in range(a.shape[0]):
+        d2 += (a[r] - b[r]) ** 2
+    return math.sqrt(d2)
 
 
 # -- collision -----------------------------------------------------------------------------

@@ -22,7 +22,8 @@ import numpy as np
 
 from ..errors import SurereachError
 from .base import Arm, as_float_array as _as_float_array
-from .kinematics import PLANAR, ArmSpec, forward_many, make_spec
+from .base import motor_limits
+from .kinematics import PLANAR, ArmSpec, make_spec
 
 __all__ = ["PlanarArm"]
 
@@ -69,18 +70,9 @@ class PlanarArm(Arm):
                                  f"joint) or (2,), got shape {lim.shape}")
         if np.any(lim[:, 0] >= lim[:, 1]):
             raise SurereachError(f"each joint limit must be (low, high) with low < high, got {lim.tolist()}")
-        step = _as_float_array("max_step", max_step)
-        if step.ndim == 0:
-            step = np.full(n, float(step))
-        if step.shape != (n,) or np.any(step <= 0):
-            raise SurereachError(f"max_step must be a positive number or {n} positive numbers, got {max_step!r}")
-        noise_a = _as_float_array("noise", noise)
-        if noise_a.ndim != 0 or noise_a < 0:
-            raise SurereachError(f"noise must be a non-negative number (radians), got {noise!r}")
         self.lengths = lengths_a
         self.joint_limits = lim
-        self.max_step = step
-        self.noise = float(noise_a)
+        self.max_step, self.noise = motor_limits(max_step, noise, n)
         for a in (self.lengths, self.joint_limits, self.max_step):
             a.setflags(write=False)
 
@@ -106,8 +98,7 @@ class PlanarArm(Arm):
         axes = [np.linspace(lo, hi, points) for lo, hi in self.joint_limits[1:]]
         q = np.zeros((points ** (n - 1), n))
         q[:, 1:] = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, n - 1)
-        out = np.empty((q.shape[0], n, 2))
-        forward_many(q, lengths, out)
+        out = self.forward(q)
         nearest = float(np.sqrt((out[:, -1, 0] ** 2 + out[:, -1, 1] ** 2).min()))
         spacing = (self.joint_limits[1:, 1] - self.joint_limits[1:, 0]) / (points - 1)
         missed = float(np.sum(0.5 * spacing * np.cumsum(lengths[::-1])[::-1][1:]))

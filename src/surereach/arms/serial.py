@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from ..errors import SurereachError
-from .base import Arm, as_float_array as _as_float_array
+from .base import Arm, as_float_array as _as_float_array, motor_limits
 from .kinematics import SERIAL, ArmSpec, make_spec
 
 __all__ = ["SerialArm"]
@@ -116,17 +116,10 @@ class SerialArm(Arm):
         if names[-1] != "hand":
             raise SurereachError(f"the last of point_names must be 'hand' (the hand is the last point), got {names!r}")
         jnames = self._names("joint_names", joint_names, n, tuple(f"joint{j + 1}" for j in range(n)))
-        step = _as_float_array("max_step", max_step)
-        if step.ndim == 0:
-            step = np.full(n, float(step))
-        if step.shape != (n,) or np.any(step <= 0):
-            raise SurereachError(f"max_step must be a positive number or {n} positive numbers, got {max_step!r}")
-        noise_a = _as_float_array("noise", noise)
-        if noise_a.ndim != 0 or noise_a < 0:
-            raise SurereachError(f"noise must be a non-negative number (radians), got {noise!r}")
+        step, noise_f = motor_limits(max_step, noise, n)
         base_a = fp[0].copy() if base is None else _as_float_array("base", base, (3,))
         self.frame_pos, self.frame_rot, self.axes = fp, fr, _unit_rows(ax)
-        self.joint_limits, self.max_step, self.noise = lim, step, float(noise_a)
+        self.joint_limits, self.max_step, self.noise = lim, step, noise_f
         self.point_joint, self.point_offset = pj, po
         self._point_names, self._joint_names, self._base = names, jnames, base_a
         for a in (self.frame_pos, self.frame_rot, self.axes, self.joint_limits, self.max_step, self.point_joint,

@@ -78,7 +78,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ..arms.kinematics import arm_hits
+from ..arms.kinematics import arm_hits, point_distance
 from ..dls import damped_solve
 from ..forward import SLOPES, LocalModels, local_predict
 from ..nearest import WALK_SKIN, Walk, index_nearest, index_nearest_from, index_nearest_walk, new_walk
@@ -295,21 +295,10 @@ def inhibit(model, graph, rects, params) -> np.ndarray:
 
 
 @nb.njit(cache=True, inline="always")
-def _hand_distance(hand, goal):
-    """The hand's distance from a location goal (hypot in the plane, as planar results were measured)."""
-    if hand.shape[0] == 2:
-        return math.hypot(hand[0] - goal[0], hand[1] - goal[1])
-    d2 = 0.0
-    for r in range(hand.shape[0]):
-        d2 += (hand[r] - goal[r]) ** 2
-    return math.sqrt(d2)
-
-
-@nb.njit(cache=True, inline="always")
 def _goal_distance(q, pts, task):
     goal = task.goal
     if task.goal_kind == GoalKind.LOCATION:
-        return _hand_distance(pts[pts.shape[0] - 1], goal)
+        return point_distance(pts[pts.shape[0] - 1], goal)
     d2 = 0.0
     for j in range(q.shape[0]):
         d2 += (q[j] - goal[j]) ** 2
@@ -364,7 +353,7 @@ def _line_location(q, hand, goal, r, jh, lo, hi, step, J, free, nodes, cmd):
     e = np.empty(dim)
     for k in range(dim):
         e[k] = goal[k] - hand[k]
-    d = _hand_distance(hand, goal)
+    d = point_distance(hand, goal)
     if d > HAND_STEP:
         for k in range(dim):
             e[k] *= HAND_STEP / d
@@ -560,7 +549,7 @@ def line_is_free(q, task, cfg, state, body):
         for k in range(dim):
             hand[k] = local_predict(models, c, qs, hr + k)
         if location:
-            d = _hand_distance(hand, task.goal)
+            d = point_distance(hand, task.goal)
         else:
             d2 = 0.0
             for j in range(nj):
