@@ -19,7 +19,7 @@ myst_heading_anchors = 3
 # the tutorials run at every build, top to bottom; an error in one fails the build
 nb_execution_mode = "force"
 nb_execution_raise_on_error = True
-nb_execution_timeout = 120
+nb_execution_timeout = 300
 nb_merge_streams = True
 autodoc_member_order = "bysource"
 autodoc_typehints = "none"

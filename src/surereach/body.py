@@ -22,6 +22,7 @@ import numpy as np
 from . import model_file
 from .arms import Arm, PlanarArm, arm_from_dict
 from .arms.base import as_float_array
+from .arms.observed import wrap_angles
 from .errors import SurereachError
 from .exploration import babbler
 from .forward import ForwardModel
@@ -36,6 +37,24 @@ __all__ = ["BodyModel", "learn", "FORMAT_VERSION"]
 FORMAT_VERSION = model_file.FORMAT_VERSION
 """The model file format this version writes (surereach.model_file)."""
 CHUNK = 20_000
+
+
+def _starts_mask(starts, T: int) -> np.ndarray:
+    """learn_from's `starts` as a (T,) bool mask."""
+    if starts is None:
+        return np.zeros(T, bool)
+    a = np.asarray(starts)
+    if a.dtype == bool:
+        if a.shape != (T,):
+            raise SurereachError(f"starts as a mask must have shape ({T},), got {a.shape}")
+        return a.copy()
+    if a.ndim != 1 or (a.size and not np.issubdtype(a.dtype, np.integer)):
+        raise SurereachError(f"starts must be step indices or a ({T},) bool mask, got {starts!r}")
+    if a.size and (a.min() < 0 or a.max() >= T):
+        raise SurereachError(f"starts must be step indices 0 to {T - 1}, got {a.min()} to {a.max()}")
+    m = np.zeros(T, bool)
+    m[a.astype(np.int64)] = True
+    return m
 
 
 class BodyModel:
@@ -225,7 +244,7 @@ class BodyModel:
             if slopes == "pooled":          # each node with its graph neighbours, each pair once
                 e = np.sort(self.posture_net.edges.astype(np.int64), axis=1)
                 pairs = np.unique(e[e[:, 0] != e[:, 1]], axis=0)
-            self._local[slopes] = self.forward.local_models(slopes, pairs)
+            self._local[slopes] = self.forward.local_models(slopes, pairs, self.arm.continuous)
         return self._local[slopes]
 
     def predict(self, postures, slopes: str = "hinge") -> np.ndarray:
@@ -242,13 +261,16 @@ class BodyModel:
         x[~lm.known[c]] = np.nan
         return x.reshape(q.shape[:-1] + (self.arm.n_points, self.arm.dim))
 
-    def learn_from(self, postures, points, commands=None, threads: int | None = None) -> "BodyModel":
+    def learn_from(self, postures, points, commands=None, starts=None, threads: int | None = None) -> "BodyModel":
         """Learn from a recorded sequence of movements instead of babbling: the posture after
         each step (T, n_joints), the sensed points there (T, n_points, dim; ``arm.forward``'s
         layout, the hand last) and the commands executed (T, n_joints; default each step's
         posture change, the first from the last posture an earlier call of this model saw, else
-        zero). The same kernels as learn_more: the same data give the same model, whole or
-        in chunks. Babbling (learn_more) afterwards goes on from the babbler's own posture."""
+        zero; a continuous joint's change wrapped into [-pi, pi)). starts: the steps (indices,
+        or a (T,) bool mask) that begin a new sequence, where the recording jumped (an episode's
+        reset): no edge or activity trace reaches across, and their default command is zero.
+        The same kernels as learn_more: the same data give the same model, whole or in chunks.
+        Babbling (learn_more) afterwards goes on from the babbler's own posture."""
         q = np.ascontiguousarray(self.arm.check_postures(postures, "postures"))
         if q.ndim != 2:
             raise SurereachError(f"postures must have shape (steps, {self.arm.n_joints}), got {q.shape}")
@@ -257,24 +279,43 @@ class BodyModel:
         if x.shape != shape:
             raise SurereachError(f"points must have shape {shape} (steps, the arm's points {list(self.arm.point_names)}, "
                                  f"{self.arm.dim} coordinates), got {x.shape}")
+        new = _starts_mask(starts, T)
         if commands is None:
             before = self._last_logged if self._last_logged is not None else q[0]
             cmd = np.diff(q, axis=0, prepend=before[None])
+            # a continuous joint's recorded angle may be wrapped: no step turns it by more than pi
+            cont = self.arm.continuous
+            if cont.any():
+                cmd[:, cont] = wrap_angles(cmd[:, cont])
+            cmd[new] = 0.0
         else:
             cmd = np.ascontiguousarray(as_float_array("commands", commands))
             if cmd.shape != q.shape:
                 raise SurereachError(f"commands must have the shape of the postures {q.shape}, got {cmd.shape}")
+        cuts = np.unique(np.r_[0, np.flatnonzero(new), T])
         threads = resolve_threads(threads, 1 + len(self.location_nets))
         pool = ThreadPoolExecutor(threads, thread_name_prefix="surereach-learn") if threads > 1 and T else None
         try:
-            for a in range(0, T, CHUNK):
-                self._learn_steps(q[a:a + CHUNK], x[a:a + CHUNK], np.ascontiguousarray(cmd[a:a + CHUNK]), pool)
+            for s, e in zip(cuts[:-1], cuts[1:]):
+                if new[s]:
+                    self._break_succession()
+                for a in range(s, e, CHUNK):
+                    b = min(a + CHUNK, e)
+                    self._learn_steps(q[a:b], x[a:b], np.ascontiguousarray(cmd[a:b]), pool)
         finally:
             if pool is not None:
                 pool.shutdown()
         if T:
             self._last_logged = q[-1].copy()
         return self
+
+    def _break_succession(self) -> None:
+        """A new sequence begins: no edge from the last winners, no activity carried over."""
+        self.posture_net.reset_succession()
+        self._trace.reset()
+        for name in self.arm.point_names:
+            self.location_nets[name].reset_succession()
+            self._location_traces[name].reset()
 
     def _learn_chunk(self, n: int, pool: ThreadPoolExecutor | None = None) -> None:
         every = self._babbler.refresh_every
@@ -473,7 +514,7 @@ class BodyModel:
         if np.any(f.q_lo < lo) or np.any(f.q_hi > hi):
             raise SurereachError("its learned postures lie outside the joint limits its metadata gives: "
                                  "the arrays were learned with another arm")
-        if self.previous_arms:      # the statistics mix the bodies: only the ranges can be checked
+        if self.previous_arms or not self.arm.has_kinematics:     # only the ranges can be checked
             return
         known = f.count[:n] > 0
         count = f.count[:n][known]

@@ -191,6 +191,12 @@ def _copied(state):
     return state
 
 
+def _check_simulable(model) -> None:
+    if not model.arm.has_kinematics:
+        raise SurereachError(f"{model.arm!r}'s kinematics are unknown, so surereach cannot simulate its movements: "
+                             "it moves in its own environment (surereach.gym_agents, or model.policy in your loop)")
+
+
 def _check_start(model, start, rects):
     q = model.arm.check_postures(start, "start posture")
     if q.ndim != 1:
@@ -207,6 +213,7 @@ def trial_seeds(seed, n: int) -> np.ndarray:
 
 
 def _reach(model, start, goal, goal_kind, mode, obstacles, params, seed) -> Trajectory:
+    _check_simulable(model)
     seeds = trial_seeds(seed, 1)
     su = prepare(model, mode, obstacles, params)
     q0 = _check_start(model, start, su.rects)
@@ -260,6 +267,7 @@ def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode
     :mod:`surereach.parallel`); every trial's outcome is the same for any number."""
     kinds = {k.label: k for k in GoalKind}
     kind = kinds[Options(tuple(kinds)).check("goal_kind", goal_kind)]
+    _check_simulable(model)
     arm = model.arm
     starts = np.ascontiguousarray(arm.check_postures(starts, "start postures"))
     if starts.ndim != 2:

@@ -137,16 +137,20 @@ def ridge_slopes(c_qq, c_xq, ridge):
     return jac
 
 
-def pooled_moments(count, mean_q, c_qq, mean_x, c_xq, pairs):
+def pooled_moments(count, mean_q, c_qq, mean_x, c_xq, pairs, continuous=None):
     """Each node's sample statistics merged with those of the nodes `pairs` (m, 2) links it to
     (both ways, each pair once, no self pairs): (count, C_qq, C_xq) of the pooled samples
     about their pooled mean, exactly as if one node had won them all (the merge of
-    Welford statistics, about the node's own mean first so no large sums cancel)."""
+    Welford statistics, about the node's own mean first so no large sums cancel).
+    continuous: (nj,) bool, joints whose angle wraps: a neighbour across pi is taken
+    where it is, the nearer way round."""
     n = count.shape[0]
     src = np.concatenate([np.arange(n), pairs[:, 0], pairs[:, 1]])
     dst = np.concatenate([np.arange(n), pairs[:, 1], pairs[:, 0]])
     w = count[dst]
     dq = mean_q[dst] - mean_q[src]                         # the neighbour's mean about the node's
+    if continuous is not None and np.any(continuous):
+        dq[:, continuous] = (dq[:, continuous] + np.pi) % (2.0 * np.pi) - np.pi
     dx = mean_x[dst] - mean_x[src]
     tot = np.zeros(n)
     np.add.at(tot, src, w)
@@ -235,10 +239,12 @@ class ForwardModel:
         """No sample learned yet (for example a model saved before forward models existed)."""
         return not np.any(self.count[: self.n_nodes] > 0)
 
-    def local_models(self, slopes: str = "hinge", pairs: np.ndarray | None = None) -> LocalModels:
+    def local_models(self, slopes: str = "hinge", pairs: np.ndarray | None = None,
+                     continuous: np.ndarray | None = None) -> LocalModels:
         """Each node's affine model: its mean posture and mean points, and slopes (SLOPES)
         from the mean points ("hinge"), from its statistics ("fit", ridge RIDGE per sample) or
-        from its and its neighbours' ("pooled": `pairs`, the posture graph's node pairs)."""
+        from its and its neighbours' ("pooled": `pairs`, the posture graph's node pairs;
+        `continuous`, the joints whose angle wraps)."""
         slopes = Options(SLOPES).check("slopes", slopes)
         n, nj = self.n_nodes, self.n_joints
         count = self.count[:n]
@@ -256,7 +262,7 @@ class ForwardModel:
             if pairs is None:
                 raise SurereachError("pooled slopes need the posture graph's node pairs")
             tot, cqq, cxq = pooled_moments(count, self.mean_q[:n], self.c_qq[:n], self.mean_x[:n], self.c_xq[:n],
-                                           np.asarray(pairs, np.int64).reshape(-1, 2))
+                                           np.asarray(pairs, np.int64).reshape(-1, 2), continuous)
             jac = ridge_slopes(cqq, cxq, RIDGE * tot + 1e-12)
         return LocalModels(self.mean_q[:n].copy(), self.mean_x[:n].copy(), np.ascontiguousarray(jac), count > 0,
                            self.q_lo.copy(), self.q_hi.copy(), self.step.copy())

@@ -220,6 +220,10 @@ class ActivityTrace:
                   self.n_active, out_idx, out_val, out_n)
         return out_idx, out_val, out_n
 
+    def reset(self) -> None:
+        """Forget every activity (a new sequence begins)."""
+        self.n_active[0] = 0
+
     def state(self) -> dict[str, np.ndarray]:
         n = int(self.n_active[0])
         return {"idx": self.idx[:n].copy(), "val": self.val[:n].copy()}

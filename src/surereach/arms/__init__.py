@@ -2,7 +2,7 @@
 
 :class:`PlanarArm` is the paper's planar chain, :class:`SerialArm` a chain of revolute
 joints in 3-D (read from MuJoCo or URDF files by :func:`from_mujoco`; :func:`pusher` is
-Gymnasium's Pusher arm); every module reads a body through the
+Gymnasium's Pusher arm), :class:`ObservedArm` a body known only by a recording of it; every module reads a body through the
 interface of :class:`~surereach.arms.base.Arm` and every kernel through its
 :class:`~surereach.arms.kinematics.ArmSpec`, so a new kind of body is one class here.
 """
@@ -14,13 +14,14 @@ from .base import Arm
 from .kinematics import ArmSpec
 from .obstacle import Obstacle, obstacles_array
 from .mujoco import from_mujoco, pusher
+from .observed import ObservedArm
 from .planar import PlanarArm
 from .serial import SerialArm
 
-__all__ = ["Arm", "ArmSpec", "Obstacle", "PlanarArm", "SerialArm", "arm_from_dict", "from_mujoco", "named_arm",
+__all__ = ["Arm", "ArmSpec", "Obstacle", "ObservedArm", "PlanarArm", "SerialArm", "arm_from_dict", "from_mujoco", "named_arm",
            "obstacles_array", "pusher"]
 
-KINDS = {"planar": PlanarArm, "serial": SerialArm}
+KINDS = {"planar": PlanarArm, "serial": SerialArm, "observed": ObservedArm}
 """The kinds of arm a ``to_dict`` may name (its "kind"; a planar arm's dict names none)."""
 
 

@@ -12,6 +12,7 @@ on the seam's kernels.
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 
@@ -70,6 +71,8 @@ class Arm:
 
     kind: str = ""
     """The name ``to_dict`` records (surereach.arms.arm_from_dict reads it)."""
+    has_kinematics: bool = True
+    """Whether ``forward`` knows the body (an observed body's kinematics are only learned)."""
     joint_limits: np.ndarray
     max_step: np.ndarray
     noise: float
@@ -78,6 +81,13 @@ class Arm:
     @property
     def n_joints(self) -> int:
         return int(self.joint_limits.shape[0])
+
+    @property
+    def continuous(self) -> np.ndarray:
+        """(n_joints,) bool: True where a joint turns without limits."""
+        c = np.isinf(self.joint_limits[:, 0])
+        c.setflags(write=False)
+        return c
 
     @property
     def point_names(self) -> tuple[str, ...]:
@@ -164,8 +174,9 @@ class Arm:
         return q
 
     def random_postures(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        """n postures uniform within the joint limits."""
-        lo, hi = self.joint_limits[:, 0], self.joint_limits[:, 1]
+        """n postures uniform within the joint limits, continuous joints uniform in [-pi, pi]."""
+        lo = np.where(self.continuous, -math.pi, self.joint_limits[:, 0])
+        hi = np.where(self.continuous, math.pi, self.joint_limits[:, 1])
         return lo + (hi - lo) * rng.random((n, self.n_joints))
 
     def mean_point_bound(self, cov: np.ndarray) -> np.ndarray:

@@ -20,20 +20,22 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-__all__ = ["ArmSpec", "make_spec", "PLANAR", "SERIAL", "arm_step", "arm_points", "arm_points_many", "arm_hits",
+__all__ = ["ArmSpec", "make_spec", "PLANAR", "SERIAL", "OBSERVED", "arm_step", "arm_points", "arm_points_many", "arm_hits",
            "segment_hits_box", "point_distance", "forward_one", "chain_points", "splitmix_next", "standard_normal"]
 
 PLANAR = 0
 """ArmSpec.kind of a planar chain (segment lengths, each angle relative to the previous segment)."""
 SERIAL = 1
 """ArmSpec.kind of a chain of revolute joints in 3-D (fixed transforms and axes)."""
+OBSERVED = 2
+"""ArmSpec.kind of a body known only by what was observed of it (its kinematics unknown)."""
 
 
 class ArmSpec(NamedTuple):
     """What the kernels read of an arm (built by the arm's ``spec()``)."""
 
     kind: int
-    """PLANAR or SERIAL."""
+    """PLANAR, SERIAL or OBSERVED."""
     lengths: np.ndarray
     """Segment lengths (n_joints,), base to hand, of a planar arm; empty for a serial one."""
     lo: np.ndarray
@@ -148,8 +150,10 @@ def arm_points(q, arm, out):
     """The sensed points of posture q into out (n_points, dim), the hand last."""
     if arm.kind == PLANAR:
         forward_one(q, arm.lengths, out)
-    else:
+    elif arm.kind == SERIAL:
         chain_points(q, arm, out)
+    else:                   # an observed body's kinematics are unknown
+        out[:] = np.nan
 
 
 @nb.njit(cache=True)

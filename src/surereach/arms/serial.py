@@ -174,13 +174,6 @@ class SerialArm(Arm):
         return self._joint_names
 
     @property
-    def continuous(self) -> np.ndarray:
-        """(n_joints,) bool: True where a joint turns without limits."""
-        c = np.isinf(self.joint_limits[:, 0])
-        c.setflags(write=False)
-        return c
-
-    @property
     def reach(self) -> float:
         """An upper bound of the hand's distance from `base`: the norms of ``frame_pos[1..h]``
         plus that of the hand's offset, h the hand's joint (each joint's centre is the previous
@@ -189,12 +182,6 @@ class SerialArm(Arm):
         h = int(self.point_joint[-1])
         return float(np.linalg.norm(self.frame_pos[1:h + 1], axis=1).sum() + np.linalg.norm(self.point_offset[-1])
                      + np.linalg.norm(self._base - self.frame_pos[0]))
-
-    def random_postures(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        """n postures uniform within the joint limits, continuous joints uniform in [-pi, pi]."""
-        lo = np.where(self.continuous, -math.pi, self.joint_limits[:, 0])
-        hi = np.where(self.continuous, math.pi, self.joint_limits[:, 1])
-        return lo + (hi - lo) * rng.random((n, self.n_joints))
 
     def to_dict(self) -> dict:
         """Plain JSON data: every field, lists; a continuous joint's limits as None."""

@@ -51,7 +51,8 @@ class Babbler:
         self.redraw = float(params.babble_redraw)
         ss = np.random.SeedSequence(seed)
         self._rngs = [np.random.Generator(np.random.PCG64(s)) for s in ss.spawn(3)]
-        self.posture = np.nan_to_num(arm.joint_limits.mean(axis=1))   # a continuous joint starts at 0
+        lim = np.where(arm.continuous[:, None], 0.0, arm.joint_limits)
+        self.posture = lim.mean(axis=1)                                   # a continuous joint starts at 0
         self.command = self._rngs[1].uniform(-self.amplitude, self.amplitude, arm.n_joints)
 
     def run(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
