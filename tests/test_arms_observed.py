@@ -78,10 +78,13 @@ def test_an_observed_arm_refuses_bad_descriptions_in_one_line(bad, match):
 
 
 def test_learn_from_starts_no_edge_or_trace_across_a_reset():
-    q, x = _two_link_log(4000)
+    # three recordings one after the other: the arm jumps at each start
+    logs = [_two_link_log(n, seed) for n, seed in ((1500, 0), (1100, 1), (1400, 2))]
+    q, x = np.concatenate([g[0] for g in logs]), np.concatenate([g[1] for g in logs])
     arm = ObservedArm.from_observations(q, x)
     params = sr.LearningParams.for_arm(arm)
     starts = np.array([0, 1500, 2600])
+    assert all(np.abs(wrap_angles(q[k] - q[k - 1])).max() > 3 * arm.max_step.max() for k in (1500, 2600))
     whole = sr.BodyModel(arm, params, seed=2).learn_from(q, x, starts=starts)
     parts = sr.BodyModel(arm, params, seed=2)
     for a, b in ((0, 1500), (1500, 2600), (2600, 4000)):
