@@ -9,7 +9,7 @@ the target. From that recording it learns
   the forward model; joint 0 of Gymnasium's Reacher is continuous and read wrapped), and
 - the joint dynamics, a linear model of one environment step (:func:`identify`), whose
   optimal-control gains make the tracking layer: a PD on the planned posture
-  (:func:`tracking_gains`, a discrete LQR: hand error against the action's squared size).
+  (:func:`tracking_lqr`, a discrete LQR: hand error against the action's squared size).
 
 :class:`Agent` then reaches: at each new target it plans the movement with the body model's
 controller (the straight controller or the paper's graph controller, run on the learned
@@ -254,7 +254,9 @@ class Agent:
         """Forget the current movement: the next observation plans anew."""
         self._target = None
         self.plan: np.ndarray | None = None
-        """The planned postures of the current movement (steps + 1, n_joints), the goal last."""
+        """The postures the controller imagined for the current movement (steps + 1, n_joints), its goal last."""
+        self.chosen: int | None = None
+        """Which goal posture the current movement takes: 0 the plan's, k the k-th candidate's."""
 
     @property
     def goal(self) -> np.ndarray | None:
@@ -291,7 +293,6 @@ class Agent:
         best = int(np.argmin([x @ P @ x for x, P in zip(x0, costs)]))
         self._goal = goals[best]
         self.chosen = best
-        """Which goal posture the last movement took: 0 the plan's, k the k-th candidate's."""
         self._jac = self.slopes(self._goal)
         self._metric = self._line_metric(o.q, self._goal)
         self._gains = {}
