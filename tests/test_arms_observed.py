@@ -57,12 +57,15 @@ def test_an_observed_arm_round_trips_and_refuses_to_be_simulated():
         sr.control.run_batch(model, np.zeros((1, 2)), np.array([[0.1, 0.1]]), "location")
 
 
-def test_a_model_of_an_observed_arm_saves_and_loads(tmp_path):
+def test_a_model_of_an_observed_arm_saves_loads_and_describes_itself(tmp_path, capsys):
+    from surereach.cli import main
     q, x = _two_link_log(3000)
     model = sr.BodyModel(ObservedArm.from_observations(q, x), seed=1).learn_from(q, x)
     model.save(tmp_path / "m.npz")
     back = sr.BodyModel.load(tmp_path / "m.npz")
     assert back.arm == model.arm and back.fingerprint() == model.fingerprint()
+    assert main(["info", str(tmp_path / "m.npz")]) == 0
+    assert "arm: observed (kinematics learned only), 2 joints" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("bad, match", [

@@ -173,6 +173,10 @@ def cmd_info(args) -> int:
     if "lengths" in a:
         print(f"arm: {len(a['lengths'])} segments {a['lengths']}, joint limits {a['joint_limits']}, "
               f"max step {a['max_step']}, noise {a['noise']}")
+    elif a.get("kind") == "observed":
+        print(f"arm: observed (kinematics learned only), {len(a['joint_limits'])} joints, sensing {a['point_names']}, "
+              f"joint limits {a['joint_limits']} (None: continuous), max step {a['max_step']}, "
+              f"workspace centre {a['centre']} radius {a['radius']}")
     else:
         print(f"arm: {a['kind']}, {len(a['joint_names'])} joints {a['joint_names']}, sensing {a['point_names']}, "
               f"joint limits {a['joint_limits']}, max step {a['max_step']}, noise {a['noise']}")

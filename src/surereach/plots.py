@@ -141,7 +141,10 @@ def plot_networks(model, out, max_arrows: int = 400, seed: int = 0) -> Path:
     else:
         ax2 = fig.add_subplot(1, 2, 2)
         Y = P if nj == 2 else np.column_stack([P[:, 0], np.zeros(len(P))])
-        ax2.add_collection(LineCollection(Y[E], colors=OKABE_ITO["grey"], linewidths=0.3, alpha=0.5))
+        # an edge across pi of a continuous joint is short the other way round: not drawn across the plot
+        cont = model.arm.continuous[:Y.shape[1]]
+        seam = np.any(np.abs(Y[E[:, 0]] - Y[E[:, 1]])[:, cont] > np.pi, axis=1) if len(E) else np.zeros(0, bool)
+        ax2.add_collection(LineCollection(Y[E[~seam]], colors=OKABE_ITO["grey"], linewidths=0.3, alpha=0.5))
         ax2.plot(Y[:, 0], Y[:, 1], ".", color=OKABE_ITO["blue"], ms=3)
         if len(E):
             c = pn.motor_codes
