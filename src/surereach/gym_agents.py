@@ -339,7 +339,7 @@ class Agent:
 
     def refine(self, q: np.ndarray, target: np.ndarray) -> np.ndarray:
         """The posture near q whose predicted hand is at the target (damped Gauss-Newton on the
-        learned forward model, REFINE_STEPS steps, each kept within the arm's step and limits)."""
+        learned forward model, AgentParams.refine_steps steps, each kept within the arm's step and limits)."""
         arm = self.model.arm
         q = np.array(q, dtype=np.float64)
         for _ in range(self.params.refine_steps):
