@@ -142,7 +142,14 @@ def test_pooled_slopes_join_neighbours_across_pi_the_near_way_round():
     assert not np.allclose(plain[1], want[1])
 
 
-def test_a_serial_arm_with_a_continuous_joint_draws_it_in_pi():
+def test_a_serial_arm_with_a_continuous_joint_draws_it_in_pi_and_babbles_it_round():
     arm = SerialArm(np.zeros((1, 3)), np.eye(3)[None], [[0.0, 0.0, 1.0]], [None], [(0, (0.1, 0.0, 0.0))])
     q = arm.random_postures(1000, np.random.default_rng(0))
     assert q.min() >= -math.pi and q.max() <= math.pi and np.ptp(q) > 6
+    # the plant wraps it: babbling goes round and round, every posture within the network's [-pi, pi]
+    two = SerialArm(np.array([[0, 0, 0], [0.1, 0, 0]]), np.tile(np.eye(3), (2, 1, 1)), [[0, 0, 1], [0, 0, 1]],
+                    [None, (-2.0, 2.0)], [(1, (0.1, 0.0, 0.0))], max_step=0.3)
+    m = sr.BodyModel(two, sr.LearningParams.for_arm(two), seed=0).learn_more(30_000)
+    nodes = m.posture_net.nodes
+    assert np.all(np.abs(nodes[:, 0]) <= math.pi) and np.ptp(nodes[:, 0]) > 6
+    np.testing.assert_allclose(two.step([3.1, 0.0], [0.2, 0.0]), [3.3 - 2 * math.pi, 0.0])

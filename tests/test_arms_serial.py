@@ -16,6 +16,7 @@ from hypothesis import given, strategies as st
 from surereach import Obstacle, SurereachError
 from surereach.arms import SerialArm, arm_from_dict, from_mujoco, pusher
 from surereach.arms.mujoco import PUSHER_JOINTS, pusher_path
+from surereach.arms.observed import wrap_angles
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -331,10 +332,14 @@ def test_step_keeps_limits_and_max_step(arm, seed):
         for noise_rng in (None, rng):
             q2 = arm.step(q, cmd, noise_rng)
             assert np.all(q2 >= lim[:, 0]) and np.all(q2 <= lim[:, 1])
-            assert np.all(np.abs(q2 - q) <= arm.max_step + 1e-12)
-        free = arm.step(q, cmd)   # a continuous joint moves by the clipped command, never clipped to a range
+            moved = np.where(arm.continuous, wrap_angles(q2 - q), q2 - q)
+            assert np.all(np.abs(moved) <= arm.max_step + 1e-12)
+        # a continuous joint moves by the clipped command, never clipped to a range, and stays in [-pi, pi)
+        free = arm.step(q, cmd)
         c = arm.continuous
-        np.testing.assert_allclose(free[c], q[c] + np.clip(cmd, -arm.max_step, arm.max_step)[c], atol=1e-12)
+        np.testing.assert_allclose(free[c], wrap_angles(q[c] + np.clip(cmd, -arm.max_step, arm.max_step)[c]),
+                                   atol=1e-12)
+        assert np.all(free[c] >= -np.pi) and np.all(free[c] < np.pi)
 
 
 @given(serial_arms(), st.integers(0, 2 ** 32 - 1))

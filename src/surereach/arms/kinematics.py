@@ -78,7 +78,8 @@ def make_spec(kind: int, lengths, lo, hi, max_step, noise: float, base, frame_po
 
 @nb.njit(cache=True)
 def arm_step(q, command, noise, lo, hi, max_step):
-    """Execute one motor command in place: q += clip(command + noise), then joint limits."""
+    """Execute one motor command in place: q += clip(command + noise), then joint limits; a
+    continuous joint (limits -inf, inf) is wrapped into [-pi, pi)."""
     for j in range(q.shape[0]):
         d = command[j] + noise[j]
         if d > max_step[j]:
@@ -86,7 +87,9 @@ def arm_step(q, command, noise, lo, hi, max_step):
         elif d < -max_step[j]:
             d = -max_step[j]
         v = q[j] + d
-        if v < lo[j]:
+        if lo[j] == -np.inf and hi[j] == np.inf:
+            v = (v + np.pi) % (2.0 * np.pi) - np.pi
+        elif v < lo[j]:
             v = lo[j]
         elif v > hi[j]:
             v = hi[j]

@@ -129,10 +129,9 @@ class ObservedArm(Arm):
                              "(surereach.gym_agents), not in surereach's simulator")
 
     def step(self, posture, command, rng=None) -> np.ndarray:
-        """The posture a planned command leads to: clipped to the step and the limits, continuous
-        joints wrapped into [-pi, pi)."""
-        q = super().step(posture, command, None)
-        return np.where(self.continuous, wrap_angles(q), q)
+        """The posture a planned command leads to (no noise: the plant's own is unknown), clipped
+        to the step and the limits, continuous joints wrapped into [-pi, pi)."""
+        return super().step(posture, command, None)
 
     def to_dict(self) -> dict:
         return {"kind": self.kind,
