@@ -31,26 +31,6 @@ sys.path.insert(0, str(HERE))
 ENV_ID = "Reacher-v5"
 
 
-def score(act, episodes: int, eval_seed: int) -> dict:
-    """Returns and final distances of `act(obs) -> action` on the evaluation episodes."""
-    import gymnasium as gym
-
-    env = gym.make(ENV_ID)
-    returns, final = [], []
-    for k in range(episodes):
-        obs, _ = env.reset(seed=eval_seed + k)
-        total, done = 0.0, False
-        while not done:
-            obs, r, term, trunc, _ = env.step(act(obs))
-            total += float(r)
-            done = term or trunc
-        returns.append(total)
-        final.append(float(np.hypot(obs[8], obs[9])))
-    env.close()
-    return {"return_mean": float(np.mean(returns)), "return_sd": float(np.std(returns, ddof=1)),
-            "final_distance_mean": float(np.mean(final)), "returns": returns}
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--algo", choices=("sac", "td3"), required=True)
@@ -69,6 +49,7 @@ def main(argv=None) -> int:
     from stable_baselines3.common.noise import NormalActionNoise
 
     from bench_core import machine
+    from reacher import score        # the same episodes and scoring as every other controller
 
     torch.set_num_threads(a.threads)
     env = gym.make(ENV_ID)
@@ -95,7 +76,7 @@ def main(argv=None) -> int:
             if n in checkpoints:
                 train_s[0] = time.perf_counter() - t0 - sum(c["eval_seconds"] for c in out["checkpoints"])
                 t1 = time.perf_counter()
-                s = score(act, a.episodes, a.eval_seed)
+                s = score(act, lambda: None, a.episodes, a.eval_seed)
                 s.update(steps=n, train_seconds=train_s[0], eval_seconds=time.perf_counter() - t1)
                 out["checkpoints"].append(s)
                 Path(a.out).parent.mkdir(parents=True, exist_ok=True)
