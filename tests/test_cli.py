@@ -452,3 +452,20 @@ def test_the_demo_compiles_the_straight_controller_with_a_model_of_a_learned_one
     for part in ("planner", "body", "cfg", "state", "rects"):
         assert nb.typeof(getattr(tiny, part)) == nb.typeof(getattr(learned, part)), part
     assert _warm.model().arm == sr.PlanarArm() and _warm.model().params == sr.LearningParams()
+
+
+def test_reach_with_a_frozen_joint_and_a_joint_range(capsys, model_file, model):
+    starts, goal_postures = sr.start_goal_set(model.arm, 3)
+    start, goal = starts[0], goal_postures[0]
+    target = model.arm.hand(goal)
+    code, out, _ = run(capsys, "reach", model_file, "--start", *start, "--target", *target, "--freeze", 2,
+                       "--joint-range", 1, goal[1] - 0.5, goal[1] + 0.5, "--json")
+    assert code == 0
+    d = json.loads(out)
+    assert d["final_posture"][2] == start[2]
+    if d["success"]:
+        assert goal[1] - 0.5 <= d["final_posture"][1] <= goal[1] + 0.5
+    code, _, err = run(capsys, "reach", model_file, "--start", *start, "--target", *target, "--joint-range", 1.5, 0, 1)
+    assert_one_line_error(code, err, "joint index")
+    code, _, err = run(capsys, "reach", model_file, "--start", *start, "--target", *target, "--freeze", 7)
+    assert_one_line_error(code, err, "does not exist")

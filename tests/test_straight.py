@@ -14,6 +14,7 @@ import surereach as sr
 from surereach.control import prepare, run_batch
 from surereach.evaluation import FIG3_OBSTACLES
 from surereach.planning import GoalKind, plan
+from surereach.constraints import unconstrained
 from surereach.simulator import CONTINUE, REASONS, Body, Task
 from surereach.controllers.straight import DROP_RADIUS, SEED_WEIGHT, StraightSlot, drop_seeds
 
@@ -100,6 +101,11 @@ def ref_distance_field(m, goal, kind, inhibited, cfg, dropped=None):
     return dist
 
 
+def free(m):
+    """The Bounds of no constraint for model m."""
+    return unconstrained(m.arm.n_joints, m.arm.n_points, m.arm.dim)
+
+
 def started(kind=GoalKind.LOCATION, obstacles=(), trial=5):
     m = model()
     su = prepare(m, "STD", obstacles, STRAIGHT)
@@ -107,7 +113,8 @@ def started(kind=GoalKind.LOCATION, obstacles=(), trial=5):
     goal = m.arm.hand(goal_postures[trial]) if kind == GoalKind.LOCATION else goal_postures[trial]
     act = np.zeros(m.posture_net.n_nodes)
     goal_node, _ = plan(goal, int(kind), su.planner, su.body.graph, su.body.index, act)
-    task = Task(goal, int(kind), goal_node, 0.2, act, act.max(initial=0.0), su.planner.inhibited)
+    task = Task(goal, int(kind), goal_node, 0.2, act, act.max(initial=0.0), su.planner.inhibited,
+                free(m))
     q = starts[trial].copy()
     su.controller.loops.start(q, m.arm.forward(q), task, su.body, su.cfg, su.state)
     return m, su, task, goal
@@ -182,7 +189,8 @@ def drive(m, su, body, q0, goal, seed=0, cap=400):
     """The plant in Python (the true arm) around the controller's kernels (given `body`)."""
     act = np.zeros(m.posture_net.n_nodes)
     goal_node, _ = plan(goal, 0, su.planner, su.body.graph, su.body.index, act)
-    task = Task(goal, 0, goal_node, 0.1, act, act.max(initial=0.0), su.planner.inhibited)
+    task = Task(goal, 0, goal_node, 0.1, act, act.max(initial=0.0), su.planner.inhibited,
+                free(m))
     rng = np.random.default_rng(seed)
     q = q0.copy()
     pts = np.zeros((m.arm.n_joints, 2))
@@ -287,7 +295,7 @@ def test_the_null_space_pull_gets_what_the_step_leaves_and_the_hand_step_is_kept
         hand, goal = rng.normal(size=2), rng.normal(size=2)
         cmd = np.zeros(nj)
         _line_location(q, hand, goal, 1, J, np.full(nj, -9.0), np.full(nj, 9.0), step, np.zeros((2, nj)),
-                       np.ones(nj, np.bool_), nodes, cmd)
+                       np.ones(nj, np.bool_), nodes, cmd, np.zeros(nj, np.bool_))
         e = goal - hand
         e *= min(1.0, HAND_STEP / np.linalg.norm(e))
         A = J @ J.T + DAMPING * np.eye(2)
@@ -315,7 +323,7 @@ def test_the_line_is_taken_against_anticipation_only_where_the_route_is_a_long_d
         act = np.zeros(m.posture_net.n_nodes)
         goal_node, _ = plan(goal, int(GoalKind.LOCATION), su.planner, su.body.graph, su.body.index, act)
         task = Task(goal, int(GoalKind.LOCATION), goal_node, 0.2, act, act.max(initial=0.0),
-                    su.planner.inhibited)
+                    su.planner.inhibited, free(m))
         q = starts[i].copy()
         pts = m.arm.forward(q)
         su.controller.loops.start(q, pts, task, su.body, su.cfg, st)

@@ -372,16 +372,27 @@ class BodyModel:
         return hand_winners[0]
 
     # -- reaching (Sec. 2.2; control.py, simulator.py and controllers/) -------------------
-    def reach(self, start_posture, target_xy, mode: str = "STD", obstacles=(), params=None, seed: int = 0):
-        """Reach for a hand location target; returns a :class:`surereach.Trajectory`."""
+    def reach(self, start_posture, target_xy, mode: str = "STD", obstacles=(), params=None, seed: int = 0,
+              constraints=()):
+        """Reach for a hand location target; returns a :class:`surereach.Trajectory`.
+        `constraints`: :class:`surereach.JointRange`, :class:`surereach.PointRange`,
+        :class:`surereach.Frozen` beside the target (surereach.constraints)."""
         from .control import reach
-        return reach(self, start_posture, target_xy, mode, obstacles, params, seed)
+        return reach(self, start_posture, target_xy, mode, obstacles, params, seed, constraints)
 
     def reach_posture(self, start_posture, goal_posture, mode: str = "STD", obstacles=(), params=None,
-                      seed: int = 0):
+                      seed: int = 0, constraints=()):
         """Move to a goal posture; returns a :class:`surereach.Trajectory`."""
         from .control import reach_posture
-        return reach_posture(self, start_posture, goal_posture, mode, obstacles, params, seed)
+        return reach_posture(self, start_posture, goal_posture, mode, obstacles, params, seed, constraints)
+
+    def reach_sequence(self, start_posture, targets, mode: str = "STD", obstacles=(), params=None, seed: int = 0,
+                       constraints=(), anticipate: bool = True, kappa: float | None = None):
+        """Reach for the targets one after the other, each movement anticipating the next
+        (see :func:`surereach.control.reach_sequence`); returns one Trajectory per target."""
+        from .control import ANTICIPATION, reach_sequence
+        return reach_sequence(self, start_posture, targets, mode, obstacles, params, seed, constraints, anticipate,
+                              ANTICIPATION if kappa is None else kappa)
 
     def policy(self, mode: str = "STD", params=None, obstacles=(), controller: str | None = None):
         """The learned controller as a callable obs -> action (see :class:`surereach.policy.ReachPolicy`);

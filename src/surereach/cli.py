@@ -233,10 +233,19 @@ def cmd_reach(args) -> int:
         output_path(args.plot)
     if args.animate:
         output_path(args.animate, ".gif", (".gif",))
+    from .constraints import Frozen, JointRange
+    bad = [j for j, _, _ in args.joint_range or () if not float(j).is_integer()]
+    if bad:
+        raise SurereachError(f"--joint-range takes a joint index first, got {bad[0]:g}")
+    constraints = [JointRange(int(j), lo, hi) for j, lo, hi in args.joint_range or ()]
+    if args.freeze:
+        constraints.append(Frozen(args.freeze))
     if args.goal_posture is not None:
-        traj = model.reach_posture(args.start, args.goal_posture, args.mode, obstacles, params, seed=args.seed)
+        traj = model.reach_posture(args.start, args.goal_posture, args.mode, obstacles, params, seed=args.seed,
+                                   constraints=constraints)
     elif args.target is not None:
-        traj = model.reach(args.start, args.target, args.mode, obstacles, params, seed=args.seed)
+        traj = model.reach(args.start, args.target, args.mode, obstacles, params, seed=args.seed,
+                           constraints=constraints)
     else:
         raise SurereachError("give a location goal with --target X Y or a posture goal with --goal-posture A B C")
     if args.json:
@@ -588,6 +597,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a rectangular obstacle of a planar arm (repeatable)")
     p.add_argument("--box", type=float, nargs=6, action="append", metavar=("X0", "Y0", "Z0", "X1", "Y1", "Z1"),
                    help="a box obstacle of an arm in 3-D (repeatable)")
+    p.add_argument("--freeze", type=int, action="append", metavar="JOINT",
+                   help="a joint that must not move (0 = shoulder; repeat for more)")
+    p.add_argument("--joint-range", type=float, nargs=3, action="append", metavar=("JOINT", "LO", "HI"),
+                   help="the final posture's angle of JOINT within [LO, HI] (rad; repeat for more)")
     p.add_argument("--seed", type=int, default=0, help="seed of the motor noise (default 0)")
     p.add_argument("--plot", metavar="PNG", help="draw the movement")
     p.add_argument("--animate", metavar="GIF", help="animate the movement")

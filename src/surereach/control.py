@@ -12,7 +12,13 @@ with one of REASONS:
 - "dead_end": every neighbour of the current node is inhibited or without activity;
 - "collision": the next movement would have made a segment of the arm meet an obstacle
   (the simulator refuses it, so no recorded posture ever touches an obstacle);
-- "step_cap": ReachParams.step_cap steps were taken.
+- "step_cap": ReachParams.step_cap steps were taken;
+- "infeasible": the constraints beside the goal (surereach.constraints) leave the target no
+  posture node to aim at (the trial does not move).
+
+With constraints (`constraints=`: JointRange, PointRange, Frozen) the goal manifold keeps
+the nodes that satisfy them, held joints' far nodes are inhibited and held joints do not
+move (`constrain`); `reach_sequence` chains movements, each anticipating the next target.
 
 The whole loop, goal activation and propagation included, is Numba: `run_batch`
 evaluates a batch of trials with no Python per step or per trial.
@@ -21,7 +27,7 @@ evaluates a batch of trials with no Python per step or per trial.
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from queue import Empty, SimpleQueue
 
 import numpy as np
@@ -31,12 +37,13 @@ from .arms.kinematics import arm_hits
 from .errors import SurereachError
 from .parallel import resolve_threads
 from .params import ReachParams, check_mode
-from .planning import MODE_CODES, GoalKind, Planner, activate_location, plan, propagate
+from .constraints import Bounds, check_constraints, goal_mask, held_inhibition, resolve, unconstrained
+from .planning import MODE_CODES, GoalKind, Planner, activate_location, plan, propagate, unweighted, weigh_goal
 from .simulator import REASONS, Body, Reason, Task, TrialResults, Trials, trajectory_metrics
-from .validation import Options, check_int
+from .validation import Interval, Options, check_int
 
 __all__ = ["Trajectory", "REASONS", "Setup", "prepare", "GoalSet", "goal_set", "reach", "reach_posture", "run_batch",
-           "trial_seeds"]
+           "trial_seeds", "Constrained", "constrain", "reach_sequence", "ANTICIPATION"]
 
 
 @dataclass
@@ -111,7 +118,7 @@ def prepare(model, mode: str = "STD", obstacles=(), params: ReachParams | None =
                  else np.zeros(g.n_nodes, np.bool_))
     index = model.posture_net.node_index()
     planner = Planner(MODE_CODES[mode], params.tau, params.xi, params.gamma, inhibited,
-                      model.location_net.node_index(), g.cols["hand"])
+                      model.location_net.node_index(), g.cols["hand"], *unweighted(g.n_nodes))
     cfg, state = ctrl.build(model, params, mode, rects)
     return Setup(mode, params, rects, ctrl, planner, Body(g.arrays, index, model.arm.spec()), cfg, state)
 
@@ -212,10 +219,57 @@ def trial_seeds(seed, n: int) -> np.ndarray:
     return np.random.default_rng(check_int("seed", seed)).integers(0, 2 ** 63, size=n, dtype=np.uint64)
 
 
-def _reach(model, start, goal, goal_kind, mode, obstacles, params, seed) -> Trajectory:
+@dataclass(frozen=True)
+class Constrained:
+    """A reaching call's Setup under constraints (see :func:`constrain`)."""
+
+    setup: Setup
+    bounds: Bounds
+    feasible: bool
+    """False: the constraints leave the target's mapping column no node to aim at (or a posture
+    goal violates them); the trial ends at once with the reason "infeasible"."""
+
+
+def constrain(model, su: Setup, bounds: Bounds, band, start, goal, goal_kind: int, weight=None) -> Constrained:
+    """`su` for one trial with constraints (`bounds`, `band`: constraints.resolve) from `start`
+    to `goal`, and anticipation's weights on the goal activity (`weight`, (n_nodes,) or None):
+    held joints' out-of-band nodes inhibited, the goal activity weighed (planning.weigh_goal) by
+    the kinematic mask, the band and `weight`. The controller state is a fresh copy."""
+    held = bool(bounds.held.any())
+    if not (held or bounds.kinematic or weight is not None):
+        return Constrained(replace(su, state=_copied(su.state)), bounds, True)
+    n = su.planner.inhibited.shape[0]
+    extra = held_inhibition(model, bounds, start, band) if held else np.zeros(n, np.bool_)
+    gw = goal_mask(model, bounds).astype(np.float64) if bounds.kinematic else np.ones(n)
+    gw[extra] = 0.0
+    if weight is not None:
+        gw = gw * weight
+    planner = su.planner._replace(inhibited=su.planner.inhibited | extra, goal_weight=gw, weighted=True)
+    cfg = su.cfg
+    if "planner" in getattr(cfg, "_fields", ()):
+        cfg = cfg._replace(planner=cfg.planner._replace(inhibited=cfg.planner.inhibited | extra, goal_weight=gw,
+                                                        weighted=True))
+    feasible = True
+    if goal_kind == GoalKind.LOCATION:
+        l_star = int(model.location_net.nearest(goal)[0])
+        cols = planner.cols
+        col = cols.posture[cols.indptr[l_star]:cols.indptr[l_star + 1]]
+        feasible = bool(np.any(gw[col] > 0.0))
+    else:
+        q0 = np.asarray(start, np.float64)
+        feasible = bool(np.all(goal[bounds.held] == q0[bounds.held]) and np.all(goal >= bounds.joint_lo)
+                        and np.all(goal <= bounds.joint_hi))
+        if feasible and bounds.kinematic and model.arm.has_kinematics:
+            pts = model.arm.forward(goal)
+            feasible = bool(np.all(pts >= bounds.point_lo) and np.all(pts <= bounds.point_hi))
+    return Constrained(replace(su, planner=planner, cfg=cfg, state=_copied(su.state)), bounds, feasible)
+
+
+def _reach(model, start, goal, goal_kind, mode, obstacles, params, seed, constraints=(), weight=None,
+           su=None) -> Trajectory:
     _check_simulable(model)
     seeds = trial_seeds(seed, 1)
-    su = prepare(model, mode, obstacles, params)
+    su = prepare(model, mode, obstacles, params) if su is None else su
     q0 = _check_start(model, start, su.rects)
     if goal_kind == GoalKind.LOCATION:
         d = goal.shape[0]
@@ -225,13 +279,22 @@ def _reach(model, start, goal, goal_kind, mode, obstacles, params, seed) -> Traj
             raise SurereachError(f"the target {np.round(goal, 4).tolist()} lies inside the obstacle "
                                  f"{np.round(covered[0], 4).tolist()} {corners}: the hand cannot get there; "
                                  "move the target or the obstacle")
+    bounds, band = resolve(model.arm, constraints, q0)
+    c = constrain(model, su, bounds, band, q0, goal, int(goal_kind), weight)
+    su = c.setup
+    if not c.feasible:
+        postures = q0[None].copy()
+        hands = model.arm.hand(postures)
+        straight = float(np.linalg.norm((hands[0] if goal_kind == GoalKind.LOCATION else q0) - goal))
+        return Trajectory(postures, hands, False, REASONS[Reason.INFEASIBLE], 0, 0.0, 0.0 if straight > 0 else
+                          float("nan"), np.array(goal), GoalKind(goal_kind).label, su.mode, su.rects, False)
     act = np.zeros(su.body.index.nodes.shape[0])
     goal_node, fallback = plan(goal, int(goal_kind), su.planner, su.body.graph, su.body.index, act,
                                 su.controller.reads_activity)
     traj = np.empty((su.params.step_cap + 1, model.arm.n_joints))
     hands = np.empty((su.params.step_cap + 1, model.arm.dim))
     task = Task(goal, int(goal_kind), goal_node, su.tolerance(goal_kind), act, float(act.max(initial=0.0)),
-                su.planner.inhibited)
+                su.planner.inhibited, bounds)
     steps, reason = su.controller.loops.reach_trial(q0, task, su.body, su.cfg, su.state, seeds, su.rects,
                                                     su.params.step_cap, traj, hands)
     postures = traj[: steps + 1].copy()
@@ -242,29 +305,82 @@ def _reach(model, start, goal, goal_kind, mode, obstacles, params, seed) -> Traj
 
 
 def reach(model, start_posture, target_xy, mode: str = "STD", obstacles=(), params=None,
-          seed: int = 0) -> Trajectory:
-    """Reach for a hand location target from a start posture (Sec. 2.2)."""
+          seed: int = 0, constraints=()) -> Trajectory:
+    """Reach for a hand location target from a start posture (Sec. 2.2); `constraints`
+    (surereach.constraints: JointRange, PointRange, Frozen) beside the target."""
     target = model.arm.check_target(target_xy)
-    return _reach(model, start_posture, target, GoalKind.LOCATION, mode, obstacles, params, seed)
+    return _reach(model, start_posture, target, GoalKind.LOCATION, mode, obstacles, params, seed, constraints)
 
 
 def reach_posture(model, start_posture, goal_posture, mode: str = "STD", obstacles=(), params=None,
-                  seed: int = 0) -> Trajectory:
+                  seed: int = 0, constraints=()) -> Trajectory:
     """Move to a goal posture: its nearest posture node is activated and propagated.
-    The goal-activation mode does not apply; NNEM still selects its transition rule."""
+    The goal-activation mode does not apply; NNEM still selects its transition rule.
+    With `constraints`, a goal posture that violates them ends the trial as "infeasible"."""
     goal = model.arm.check_postures(goal_posture, "goal posture")
     if goal.ndim != 1:
         raise SurereachError(f"goal posture must be one posture, got shape {goal.shape}")
-    return _reach(model, start_posture, goal, GoalKind.POSTURE, mode, obstacles, params, seed)
+    return _reach(model, start_posture, goal, GoalKind.POSTURE, mode, obstacles, params, seed, constraints)
+
+
+ANTICIPATION = 0.5
+"""reach_sequence's default weight kappa of the next target's activity on the goal manifold."""
+
+
+def reach_sequence(model, start_posture, targets, mode: str = "STD", obstacles=(), params=None, seed: int = 0,
+                   constraints=(), anticipate: bool = True, kappa: float = ANTICIPATION) -> list[Trajectory]:
+    """Reach for hand targets one after the other, each movement starting where the last ended.
+
+    With `anticipate` (Herbort & Butz 2007's anticipation in SURE_REACH), every movement but
+    the last chooses, among the postures that reach its target, one from which the next
+    target is near: the activity propagated from the next target's goal set over the posture
+    graph (a, normalised to its largest value) weighs the goal activity of this target's nodes
+    by 1 + kappa * a. Without, it is the greedy sequence of single reaches. A movement that fails
+    does not stop the sequence: the next starts where it ended. Movement k's motor noise has
+    seed `seed + k`. Returns one Trajectory per target.
+    """
+    kappa = float(Interval(0.0, 1e6).check("kappa", kappa))
+    pts = model.arm.check_targets(targets, "targets")
+    if pts.ndim != 2 or pts.shape[0] == 0:
+        raise SurereachError(f"targets must be a list of hand targets ({model.arm.dim} numbers each), "
+                             f"got shape {np.shape(targets)}")
+    _check_simulable(model)
+    su = prepare(model, mode, obstacles, params)
+    q = model.arm.check_postures(start_posture, "start posture")
+    check_constraints(constraints)
+    out = []
+    for k in range(pts.shape[0]):
+        weight = None
+        if anticipate and kappa > 0.0 and k + 1 < pts.shape[0]:
+            weight = _anticipation(model, su, constraints, q, pts[k + 1], kappa)
+        traj = _reach(model, q, pts[k], GoalKind.LOCATION, mode, obstacles, params, seed + k, constraints,
+                      weight, su)
+        out.append(traj)
+        q = traj.postures[-1]
+    return out
+
+
+def _anticipation(model, su: Setup, constraints, q, target, kappa: float) -> np.ndarray:
+    """1 + kappa * the next target's propagated activity, normalised (see reach_sequence)."""
+    bounds, band = resolve(model.arm, constraints, q)
+    c = constrain(model, su, bounds, band, q, target, int(GoalKind.LOCATION))
+    act = np.zeros(su.body.index.nodes.shape[0])
+    plan(target, int(GoalKind.LOCATION), c.setup.planner, su.body.graph, su.body.index, act, True)
+    top = act.max(initial=0.0)
+    return 1.0 + kappa * (act / top if top > 0 else act)
 
 
 def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode: str = "STD",
-              obstacles=(), params=None, seed: int = 0, threads: int | None = None) -> dict[str, np.ndarray]:
+              obstacles=(), params=None, seed: int = 0, threads: int | None = None,
+              constraints=()) -> dict[str, np.ndarray]:
     """Many trials at once (no Python per trial): per-trial steps, reason codes, path
     lengths, straight-line distances, QoP, fallback flags and final goal distances.
 
     threads: groups of trials with the same goal run in threads at once (default: see
-    :mod:`surereach.parallel`); every trial's outcome is the same for any number."""
+    :mod:`surereach.parallel`); every trial's outcome is the same for any number.
+    constraints: constraints beside the goal (surereach.constraints) for every trial, or one
+    list per trial; constrained trials are planned one by one from Python (a frozen joint's
+    plan depends on the start), each a compiled trial as without."""
     kinds = {k.label: k for k in GoalKind}
     kind = kinds[Options(tuple(kinds)).check("goal_kind", goal_kind)]
     _check_simulable(model)
@@ -292,8 +408,14 @@ def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode
             raise SurereachError(f"an obstacle covers {len(hit)} start posture(s), the first "
                                  f"{np.round(starts[hit[0]], 4).tolist()}")
     T = starts.shape[0]
+    per_trial = _per_trial_constraints(constraints, T)
     out = {"steps": np.zeros(T, np.int64), "reason": np.zeros(T, np.int64), "path": np.zeros(T),
            "straight": np.zeros(T), "fallback": np.zeros(T, np.bool_), "final_distance": np.zeros(T)}
+    if per_trial is not None:
+        _run_constrained(model, su, starts, goals, kind, seeds, per_trial, out)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out["qop"] = np.where(out["straight"] > 0, out["path"] / out["straight"], np.nan)
+        return out
     # trials grouped by goal (stable, so the order within a goal is kept): one plan per goal
     order = np.lexsort(goals.T[::-1]).astype(np.int64)
     n = resolve_threads(threads, T)
@@ -304,9 +426,12 @@ def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode
     results = TrialResults(out["steps"], out["reason"], out["path"], out["straight"], out["fallback"],
                            out["final_distance"])
 
+    free = unconstrained(arm.n_joints, arm.n_points, arm.dim)
+
     def run(part, state):
         su.controller.loops.run_trials(trials, part, int(kind), su.planner, su.controller.reads_activity,
-                                       su.tolerance(kind), su.body, su.cfg, state, rects, su.params.step_cap, results)
+                                       su.tolerance(kind), su.body, su.cfg, state, rects, su.params.step_cap, free,
+                                       results)
 
     if n == 1:
         run(order, su.state)
@@ -333,3 +458,42 @@ def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode
     with np.errstate(divide="ignore", invalid="ignore"):
         out["qop"] = np.where(out["straight"] > 0, out["path"] / out["straight"], np.nan)
     return out
+
+
+def _per_trial_constraints(constraints, T: int):
+    """run_batch's constraints as one tuple per trial, or None when there are none."""
+    if constraints is None:
+        return None
+    try:
+        same = check_constraints(constraints)
+    except SurereachError:
+        same = None
+    if same is not None:
+        return [same] * T if same else None
+    per = list(constraints)
+    if len(per) != T:
+        raise SurereachError(f"constraints must be one list for every trial or one list per trial ({T}), "
+                             f"got {len(per)} lists")
+    per = [check_constraints(c) for c in per]
+    return per if any(per) else None
+
+
+def _run_constrained(model, su: Setup, starts, goals, kind, seeds, per_trial, out) -> None:
+    """run_batch's constrained trials, one plan each (see run_batch)."""
+    arm = model.arm
+    results = TrialResults(out["steps"], out["reason"], out["path"], out["straight"], out["fallback"],
+                           out["final_distance"])
+    trials = Trials(starts, goals, seeds)
+    hands = arm.hand(starts) if kind == GoalKind.LOCATION else None
+    for t in range(starts.shape[0]):
+        bounds, band = resolve(arm, per_trial[t], starts[t])
+        c = constrain(model, su, bounds, band, starts[t], goals[t], int(kind))
+        if not c.feasible:
+            d = float(np.linalg.norm((hands[t] if hands is not None else starts[t]) - goals[t]))
+            out["reason"][t] = Reason.INFEASIBLE
+            out["straight"][t] = out["final_distance"][t] = d
+            continue
+        s = c.setup
+        s.controller.loops.run_trials(trials, np.array([t], np.int64), int(kind), s.planner,
+                                      s.controller.reads_activity, s.tolerance(kind), s.body, s.cfg, s.state, s.rects,
+                                      s.params.step_cap, bounds, results)

@@ -19,6 +19,10 @@ found and the mapping column w[., l*] read:
 
 A posture goal activates the posture node nearest the goal posture (a_ext = 1 + xi).
 
+Constraints beside the goal and anticipation of the next target (surereach.constraints,
+control.reach_sequence) weigh a location goal's activity per node (Planner.goal_weight,
+`weigh_goal`): 0 takes a node out of the goal manifold.
+
 The straight controller plans by a distance field instead (`distance_field`): Dijkstra's
 search from the goal manifold in path length, and `route_node` follows it down.
 """
@@ -36,8 +40,8 @@ from .arms.kinematics import arm_hits, point_distance
 from .nearest import NodeIndex, index_nearest
 
 __all__ = ["PlanningGraph", "PostureGraph", "MappingColumns", "Planner", "GoalKind", "Activation", "plan",
-           "propagate", "activate_location", "obstacle_inhibition", "heap_push", "heap_pop", "predicted_hits",
-           "edge_cost", "in_edge_costs", "distance_field", "route_node"]
+           "propagate", "activate_location", "weigh_goal", "unweighted", "obstacle_inhibition", "heap_push",
+           "heap_pop", "predicted_hits", "edge_cost", "in_edge_costs", "distance_field", "route_node"]
 
 
 class GoalKind(IntEnum):
@@ -112,6 +116,36 @@ class Planner(NamedTuple):
     """The hand location network's nodes and nearest-node grid."""
     cols: MappingColumns
     """The hand mapping by location node."""
+    goal_weight: np.ndarray
+    """(n_nodes,) a factor on each node's goal activity (constraints: 0 for a node that is no
+    goal; anticipation: more for nodes from which the next target is near); read only when
+    `weighted`."""
+    weighted: bool
+    """Whether goal_weight applies (else goal activation is the paper's, untouched)."""
+
+
+def unweighted(n_nodes: int) -> tuple[np.ndarray, bool]:
+    """The (goal_weight, weighted) fields of a Planner without weighting."""
+    return np.ones(n_nodes), False
+
+
+@nb.njit(cache=True)
+def weigh_goal(col_p, col_w, goal_weight, xi, a_ext):
+    """Multiply the goal activity a_ext (of one location node's column col_p, col_w, as
+    activate_location left it) by goal_weight. If nothing is left, every node of the column
+    with a weight gets w * xi + 1 times its weight (as ALLACT would activate it). Returns
+    whether it had to (a fallback); a_ext stays 0 where the column has no weighted node."""
+    left = False
+    for k in range(col_p.shape[0]):
+        p = col_p[k]
+        a_ext[p] *= goal_weight[p]
+        if a_ext[p] > 0.0:
+            left = True
+    if left:
+        return False
+    for k in range(col_p.shape[0]):
+        a_ext[col_p[k]] = (col_w[k] * xi + 1.0) * goal_weight[col_p[k]]
+    return True
 
 
 @nb.njit(cache=True)
@@ -275,6 +309,9 @@ def plan(goal, goal_kind, planner, graph, index, act, spread=True):
         a, b = cols.indptr[l], cols.indptr[l + 1]
         fallback = activate_location(cols.posture[a:b], cols.weight[a:b], planner.activation, planner.tau,
                                      planner.xi, a_ext)
+        if planner.weighted:
+            fallback = weigh_goal(cols.posture[a:b], cols.weight[a:b], planner.goal_weight, planner.xi,
+                                  a_ext) or fallback
     else:
         goal_node, _ = index_nearest(goal, index)
         a_ext[goal_node] = 1.0 + planner.xi
@@ -334,6 +371,8 @@ def distance_field(task, planner, node_hand, in_cost, seed_weight, nodes, in_ind
         cols = planner.cols
         a, b = cols.indptr[l], cols.indptr[l + 1]
         activate_location(cols.posture[a:b], cols.weight[a:b], planner.activation, planner.tau, planner.xi, a_ext)
+        if planner.weighted:
+            weigh_goal(cols.posture[a:b], cols.weight[a:b], planner.goal_weight, planner.xi, a_ext)
         for p in range(n):
             if a_ext[p] > 0.0 and not inhibited[p] and not dropped[p]:
                 seeded[p] = True

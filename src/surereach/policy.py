@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .constraints import unconstrained
 from .control import prepare
 from .errors import SurereachError
 from .planning import GoalKind, plan
@@ -32,6 +33,7 @@ class ReachPolicy:
         self._act = np.zeros(self.setup.body.index.nodes.shape[0])
         self._cmd = np.zeros(nj)
         self._pts = np.zeros((model.arm.n_points, model.arm.dim))
+        self._bounds = unconstrained(nj, model.arm.n_points, model.arm.dim)
         self.reset()
 
     def reset(self) -> None:
@@ -57,7 +59,7 @@ class ReachPolicy:
             kind = int(GoalKind.LOCATION)
             plan(target, kind, su.planner, su.body.graph, su.body.index, self._act, su.controller.reads_activity)
             self._task = Task(target.copy(), kind, -1, su.params.tolerance, self._act,
-                              float(self._act.max(initial=0.0)), su.planner.inhibited)
+                              float(self._act.max(initial=0.0)), su.planner.inhibited, self._bounds)
             su.controller.loops.start(q, self._pts, self._task, su.body, su.cfg, su.state)
         elif self._prev_q is not None:
             su.controller.loops.moved(q, self._prev_q, self._pts, self._task, su.body, su.cfg, su.state)

@@ -33,6 +33,7 @@ import numpy as np
 from numba.extending import overload
 
 from .arms.kinematics import ArmSpec, arm_hits, arm_points, arm_step, point_distance, standard_normal
+from .constraints import Bounds, satisfied
 from .planning import GoalKind, PostureGraph, plan
 from .nearest import NodeIndex
 
@@ -53,10 +54,14 @@ class Reason(IntEnum):
     """The next movement would have made a segment meet an obstacle (the plant refused it)."""
     STEP_CAP = 4
     """ReachParams.step_cap steps were taken."""
+    INFEASIBLE = 5
+    """The constraints (surereach.constraints) leave no posture node of the target's mapping
+    to aim at: the trial ends before it moves."""
 
 
 REASONS = tuple(r.name.lower() for r in Reason)
-"""The names of the reasons, in code order: "reached", "stuck", "dead_end", "collision", "step_cap"."""
+"""The names of the reasons, in code order: "reached", "stuck", "dead_end", "collision", "step_cap",
+"infeasible"."""
 CONTINUE = -1
 """What a controller's command kernel returns while the movement goes on."""
 
@@ -77,7 +82,10 @@ class Task(NamedTuple):
     act_max: float
     """The highest of that activity (0 if none), found once per plan."""
     inhibited: np.ndarray
-    """Posture nodes obstacles inhibit (n_nodes,) bool."""
+    """Posture nodes obstacles (and held joints) inhibit (n_nodes,) bool."""
+    bounds: Bounds
+    """The constraints beside the goal (surereach.constraints): ranges the final posture must
+    satisfy, joints that must not move."""
 
 
 class Body(NamedTuple):
@@ -93,14 +101,17 @@ class Body(NamedTuple):
 def at_goal(q, pts, task, c):
     """Whether the goal is reached: the hand (last row of pts) within tolerance of a
     location target; for a posture goal, current node c is the goal node or the posture
-    is within tolerance of the goal posture."""
+    is within tolerance of the goal posture. Either way the posture must satisfy the
+    task's kinematic constraints (task.bounds)."""
     goal, tol = task.goal, task.tol
     if task.goal_kind == GoalKind.LOCATION:
         h = pts.shape[0] - 1
         d2 = 0.0
         for r in range(pts.shape[1]):
             d2 += (pts[h, r] - goal[r]) ** 2
-        return d2 <= tol * tol
+        return d2 <= tol * tol and satisfied(q, pts, task.bounds)
+    if not satisfied(q, pts, task.bounds):
+        return False
     if c == task.goal_node:
         return True
     d2 = 0.0
@@ -207,8 +218,10 @@ def plant_move(q, qp, cmd, noise, arm, rects, pts):
 @nb.njit(cache=True)
 def reach_trial(q0, task, body, cfg, state, rng_state, rects, step_cap, traj, hands):
     """One reaching trial from posture q0 in the simulator; postures into traj[0..steps],
-    hand positions into hands[0..steps]. Returns (steps, reason code)."""
+    hand positions into hands[0..steps]. Returns (steps, reason code). A held joint
+    (task.bounds.held) is commanded nothing and gets no noise: it does not move."""
     arm = body.arm
+    held = task.bounds.held
     nj = q0.shape[0]
     q = q0.copy()
     qp = q0.copy()
@@ -230,6 +243,10 @@ def reach_trial(q0, task, body, cfg, state, rng_state, rects, step_cap, traj, ha
         if arm.noise > 0.0:
             for j in range(nj):
                 noise[j] = arm.noise * standard_normal(rng_state)
+        for j in range(nj):
+            if held[j]:
+                cmd[j] = 0.0
+                noise[j] = 0.0
         if plant_move(q, qp, cmd, noise, arm, rects, pts):
             return steps, Reason.COLLISION
         steps += 1
@@ -297,10 +314,11 @@ class TrialResults(NamedTuple):
 
 
 @nb.njit(cache=True, nogil=True)
-def run_trials(trials, order, goal_kind, planner, spread, tol, body, cfg, state, rects, step_cap, out):
+def run_trials(trials, order, goal_kind, planner, spread, tol, body, cfg, state, rects, step_cap, bounds, out):
     """A batch of Trials into TrialResults `out` (see trajectory_metrics). Trials run in
     `order`; consecutive trials with the same goal share one plan (the plan depends on
-    the goal alone; `spread`: whether it propagates activity, see planning.plan)."""
+    the goal alone; `spread`: whether it propagates activity, see planning.plan). Every
+    trial has the constraints `bounds` (a constraints.Bounds)."""
     starts, goals, seeds = trials.starts, trials.goals, trials.seeds
     out_steps, out_reason, out_path, out_straight = out.steps, out.reason, out.path, out.straight
     out_fallback, out_final = out.fallback, out.final
@@ -324,7 +342,7 @@ def run_trials(trials, order, goal_kind, planner, spread, tol, body, cfg, state,
             for p in range(act.shape[0]):
                 act_max = max(act_max, act[p])
         rng[0] = seeds[t]
-        task = Task(goals[t], goal_kind, goal_node, tol, act, act_max, planner.inhibited)
+        task = Task(goals[t], goal_kind, goal_node, tol, act, act_max, planner.inhibited, bounds)
         steps, reason = reach_trial(starts[t], task, body, cfg, state, rng, rects, step_cap, traj, hands)
         out_path[t], out_straight[t], out_final[t] = trajectory_metrics(traj, hands, steps, goals[t], goal_kind)
         out_steps[t] = steps

@@ -100,11 +100,11 @@ def _solve_spd_rows(A, R):
 
 
 @nb.njit(cache=True)
-def approach_command(q, hand, goal, c, g, nodes, max_step, cmd):
+def approach_command(q, hand, goal, c, g, nodes, max_step, cmd, held):
     """A damped least-squares step of the hand toward the goal into cmd, with a Jacobian
     fitted to learned data only: node c's graph neighbours (PostureGraph g), their
-    postures and the hand positions the mapping expects for them. Returns False when
-    there is too little data."""
+    postures and the hand positions the mapping expects for them; the held joints
+    (`held`, bool) take no part. Returns False when there is too little data."""
     expected = g.expected_hand
     out_indptr, out_dst, in_indptr, in_src = g.out_indptr, g.out_dst, g.in_indptr, g.in_src
     nj = q.shape[0]
@@ -132,6 +132,10 @@ def approach_command(q, hand, goal, c, g, nodes, max_step, cmd):
         return False
     J = B.copy()
     _solve_spd_rows(A, J)                    # J = B A^-1 (A symmetric positive definite)
+    for j in range(nj):
+        if held[j]:
+            for r in range(dim):
+                J[r, j] = 0.0
     e = np.empty(dim)
     for r in range(dim):
         e[r] = goal[r] - hand[r]
@@ -159,7 +163,7 @@ def _approach_step(q, pts, task, body, cfg, state, cmd):
         return Reason.REACHED
     if a[ApproachSlot.USED] < cfg.steps and approach_command(
             q, pts[pts.shape[0] - 1], task.goal, gs[Slot.CUR], body.graph, body.index.nodes, body.arm.max_step,
-            cmd):
+            cmd, task.bounds.held):
         a[ApproachSlot.USED] += 1
         return CONTINUE
     a[ApproachSlot.USED] = cfg.steps

@@ -82,7 +82,7 @@ from ..arms.kinematics import arm_hits, point_distance
 from ..dls import damped_solve
 from ..forward import SLOPES, LocalModels, local_predict
 from ..nearest import WALK_SKIN, Walk, index_nearest, index_nearest_from, index_nearest_walk, new_walk
-from ..planning import (MODE_CODES, GoalKind, Planner, distance_field, in_edge_costs, predicted_hits,
+from ..planning import (MODE_CODES, GoalKind, Planner, distance_field, unweighted, in_edge_costs, predicted_hits,
                         route_node)
 from ..params import Params, param
 from ..simulator import CONTINUE, Reason, at_goal
@@ -263,7 +263,7 @@ def build(model, params, mode: str, rects=None):
     g = model.planning_graph()
     inhibited = _inhibited(lm, points, rects, base, params.node_clearance)
     planner = Planner(MODE_CODES[mode], params.tau, params.xi, params.gamma, inhibited,
-                      model.location_net.node_index(), g.cols["hand"])
+                      model.location_net.node_index(), g.cols["hand"], *unweighted(n))
     node_hand = np.ascontiguousarray(points[:, -dim:])
     cfg = StraightConfig(lm, node_hand, planner, grown, np.array(base, np.float64), DROP_RADIUS * model.params.theta_p,
                          params.slopes == "hinge", in_edge_costs(g.arrays.in_indptr, g.arrays.in_src, node_hand, nodes))
@@ -344,10 +344,11 @@ def start(q, pts, task, body, cfg, state):
 
 
 @nb.njit(cache=True)
-def _line_location(q, hand, goal, r, jh, lo, hi, step, J, free, nodes, cmd):
+def _line_location(q, hand, goal, r, jh, lo, hi, step, J, free, nodes, cmd, held):
     """The resolved-rate hand step toward goal into cmd with the hand Jacobian jh (dim, nj),
-    joints frozen at their learned range, the null space pulling toward route node r with
-    what the learned step leaves of each joint (the hand's step is never shrunk for it)."""
+    joints frozen at their learned range (and the held ones, `held`, throughout), the null
+    space pulling toward route node r with what the learned step leaves of each joint (the
+    hand's step is never shrunk for it)."""
     nj = q.shape[0]
     dim = hand.shape[0]
     e = np.empty(dim)
@@ -361,7 +362,8 @@ def _line_location(q, hand, goal, r, jh, lo, hi, step, J, free, nodes, cmd):
     jz = np.empty(dim)
     y = np.empty(dim)
     ones = np.ones(nj)
-    free[:] = True
+    for j in range(nj):
+        free[j] = not held[j]
     for _ in range(nj):
         for j in range(nj):
             for k in range(dim):
@@ -415,6 +417,14 @@ def _row_dot(J, j, y):
 def _toward(q, target, cmd):
     for j in range(q.shape[0]):
         cmd[j] = target[j] - q[j]
+
+
+@nb.njit(cache=True, inline="always")
+def _hold(cmd, held):
+    """No command for a held joint (constraints.Frozen)."""
+    for j in range(cmd.shape[0]):
+        if held[j]:
+            cmd[j] = 0.0
 
 
 @nb.njit(cache=True)
@@ -487,9 +497,11 @@ def _line(q, sensed, task, c, r, cfg, state, nodes, cmd):
             hand[k] = sensed[k]
         jh = _hand_jacobian(q, hand, c, cfg, state.jh)
         m = cfg.models
-        _line_location(q, hand, task.goal, r, jh, m.q_lo, m.q_hi, m.step, state.jac, state.free, nodes, cmd)
+        _line_location(q, hand, task.goal, r, jh, m.q_lo, m.q_hi, m.step, state.jac, state.free, nodes, cmd,
+                       task.bounds.held)
     else:
         _toward(q, task.goal, cmd)
+        _hold(cmd, task.bounds.held)
 
 
 @nb.njit(cache=True, inline="always")
@@ -607,6 +619,7 @@ def command(q, pts, task, body, cfg, state, cmd):
             s[StraightSlot.TARGET] = r
         if t != c:
             _toward(q, nodes[t], cmd)
+            _hold(cmd, task.bounds.held)
         elif not np.isfinite(dist[c]):
             return Reason.DEAD_END
         else:
