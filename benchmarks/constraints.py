@@ -147,20 +147,23 @@ def main(argv=None):
         m = sr.learn(steps=args.steps, seed=seed, progress=False)
         starts, goal_postures = sr.start_goal_set(m.arm, seed)
         goals = m.arm.hand(goal_postures)
-        r = {}
-        if "near" in args.parts:
-            r["near"] = _posture_near_start(m, starts, goals)
-        if "frozen" in args.parts:
-            r["frozen"] = _frozen(m, starts, goals, seed, args.samples, sr.ReachParams().tolerance)
-        if "range" in args.parts:
-            r["range"] = _ranges(m, starts, goals, goal_postures, seed)
-        if "sequences" in args.parts:
-            r["sequences"] = sequences(m, seed, args.sequences, args.kappa)
-        r["seconds"] = time.time() - t0
-        report["seeds"][str(seed)] = r
-        print(seed, json.dumps(r, indent=1), flush=True)
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(report, indent=1) + "\n")
+        r = report["seeds"][str(seed)] = {}
+        parts = {"near": lambda: _posture_near_start(m, starts, goals),
+                 "frozen": lambda: _frozen(m, starts, goals, seed, args.samples, sr.ReachParams().tolerance),
+                 "range": lambda: _ranges(m, starts, goals, goal_postures, seed),
+                 "sequences": lambda: sequences(m, seed, args.sequences, args.kappa)}
+        for part in args.parts:
+            r[part] = parts[part]()
+            r["seconds"] = time.time() - t0
+            print(seed, part, json.dumps(r[part], default=_plain), flush=True)
+            # written after every part: a crash loses at most the part that was running
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps(report, indent=1, default=_plain) + "\n")
+
+
+def _plain(x):
+    """NumPy scalars as plain numbers, for JSON."""
+    return x.item()
 
 
 if __name__ == "__main__":
