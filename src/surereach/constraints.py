@@ -58,8 +58,8 @@ def _number(name: str, value, default: float) -> float:
 
 @dataclass(frozen=True)
 class JointRange:
-    """The final posture's angle of `joint` (0 = shoulder) within [lo, hi] (radians; None:
-    unbounded on that side)."""
+    """A range for one joint angle at the end of the movement: joint (0 = shoulder) within
+    [lo, hi] (radians; None: unbounded on that side)."""
 
     joint: int
     lo: float | None = None
@@ -78,8 +78,9 @@ class JointRange:
 
 @dataclass(frozen=True)
 class PointRange:
-    """One coordinate (`axis`: 0/"x", 1/"y", 2/"z") of a sensed point (`point`: a name of
-    arm.point_names such as "elbow", or its index) of the final posture within [lo, hi]."""
+    """A range for one coordinate of a sensed point at the end of the movement: axis 0/"x",
+    1/"y", 2/"z" of point (a name of arm.point_names such as "elbow", or its index) within
+    [lo, hi]."""
 
     point: str | int
     axis: int | str

@@ -114,9 +114,7 @@ def evaluate(model, mode: str = "STD", sets: int = 1, seed: int = 0, goal: str =
         "mean_steps": float(np.mean(steps)) if ok.any() else float("nan"),
         "median_steps": float(np.median(steps)) if ok.any() else float("nan"),
         "std_steps": float(np.std(steps)) if ok.any() else float("nan"),
-        # "infeasible" only ends constrained trials, which evaluate does not run
-        "reasons": {name: float(np.sum(r["reason"] == code)) / sets for code, name in enumerate(REASONS)
-                    if name != "infeasible"},
+        "reasons": {name: float(np.sum(r["reason"] == code)) / sets for code, name in enumerate(REASONS)},
         "fallbacks": float(r["fallback"].sum()) / sets,
         "mean_final_distance": float(np.mean(r["final_distance"])),
     }
