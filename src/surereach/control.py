@@ -224,7 +224,6 @@ class Constrained:
     """A reaching call's Setup under constraints (see :func:`constrain`)."""
 
     setup: Setup
-    bounds: Bounds
     feasible: bool
     """False: the constraints leave the target's mapping column no node to aim at (or a posture
     goal violates them); the trial ends at once with the reason "infeasible"."""
@@ -237,18 +236,21 @@ def constrain(model, su: Setup, bounds: Bounds, band, start, goal, goal_kind: in
     the kinematic mask, the band and `weight`. The controller state is a fresh copy."""
     held = bool(bounds.held.any())
     if not (held or bounds.kinematic or weight is not None):
-        return Constrained(replace(su, state=_copied(su.state)), bounds, True)
+        return Constrained(replace(su, state=_copied(su.state)), True)
     n = su.planner.inhibited.shape[0]
     extra = held_inhibition(model, bounds, start, band) if held else np.zeros(n, np.bool_)
     gw = goal_mask(model, bounds).astype(np.float64) if bounds.kinematic else np.ones(n)
     gw[extra] = 0.0
     if weight is not None:
         gw = gw * weight
-    planner = su.planner._replace(inhibited=su.planner.inhibited | extra, goal_weight=gw, weighted=True)
+
+    def weighed(p):
+        return p._replace(inhibited=p.inhibited | extra, goal_weight=gw, weighted=True)
+
+    planner = weighed(su.planner)
     cfg = su.cfg
-    if "planner" in getattr(cfg, "_fields", ()):
-        cfg = cfg._replace(planner=cfg.planner._replace(inhibited=cfg.planner.inhibited | extra, goal_weight=gw,
-                                                        weighted=True))
+    if "planner" in getattr(cfg, "_fields", ()):     # a controller that plans with its own Planner (straight)
+        cfg = cfg._replace(planner=weighed(cfg.planner))
     feasible = True
     if goal_kind == GoalKind.LOCATION:
         l_star = int(model.location_net.nearest(goal)[0])
@@ -262,7 +264,7 @@ def constrain(model, su: Setup, bounds: Bounds, band, start, goal, goal_kind: in
         if feasible and bounds.kinematic and model.arm.has_kinematics:
             pts = model.arm.forward(goal)
             feasible = bool(np.all(pts >= bounds.point_lo) and np.all(pts <= bounds.point_hi))
-    return Constrained(replace(su, planner=planner, cfg=cfg, state=_copied(su.state)), bounds, feasible)
+    return Constrained(replace(su, planner=planner, cfg=cfg, state=_copied(su.state)), feasible)
 
 
 def _reach(model, start, goal, goal_kind, mode, obstacles, params, seed, constraints=(), weight=None,

@@ -130,25 +130,6 @@ def unweighted(n_nodes: int) -> tuple[np.ndarray, bool]:
 
 
 @nb.njit(cache=True)
-def weigh_goal(col_p, col_w, goal_weight, xi, a_ext):
-    """Multiply the goal activity a_ext (of one location node's column col_p, col_w, as
-    activate_location left it) by goal_weight. If nothing is left, every node of the column
-    with a weight gets w * xi + 1 times its weight (as ALLACT would activate it). Returns
-    whether it had to (a fallback); a_ext stays 0 where the column has no weighted node."""
-    left = False
-    for k in range(col_p.shape[0]):
-        p = col_p[k]
-        a_ext[p] *= goal_weight[p]
-        if a_ext[p] > 0.0:
-            left = True
-    if left:
-        return False
-    for k in range(col_p.shape[0]):
-        a_ext[col_p[k]] = (col_w[k] * xi + 1.0) * goal_weight[col_p[k]]
-    return True
-
-
-@nb.njit(cache=True)
 def activate_location(col_p, col_w, mode, tau, xi, a_ext):
     """Eq. 1 for one location node's column (posture nodes col_p, weights col_w, strongest
     first) into a_ext (zeros on entry). Returns True when STD fell back to the strongest."""
@@ -165,6 +146,26 @@ def activate_location(col_p, col_w, mode, tau, xi, a_ext):
     if fallback:
         a_ext[col_p[0]] = col_w[0] * xi + 1.0
     return fallback
+
+
+@nb.njit(cache=True)
+def weigh_goal(col_p, col_w, goal_weight, xi, a_ext):
+    """Multiply the goal activity a_ext (of one location node's column col_p, col_w, as
+    activate_location left it) by goal_weight. If nothing is left, every node of the column
+    with a weight gets w * xi + 1 times its weight (as ALLACT would activate it). Returns
+    whether it had to (a fallback); a_ext stays 0 where the column has no weighted node."""
+    left = False
+    for k in range(col_p.shape[0]):
+        p = col_p[k]
+        a_ext[p] *= goal_weight[p]
+        if a_ext[p] > 0.0:
+            left = True
+    if left:
+        return False
+    activate_location(col_p, col_w, Activation.CONNECTED, 0.0, xi, a_ext)
+    for k in range(col_p.shape[0]):
+        a_ext[col_p[k]] *= goal_weight[col_p[k]]
+    return True
 
 
 @nb.njit(cache=True, inline="always")

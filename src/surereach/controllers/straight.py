@@ -82,8 +82,8 @@ from ..arms.kinematics import arm_hits, point_distance
 from ..dls import damped_solve
 from ..forward import SLOPES, LocalModels, local_predict
 from ..nearest import WALK_SKIN, Walk, index_nearest, index_nearest_from, index_nearest_walk, new_walk
-from ..planning import (MODE_CODES, GoalKind, Planner, distance_field, unweighted, in_edge_costs, predicted_hits,
-                        route_node)
+from ..planning import (MODE_CODES, GoalKind, Planner, distance_field, in_edge_costs, predicted_hits, route_node,
+                        unweighted)
 from ..params import Params, param
 from ..simulator import CONTINUE, Reason, at_goal
 from ..validation import Interval, Options
