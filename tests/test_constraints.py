@@ -178,7 +178,7 @@ def test_a_range_no_node_satisfies_is_reported_infeasible(protocol):
     # an elbow range beyond every node's expected elbow
     cons = [sr.PointRange("elbow", 1, lo=float(m.arm.reach) * 0.99)]
     t = m.reach(starts[0], goals[0], constraints=cons)
-    assert t.reason == "infeasible" and t.steps == 0 and not t.success
+    assert t.reason == "infeasible" and t.steps == 0 and not t.success and np.isnan(t.qop)
     b = run_batch(m, starts[:3], goals[:3], "location", constraints=cons)
     assert b["reason"].tolist() == [sr.REASONS.index("infeasible")] * 3
 

@@ -241,3 +241,14 @@ def test_end_to_end_posture_goals_node_motor():
     r = sr.evaluate(model, "STD", goal="posture", seed=0, params=sr.ReachParams(motor="node"))
     check_result(r, "STD", "posture", 1)
     assert r["reached"] >= 0.99 * 702, r
+
+
+def test_results_stored_before_a_reason_existed_count_it_zero():
+    from surereach.evaluation import reason_names, summarize_runs
+    metrics = {"reached": 600.0, "qop": 2.5, "mean_steps": 40.0, "median_steps": 30.0, "std_steps": 9.0,
+               "fallbacks": 1.0}
+    new = {"STD": metrics | {"reasons": {k: 1.0 for k in sr.REASONS}}}
+    old = {"STD": metrics | {"reasons": {k: 1.0 for k in sr.REASONS if k != "infeasible"}}}
+    assert reason_names([new["STD"], old["STD"]]) == list(sr.REASONS)
+    s = summarize_runs([new, old])["STD"]
+    assert s["reason:infeasible"]["mean"] == 0.5 and s["reason:reached"]["mean"] == 1.0

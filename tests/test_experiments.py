@@ -469,3 +469,12 @@ def test_cli_experiments_on_an_arm_in_3d_take_its_scale_or_refuse_in_one_line():
     for name in ("obstacles", "exploration", "body-change"):
         with pytest.raises(sr.SurereachError, match=f"the {name} experiment needs a planar arm"):
             _experiment_from_args(build_parser().parse_args(["experiment", name, "--arm", "pusher"]))
+
+
+def test_the_table_report_reads_rows_stored_before_a_reason_existed(tmp_path):
+    from surereach.experiments.report import _metric_table
+    metrics = {"reached": 600.0, "qop": 2.5, "mean_steps": 40.0, "median_steps": 30.0, "std_steps": 9.0}
+    new = metrics | {"reasons": {k: 2.0 for k in sr.REASONS}}
+    old = metrics | {"reasons": {k: 2.0 for k in sr.REASONS if k != "infeasible"}}
+    md, _ = _metric_table({"STD": [new, old]}, None, "t", tmp_path, "t")
+    assert "infeasible 1" in md and "reached 2" in md

@@ -287,9 +287,8 @@ def _reach(model, start, goal, goal_kind, mode, obstacles, params, seed, constra
     if not c.feasible:
         postures = q0[None].copy()
         hands = model.arm.hand(postures)
-        straight = float(np.linalg.norm((hands[0] if goal_kind == GoalKind.LOCATION else q0) - goal))
-        return Trajectory(postures, hands, False, REASONS[Reason.INFEASIBLE], 0, 0.0, 0.0 if straight > 0 else
-                          float("nan"), np.array(goal), GoalKind(goal_kind).label, su.mode, su.rects, False)
+        return Trajectory(postures, hands, False, REASONS[Reason.INFEASIBLE], 0, 0.0, float("nan"), np.array(goal),
+                          GoalKind(goal_kind).label, su.mode, su.rects, False)
     act = np.zeros(su.body.index.nodes.shape[0])
     goal_node, fallback = plan(goal, int(goal_kind), su.planner, su.body.graph, su.body.index, act,
                                 su.controller.reads_activity)

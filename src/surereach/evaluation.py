@@ -19,7 +19,7 @@ from .params import MODES, ReachParams, check_mode
 from .validation import check_int
 
 __all__ = ["learning_curve", "start_goal_set", "evaluate", "evaluate_all", "table1", "summarize_runs", "markdown_table1",
-           "N_POSTURES", "SEPARATION_OF_REACH", "PAPER_TABLE1", "FIG3_START", "FIG3_TARGET", "FIG3_OBSTACLES"]
+           "reason_names", "N_POSTURES", "SEPARATION_OF_REACH", "PAPER_TABLE1", "FIG3_START", "FIG3_TARGET", "FIG3_OBSTACLES"]
 
 N_POSTURES = 27
 SEPARATION_OF_REACH = 0.23
@@ -129,6 +129,12 @@ def evaluate_all(model, sets: int = 1, seed: int = 0, params: ReachParams | None
 TABLE1_METRICS = ("reached", "qop", "mean_steps", "median_steps", "std_steps")
 
 
+def reason_names(rows) -> list[str]:
+    """The ending reasons any of these evaluate() results counts, in REASONS order (results
+    stored before a reason existed lack it: they count it 0)."""
+    return [k for k in REASONS if any(k in row["reasons"] for row in rows)]
+
+
 def summarize_runs(per_run: list[dict[str, dict]]) -> dict[str, dict[str, dict[str, float]]]:
     """Mean and standard deviation over learning runs of each mode's Table 1 metrics
     (and of each ending reason and the fallbacks)."""
@@ -137,7 +143,7 @@ def summarize_runs(per_run: list[dict[str, dict]]) -> dict[str, dict[str, dict[s
         rows = [r[mode] for r in per_run]
         stats = {}
         values = {k: [row[k] for row in rows] for k in TABLE1_METRICS + ("fallbacks",)}
-        values.update({f"reason:{k}": [row["reasons"][k] for row in rows] for k in rows[0]["reasons"]})
+        values.update({f"reason:{k}": [row["reasons"].get(k, 0.0) for row in rows] for k in reason_names(rows)})
         for k, v in values.items():
             a = np.array(v, dtype=float)
             stats[k] = {"mean": float(np.nanmean(a)) if np.any(np.isfinite(a)) else float("nan"),

@@ -17,7 +17,7 @@ import numpy as np
 from ..arms import arm_from_dict
 from ..control import Trajectory
 from ..errors import SurereachError
-from ..evaluation import PAPER_TABLE1, TABLE1_METRICS
+from ..evaluation import PAPER_TABLE1, TABLE1_METRICS, reason_names
 from .config import SWEEP_FIELDS, config_hash
 from .report_beyond import REPORTERS_BEYOND
 from .store import ResultStore
@@ -49,8 +49,8 @@ def _metric_table(per_mode: dict[str, list[dict]], paper: dict | None, title: st
                 cells.append(fmt.format(paper[m][key]))
             csv_rows.append([m, key, mean, sd, len(per_mode[m]), paper[m][key] if paper and m in paper else ""])
         lines.append(f"| {LABELS[key]} | " + " | ".join(cells) + " |")
-    reasons = {m: {k: round(stats([r["reasons"][k] for r in per_mode[m]])[0], 1) for k in per_mode[m][0]["reasons"]}
-               for m in modes}
+    reasons = {m: {k: round(stats([r["reasons"].get(k, 0.0) for r in per_mode[m]])[0], 1)
+                   for k in reason_names(per_mode[m])} for m in modes}
     lines += ["", f"Runs: {', '.join(f'{m} {len(per_mode[m])}' for m in modes)}. Ending reasons, mean per 702: "
               + "; ".join(f"{m}: " + ", ".join(f"{k} {v:g}" for k, v in r.items()) for m, r in reasons.items()), ""]
     md = "\n".join(lines)
