@@ -8,9 +8,10 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import surereach as sr
-from surereach.constraints import (goal_mask, held_inhibition, reachable, resolve, satisfied, satisfied_py,
-                                   unconstrained)
+from surereach.constraints import (RANGE_WIDTH, goal_mask, held_inhibition, honoured, protocol_constraints, reachable,
+                                   resolve, satisfied, satisfied_py, unconstrained)
 from surereach.control import run_batch
+from surereach.evaluation import sequence_ceiling
 from surereach.errors import SurereachError
 from surereach.planning import weigh_goal
 
@@ -236,3 +237,54 @@ def test_a_bad_sequence_is_refused(protocol):
         m.reach_sequence(starts[0], [])
     with pytest.raises(SurereachError, match="kappa"):
         m.reach_sequence(starts[0], goals[:2], kappa=-1)
+
+
+# -- the constrained protocols, the sequences' ceiling ---------------------------------------
+
+def test_the_protocol_rules_draw_a_joint_per_trial_as_stated():
+    starts, goal_postures = sr.start_goal_set(ARM, 4)
+    frozen = protocol_constraints(ARM, "frozen", starts, goal_postures, 4)
+    drawn = np.random.default_rng(4).integers(0, 3, len(starts))
+    assert [c[0].joints for c in frozen] == [(int(j),) for j in drawn]
+    ranges = protocol_constraints(ARM, "range", starts, goal_postures, 4)
+    drawn = np.random.default_rng(5).integers(0, 3, len(starts))
+    for t, (c,) in enumerate(ranges):
+        assert c.joint == drawn[t]
+        assert c.lo <= goal_postures[t, c.joint] <= c.hi and c.hi - c.lo <= RANGE_WIDTH + 1e-12
+        assert c.lo >= ARM.joint_limits[c.joint, 0] and c.hi <= ARM.joint_limits[c.joint, 1]
+    assert max(c.hi - c.lo for (c,) in ranges) == pytest.approx(RANGE_WIDTH)
+    with pytest.raises(SurereachError, match="one of frozen, range"):
+        protocol_constraints(ARM, "splint", starts, goal_postures, 4)
+
+
+def test_honoured_notices_a_held_joint_that_moved_or_an_end_outside_the_range():
+    q = np.zeros((3, 3))
+    q[1:, 0] = 0.3
+    assert honoured(ARM, [sr.Frozen(1)], q)
+    assert not honoured(ARM, [sr.Frozen(0)], q)
+    assert honoured(ARM, [sr.JointRange(0, 0.2, 0.4)], q)
+    assert not honoured(ARM, [sr.JointRange(0, 0.4, 0.6)], q)
+    moved_back = q.copy()
+    moved_back[2, 0] = 0.0                       # back at the start angle at the end: still moved
+    assert not honoured(ARM, [sr.Frozen(0)], moved_back)
+
+
+def test_the_constrained_protocol_reports_feasible_and_honoured_trials(model_20k):
+    p = sr.ReachParams(controller="straight")
+    r = sr.evaluate(model_20k, constraints="range", params=p, seed=2)
+    assert r["feasible"] == 702 and r["constraints"] == "range"
+    assert r["honoured"] == r["reached"] == r["reached_feasible"] and r["reached"] >= 400
+    assert r["reached"] + sum(v for k, v in r["reasons"].items() if k != "reached") == 702
+    with pytest.raises(SurereachError, match="location goals"):
+        sr.evaluate(model_20k, constraints="frozen", goal="posture")
+    with pytest.raises(SurereachError, match="constraints must be one of"):
+        sr.evaluate(model_20k, constraints="wrist")
+
+
+def test_the_sequences_ceiling_is_never_above_greedy_and_finds_a_saving():
+    c = sequence_ceiling(ARM, 0, 12, samples=20_000)
+    assert c["triples"] == 12
+    assert 0.0 <= c["best_steps"] <= c["greedy_steps"]
+    assert c["saving"] == pytest.approx(1 - c["best_steps"] / c["greedy_steps"])
+    # a triple whose second target lies on the way: the best ends movement 1 toward it
+    assert sequence_ceiling(ARM, 0, 40, samples=20_000)["saving"] > 0.0

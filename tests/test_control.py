@@ -577,15 +577,20 @@ def test_error_messages_name_the_value():
 
 # -- the learned controller as a policy -------------------------------------------------
 
-def _run_policy(model, policy, start, target, params, reset=True):
-    """Drive the policy step by step with the arm's own step (no noise): postures."""
+def _run_policy(model, policy, start, target, params, reset=True, constraints=()):
+    """Drive the policy step by step with the arm's own step (no noise): postures. It stops when
+    the hand is within tolerance and the posture satisfies the constraints (what reach's trial
+    loop tests), or when the policy says the movement ended."""
+    from surereach.constraints import resolve, satisfied_py
+    bounds = resolve(model.arm, constraints, start)[0]
     arm = model.arm
     if reset:
         policy.reset()
     q = np.asarray(start, float)
     P = [q]
     for _ in range(params.step_cap):
-        if np.linalg.norm(arm.hand(q) - target) <= params.tolerance:
+        if (np.linalg.norm(arm.hand(q) - target) <= params.tolerance
+                and satisfied_py(q, arm.forward(q), bounds)):
             break
         a = policy(np.concatenate([q, arm.hand(q), target]))
         if policy.status is not None:
@@ -612,6 +617,31 @@ def test_policy_moves_exactly_as_reach(mode, kw):
         np.testing.assert_allclose(P, traj.postures, rtol=0, atol=1e-5)
         if not traj.success and traj.reason != "step_cap":    # the policy has no step cap: the env truncates
             assert policy.status == traj.reason
+
+
+@pytest.mark.parametrize("controller", ["graph", "straight"])
+def test_policy_under_constraints_moves_exactly_as_reach(controller):
+    model = model_noise_free()
+    params = sr.ReachParams(controller=controller)
+    starts, goal_postures = sr.start_goal_set(model.arm, 3)
+    targets = model.arm.hand(goal_postures)
+    for i in range(0, 702, 70):
+        cons = [sr.Frozen(i % 3)] if i % 140 else [sr.JointRange(1, -1.0, 1.0)]
+        policy = model.policy(params=params, constraints=cons)
+        traj = model.reach(starts[i], targets[i], params=params, constraints=cons)
+        P = _run_policy(model, policy, starts[i], targets[i], params, constraints=cons)
+        np.testing.assert_allclose(P, traj.postures, rtol=0, atol=1e-5)
+        if not traj.success and traj.reason != "step_cap":
+            assert policy.status == traj.reason
+        if isinstance(cons[0], sr.Frozen):
+            assert np.all(P[:, i % 3] == starts[i][i % 3])
+        if traj.reason == "infeasible":
+            assert policy.status == "infeasible" and len(P) == 1
+
+
+def test_policy_refuses_a_point_range():
+    with pytest.raises(sr.SurereachError, match="hand only"):
+        model_20k().policy(constraints=[sr.PointRange("elbow", "y", lo=0.0)])
 
 
 def test_policy_rejects_bad_observations():

@@ -47,7 +47,8 @@ def test_defaults_are_the_papers_settings():
     assert Sweep(param="alpha").values[0] == 0.04 and Sweep(param="alpha").values[-1] == 1.0
     big = Large()
     assert (big.steps, big.learning.theta_p, big.learning.theta_l) == (500_000, 0.2, 0.05)
-    assert set(EXPERIMENTS) == {"table1", "sweep", "obstacles", "large", "exploration", "body-change"}  # calibrate: own runner
+    assert set(EXPERIMENTS) == {"table1", "sweep", "obstacles", "large", "exploration", "body-change",
+                                "flexibility"}  # calibrate: own runner
 
 
 def test_tasks_are_one_per_run_and_setting_with_distinct_keys():
@@ -393,6 +394,32 @@ def test_exploration_and_body_change_run_and_report(tmp_path, capsys):
                                arm=sr.PlanarArm([1.0, 0.5, 0.3])), db, serial=True, progress=False)
     with pytest.raises(sr.SurereachError, match="separate databases"):
         report(db, tmp_path / "mixed")
+
+
+def test_flexibility_runs_and_reports_from_the_database(tmp_path, capsys):
+    from surereach.cli import main
+    from surereach.experiments import Flexibility
+    db = tmp_path / "f.db"
+    exp = Flexibility(runs=1, steps=20_000, controllers=("straight",), samples=500, sequences=2,
+                      ceiling_samples=3_000)
+    assert exp.tasks()[0].seed == 300                   # not the seeds kappa was chosen on
+    run_experiment(exp, db, serial=True, progress=False)
+    (row,) = ResultStore(db).results()
+    res = row["result"]
+    assert set(res["controllers"]["straight"]) == {"free", "frozen", "range"}
+    frozen = res["controllers"]["straight"]["frozen"]
+    assert frozen["honoured"] == frozen["reached"] and 0 < frozen["feasible"] < 702
+    assert res["controllers"]["straight"]["range"]["feasible"] == 702
+    assert res["sequences"]["triples"] == 2 and res["ceiling"]["best_steps"] <= res["ceiling"]["greedy_steps"]
+    md, files = report(db, tmp_path / "out")
+    assert {"flexibility.md", "flexibility.png", "flexibility.csv"} == {f.name for f in files}
+    assert f"| straight | a frozen joint | {frozen['feasible']:.1f} ± 0.0 | {frozen['reached']:.1f} ± 0.0 |" in md
+    seq = res["sequences"]
+    assert f"| total steps | {seq['greedy']['steps']:.0f} ± 0 | {seq['anticipation']['steps']:.0f} ± 0 |" in md
+    assert main(["experiment", "table1", "--controllers", "graph", "--db", str(db)]) == 2
+    assert "--controllers belongs to `surereach experiment flexibility`" in capsys.readouterr().err
+    with pytest.raises(sr.SurereachError, match="controllers must be among"):
+        Flexibility(controllers=("telepathy",))
 
 
 def _aged(db) -> None:

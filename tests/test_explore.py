@@ -142,6 +142,22 @@ def test_reach_batch_is_run_batch(server, model):
     assert r["reached"] == int((ref["reason"] == 0).sum())
 
 
+def test_reach_and_batch_take_constraints_as_the_library_does(server, model):
+    cons = {"freeze": [2], "ranges": [[1, -1.0, 1.5]]}
+    status, r = server.call("/api/reach", {"start": START, "target": TARGET, "constraints": cons, "seed": 3})
+    assert status == 200
+    lib = [sr.Frozen(2), sr.JointRange(1, -1.0, 1.5)]
+    t = reach(model, START, TARGET, seed=3, constraints=lib)
+    assert (r["reason"], r["steps"]) == (t.reason, t.steps)
+    np.testing.assert_allclose(np.array(r["points"])[:, -1], t.hands, atol=1e-5)
+    starts, goals = sr.evaluation.start_goal_set(model.arm, seed=2)
+    starts, targets = starts[:20], model.arm.hand(goals[:20])
+    status, b = server.call("/api/reach_batch", {"starts": starts.tolist(), "targets": targets.tolist(),
+                                                 "constraints": {"freeze": [0]}})
+    ref = run_batch(model, starts, targets, "location", constraints=[sr.Frozen(0)])
+    assert status == 200 and b["reason"] == ref["reason"].tolist() and b["steps"] == ref["steps"].tolist()
+
+
 BAD = [
     ("/api/reach", b"{not json", 400, "not JSON"),
     ("/api/reach", b'{"start": [NaN, 0, 0], "target": [0.4, 1.2]}', 400, "NaN"),
@@ -161,6 +177,13 @@ BAD = [
     ("/api/reach", {"start": START, "target": TARGET, "obstacles": [[0, 0, 1]]}, 400, "obstacles"),
     ("/api/reach", {"start": START, "target": TARGET, "obstacles": [[2.0, 2.0, 2.1, 2.1]] * 51}, 400, "at most 50"),
     ("/api/reach", {"start": START, "target": TARGET, "seed": -3}, 400, "seed"),
+    ("/api/reach", {"start": START, "target": TARGET, "constraints": [2]}, 400, "constraints must be an object"),
+    ("/api/reach", {"start": START, "target": TARGET, "constraints": {"freeze": [7]}}, 400, "joint"),
+    ("/api/reach", {"start": START, "target": TARGET, "constraints": {"freeze": ["w"]}}, 400, "joint"),
+    ("/api/reach", {"start": START, "target": TARGET, "constraints": {"ranges": [[1, 2.0, 1.0]]}}, 400, "below hi"),
+    ("/api/reach", {"start": START, "target": TARGET, "constraints": {"ranges": [[1, 0.5]]}}, 400, "[joint, lo, hi]"),
+    ("/api/reach", {"start": START, "target": TARGET, "constraints": {"ranges": [[0, -1, 1]] * 33}}, 400,
+     "at most 32"),
     ("/api/reach", b"x" * (2 << 20), 413, "larger"),
     ("/api/reach_batch", {"starts": [START] * 2001, "targets": [TARGET] * 2001}, 400, "at most 2000"),
     ("/api/plan", b'{"target": [1e400, 0]}', 400, "finite"),
@@ -430,6 +453,26 @@ def test_page_reaches_for_a_clicked_target_and_an_obstacle_changes_the_path(serv
     with capsys.disabled():
         print(f"\nexplorer page: first paint {first_paint:.0f} ms after navigation, reach answered and animation "
               f"started {latency:.0f} ms after pressing Reach")
+    page.close()
+
+
+def test_the_page_sends_the_constraints_it_is_given(server, model, browser):
+    page = browser.new_page(viewport={"width": 1100, "height": 800})
+    page.goto(server.page_url)
+    page.wait_for_function("document.body.dataset.firstPaintMs !== undefined", timeout=30_000)
+    page.fill("#freeze", "2")
+    page.fill("#ranges", "1 -1 1.5")
+    page.mouse.click(*_canvas_xy(page, TARGET))
+    page.wait_for_function("view.plan !== null", timeout=30_000)
+    page.click("#reach")
+    page.wait_for_function("document.body.dataset.anim === 'done'", timeout=60_000)
+    start, sent = page.evaluate("view.start"), page.evaluate("view.target")
+    t = reach(model, start, sent, seed=0, constraints=[sr.Frozen(2), sr.JointRange(1, -1.0, 1.5)])
+    assert page.inner_text("#outcome").startswith(f"{t.reason}: {t.steps} steps")
+    np.testing.assert_allclose(np.array(page.evaluate("view.reach.points"))[:, -1], t.hands, atol=1e-4)
+    page.fill("#freeze", "9")                     # a joint the arm lacks: the server's words, on the page
+    page.click("#reach")
+    page.wait_for_function("document.getElementById('error').textContent.includes('joint')", timeout=30_000)
     page.close()
 
 

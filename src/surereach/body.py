@@ -394,14 +394,15 @@ class BodyModel:
         return reach_sequence(self, start_posture, targets, mode, obstacles, params, seed, constraints, anticipate,
                               ANTICIPATION if kappa is None else kappa)
 
-    def policy(self, mode: str = "STD", params=None, obstacles=(), controller: str | None = None):
+    def policy(self, mode: str = "STD", params=None, obstacles=(), controller: str | None = None, constraints=()):
         """The learned controller as a callable obs -> action (see :class:`surereach.policy.ReachPolicy`);
-        `controller` (for example "straight") overrides params.controller."""
+        `controller` (for example "straight") overrides params.controller; `constraints` (JointRange,
+        Frozen) hold beside every target."""
         from .params import ReachParams
         from .policy import ReachPolicy
         if controller is not None:
             params = (params if params is not None else ReachParams()).replace(controller=controller)
-        return ReachPolicy(self, mode, params, obstacles)
+        return ReachPolicy(self, mode, params, obstacles, constraints)
 
     # -- description -------------------------------------------------------------------
     def summary(self) -> dict:

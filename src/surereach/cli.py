@@ -366,7 +366,8 @@ def _experiment_from_args(args):
         raise SurereachError("--param and --values belong to `surereach experiment sweep`")
     if args.name == "large" and args.checkpoints is not None:
         kw["checkpoints"] = args.checkpoints
-    own = {"exploration": ("strategies", "joints"), "body-change": ("changes", "recovery")}
+    own = {"exploration": ("strategies", "joints"), "body-change": ("changes", "recovery"),
+           "flexibility": ("controllers",)}
     for name, options in own.items():
         for o in options:
             value = getattr(args, o)
@@ -413,8 +414,9 @@ def _make_dir(path) -> Path:
 def _calibration_from_args(args):
     from .experiments.calibrate import Calibration
     if (args.param or args.values or args.checkpoints is not None
-            or any(getattr(args, o) is not None for o in ("strategies", "joints", "changes", "recovery"))):
-        raise SurereachError("--param, --values, --checkpoints, --strategies, --joints, --changes and --recovery do "
+            or any(getattr(args, o) is not None for o in ("strategies", "joints", "changes", "recovery", "controllers"))):
+        raise SurereachError("--param, --values, --checkpoints, --strategies, --joints, --changes, --recovery and "
+                             "--controllers do "
                              "not belong to `surereach experiment calibrate`")
     given = [f"--{k.replace('_', '-')}" for cls in (ReachParams, LearningParams) for k in _composed_given(cls, args)]
     given += [f"--{a.replace('_', '-')}" for a in ARM_OPTIONS if getattr(args, a) is not None]
@@ -553,6 +555,7 @@ class _Coordinates(argparse.Action):
 def build_parser() -> argparse.ArgumentParser:
     from .experiments.config import CHANGES, NAMES as experiment_names, SWEEP_FIELDS
     from .exploration import names as strategy_names
+    from .controllers import names as controller_names
     parser = _Parser(
         prog="surereach", description="A planar arm that learns its body model from scratch and reaches with it.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
@@ -635,7 +638,8 @@ def build_parser() -> argparse.ArgumentParser:
                              "Fig. 3; large: Figs. 4-5) or the calibration of what the paper leaves open "
                              "(calibrate: search, validation, sensitivity), or one beyond it (exploration: "
                              "learning curves of random babbling, goal babbling and curiosity; body-change: "
-                             "reaching after a tool, a shorter segment, a joint range halved). "
+                             "reaching after a tool, a shorter segment, a joint range halved; flexibility: a frozen joint, a "
+                             "joint range and two-target sequences with anticipation). "
                              "Finished runs are stored in --db at "
                              "once; rerunning skips them. The tables and figures are written into --out.")
     p.add_argument("name", choices=experiment_names)
@@ -663,6 +667,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="body-change: the changes (default all)")
     p.add_argument("--recovery", type=float, nargs="+",
                    help="body-change: the values of alpha_recovery compared (default 0 0.5)")
+    p.add_argument("--controllers", nargs="+", choices=controller_names(),
+                   help="flexibility: the controllers compared (default graph approach straight)")
     p.add_argument("--db", default="surereach-results.db", help="SQLite results database (default surereach-results.db)")
     p.add_argument("--out", default="surereach-results", help="directory for tables and figures")
     _add_arm_options(p)

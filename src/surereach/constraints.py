@@ -39,7 +39,8 @@ import numpy as np
 from .errors import SurereachError
 
 __all__ = ["JointRange", "PointRange", "Frozen", "Bounds", "resolve", "unconstrained", "satisfied", "goal_mask",
-           "held_inhibition", "check_constraints", "describe"]
+           "held_inhibition", "check_constraints", "describe", "reachable", "protocol_constraints", "honoured",
+           "PROTOCOL_RULES", "RANGE_WIDTH"]
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 
@@ -330,3 +331,46 @@ def satisfied_py(q, pts, bounds: Bounds) -> bool:
     """`satisfied` for one posture, in NumPy."""
     return bool(np.all(q >= bounds.joint_lo) and np.all(q <= bounds.joint_hi) and np.all(pts >= bounds.point_lo)
                 and np.all(pts <= bounds.point_hi))
+
+
+PROTOCOL_RULES = ("frozen", "range")
+"""The constrained 702-trial protocols (:func:`protocol_constraints`)."""
+RANGE_WIDTH = 1.0
+"""The "range" protocol's joint range: this many radians centred on the goal posture's angle."""
+
+
+def protocol_constraints(arm, rule: str, starts, goal_postures, seed: int) -> list[list]:
+    """The constraint of every trial of a constrained 702-trial protocol, by a stated rule.
+
+    Each trial's joint j is drawn uniformly over the arm's joints by
+    ``numpy.random.default_rng(seed)`` ("frozen") or ``default_rng(seed + 1)`` ("range"), the
+    trials in order. "frozen": j is held at its start angle (``Frozen(j)``), so some targets
+    cannot be reached at all (:func:`reachable` tells which). "range": j must end within
+    RANGE_WIDTH radians centred on the goal posture's own angle, clipped to the joint's limits
+    (``JointRange``), so every trial is feasible: the goal posture is a witness.
+    """
+    if rule not in PROTOCOL_RULES:
+        raise SurereachError(f"the constrained protocol must be one of {', '.join(PROTOCOL_RULES)}, got {rule!r}")
+    starts, goal_postures = np.asarray(starts, np.float64), np.asarray(goal_postures, np.float64)
+    rng = np.random.default_rng(seed if rule == "frozen" else seed + 1)
+    joints = rng.integers(0, arm.n_joints, starts.shape[0])
+    if rule == "frozen":
+        return [[Frozen(int(j))] for j in joints]
+    lim = arm.joint_limits
+    out = []
+    for t, j in enumerate(joints):
+        j = int(j)
+        c = goal_postures[t, j]
+        lo, hi = max(lim[j, 0], c - RANGE_WIDTH / 2), min(lim[j, 1], c + RANGE_WIDTH / 2)
+        out.append([JointRange(j, lo, hi)])
+    return out
+
+
+def honoured(arm, constraints, postures) -> bool:
+    """Whether a trajectory (its postures, start first) kept its constraints: every held joint
+    at its start angle at every step, and the final posture inside every range."""
+    postures = np.asarray(postures, np.float64)
+    bounds, _ = resolve(arm, constraints, postures[0])
+    if np.any(postures[:, bounds.held] != postures[0, bounds.held]):
+        return False
+    return satisfied_py(postures[-1], arm.forward(postures[-1]), bounds)

@@ -13,13 +13,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from .constraints import PROTOCOL_RULES, honoured, protocol_constraints, reachable
 from .control import REASONS, run_batch
 from .errors import SurereachError
 from .params import MODES, ReachParams, check_mode
 from .validation import check_int
 
 __all__ = ["learning_curve", "start_goal_set", "evaluate", "evaluate_all", "table1", "summarize_runs", "markdown_table1",
-           "reason_names", "N_POSTURES", "SEPARATION_OF_REACH", "PAPER_TABLE1", "FIG3_START", "FIG3_TARGET", "FIG3_OBSTACLES"]
+           "reason_names", "posture_near_start", "sequence_triples", "sequences", "sequence_ceiling", "N_POSTURES", "SEPARATION_OF_REACH", "PAPER_TABLE1", "FIG3_START", "FIG3_TARGET", "FIG3_OBSTACLES"]
 
 N_POSTURES = 27
 SEPARATION_OF_REACH = 0.23
@@ -87,23 +88,44 @@ def start_goal_set(arm, seed: int = 0, min_separation: float | None = None,
 
 
 def evaluate(model, mode: str = "STD", sets: int = 1, seed: int = 0, goal: str = "location",
-             obstacles=(), params: ReachParams | None = None) -> dict:
+             obstacles=(), params: ReachParams | None = None, constraints: str | None = None,
+             samples: int = 40_000) -> dict:
     """Run `sets` draws of the 702 start-goal trials and summarise them as Table 1 does.
 
     Returns reached (successful trials per set of 702, mean over sets), qop, mean_steps,
     median_steps, std_steps (over successful trials, all sets pooled), the count of each
     ending reason per set, fallbacks per set (STD goal sets that were empty at tau), and
     mean_final_distance (location: hand to target; posture: joint space).
+
+    constraints: a constrained protocol (location goals), "frozen" or "range": every trial
+    gets a constraint beside its goal by the rule of
+    :func:`surereach.constraints.protocol_constraints` (seeded with the set's seed), trial t's
+    motor noise seeded with ``trial_seeds(set seed, 702)[t]``. It adds, per set: feasible (the
+    trials the true arm can reach under their constraint: for "frozen" decided by
+    :func:`~surereach.constraints.reachable` on about `samples` postures, for "range" every
+    trial), reached_feasible, reached_infeasible, and honoured (reached trials whose held joint
+    never moved and whose final posture lies inside its range).
     """
     mode = check_mode(mode)
     if goal not in ("location", "posture"):
         raise SurereachError(f"goal must be 'location' or 'posture', got {goal!r}")
+    if constraints is not None:
+        if constraints not in PROTOCOL_RULES:
+            raise SurereachError(f"constraints must be one of {', '.join(PROTOCOL_RULES)} or None, got {constraints!r}")
+        if goal != "location":
+            raise SurereachError("the constrained protocols are for location goals (a goal posture decides every "
+                                 "joint itself)")
     sets, seed = check_int("sets", sets, 1), check_int("seed", seed)
+    samples = check_int("samples", samples, 1)
     runs = []
     for k in range(int(sets)):
         starts, goal_postures = start_goal_set(model.arm, seed + k, obstacles=obstacles)
         goals = model.arm.hand(goal_postures) if goal == "location" else goal_postures
-        runs.append(run_batch(model, starts, goals, goal, mode, obstacles, params, seed=seed + k))
+        if constraints is None:
+            runs.append(run_batch(model, starts, goals, goal, mode, obstacles, params, seed=seed + k))
+        else:
+            runs.append(_constrained_set(model, starts, goals, goal_postures, constraints, mode, obstacles, params,
+                                         seed + k, samples))
     r = {key: np.concatenate([x[key] for x in runs]) for key in runs[0]}
     ok = r["reason"] == 0
     steps = r["steps"][ok]
@@ -118,6 +140,37 @@ def evaluate(model, mode: str = "STD", sets: int = 1, seed: int = 0, goal: str =
         "fallbacks": float(r["fallback"].sum()) / sets,
         "mean_final_distance": float(np.mean(r["final_distance"])),
     }
+    if constraints is not None:
+        out["constraints"] = constraints
+        out["feasible"] = float(r["feasible"].sum()) / sets
+        out["reached_feasible"] = float((ok & r["feasible"]).sum()) / sets
+        out["reached_infeasible"] = float((ok & ~r["feasible"]).sum()) / sets
+        out["honoured"] = float((ok & r["honoured"]).sum()) / sets
+    return out
+
+
+def _constrained_set(model, starts, goals, goal_postures, rule, mode, obstacles, params, seed, samples) -> dict:
+    """One set of evaluate's constrained protocol: run_batch's arrays plus feasible and honoured."""
+    from .control import GoalKind, _reach, prepare, trial_seeds
+    arm = model.arm
+    per_trial = protocol_constraints(arm, rule, starts, goal_postures, seed)
+    su = prepare(model, mode, obstacles, params)
+    seeds = trial_seeds(seed, len(starts))
+    T = len(starts)
+    out = {"steps": np.zeros(T, np.int64), "reason": np.zeros(T, np.int64), "path": np.zeros(T),
+           "straight": np.zeros(T), "fallback": np.zeros(T, np.bool_), "final_distance": np.zeros(T),
+           "qop": np.full(T, np.nan), "feasible": np.ones(T, np.bool_), "honoured": np.zeros(T, np.bool_)}
+    codes = {name: code for code, name in enumerate(REASONS)}
+    for t in range(T):
+        if rule == "frozen":
+            out["feasible"][t] = reachable(arm, starts[t], goals[t], per_trial[t], su.params.tolerance, samples)
+        traj = _reach(model, starts[t], goals[t], GoalKind.LOCATION, mode, obstacles, params, int(seeds[t]),
+                      per_trial[t], None, su)
+        out["steps"][t], out["reason"][t], out["path"][t] = traj.steps, codes[traj.reason], traj.path_length
+        out["straight"][t] = float(np.linalg.norm(traj.hands[0] - goals[t]))
+        out["final_distance"][t] = float(np.linalg.norm(traj.hands[-1] - goals[t]))
+        out["qop"][t], out["fallback"][t] = traj.qop, traj.fallback
+        out["honoured"][t] = honoured(arm, per_trial[t], traj.postures)
     return out
 
 
@@ -248,3 +301,100 @@ def learning_curve(steps: int = 100_000, every: int | None = None, seed: int = 0
         it.close()
     out["model"] = model
     return out
+
+
+def posture_near_start(model, seed: int = 0, mode: str = "STD", params: ReachParams | None = None) -> dict:
+    """How near the start a reach ends in joint space (SURE_REACH: redundancy is resolved toward
+    the start posture), over the reached trials of the 702-trial set of `seed`: the mean
+    distance from the start to the final posture, the mean distance from the start to the
+    postures of the target's goal manifold (the posture nodes its goal activation activates,
+    :func:`surereach.control.goal_set`), and the share of trials that end nearer than that mean."""
+    from .control import goal_set, reach
+    starts, goal_postures = start_goal_set(model.arm, seed)
+    goals = model.arm.hand(goal_postures)
+    out = run_batch(model, starts, goals, "location", mode, params=params, seed=seed)
+    near, manifold = [], []
+    for t in np.flatnonzero(out["reason"] == 0):
+        traj = reach(model, starts[t], goals[t], mode, params=params, seed=int(t))
+        nodes = model.posture_net.nodes[goal_set(model, goals[t], mode, params=params).nodes]
+        near.append(float(np.linalg.norm(traj.postures[-1] - starts[t])))
+        manifold.append(float(np.mean(np.linalg.norm(nodes - starts[t], axis=1))))
+    near, manifold = np.array(near), np.array(manifold)
+    return {"trials": int(near.size), "final_from_start": float(np.mean(near)) if near.size else float("nan"),
+            "manifold_from_start": float(np.mean(manifold)) if near.size else float("nan"),
+            "nearer_share": float(np.mean(near < manifold)) if near.size else float("nan")}
+
+
+def sequence_triples(arm, seed: int = 0, n: int = 100) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """n two-target sequences (start posture, target 1, target 2) of three different postures of
+    the 702-trial set of `seed` (its 27 postures), drawn by ``default_rng(seed + 2)``; the
+    targets are their hands."""
+    n = check_int("n", n, 1)
+    P = start_goal_set(arm, seed)[0][:: N_POSTURES - 1]
+    rng = np.random.default_rng(seed + 2)
+    idx = np.array([rng.choice(len(P), 3, replace=False) for _ in range(n)])
+    hands = arm.hand(P)
+    return P[idx[:, 0]], hands[idx[:, 1]], hands[idx[:, 2]]
+
+
+def sequences(model, seed: int = 0, n: int = 100, mode: str = "STD", params: ReachParams | None = None,
+              kappa: float | None = None) -> dict:
+    """Two-target sequences with and without anticipation (control.reach_sequence) on the
+    triples of :func:`sequence_triples`; sequence i's movements have noise seeds i and i + 1.
+    Returns, for "greedy" and "anticipation", the total steps, total hand path and targets
+    reached (of 2 n), and step_saving = 1 - anticipation's steps / greedy's."""
+    from .control import ANTICIPATION, reach_sequence
+    kappa = ANTICIPATION if kappa is None else kappa
+    starts, first, second = sequence_triples(model.arm, seed, n)
+    out = {"triples": len(starts), "kappa": float(kappa)}
+    for anticipate in (False, True):
+        steps = reached = 0
+        path = 0.0
+        for i in range(len(starts)):
+            seq = reach_sequence(model, starts[i], [first[i], second[i]], mode, params=params, seed=i,
+                                 anticipate=anticipate, kappa=kappa)
+            steps += sum(t.steps for t in seq)
+            path += sum(t.path_length for t in seq)
+            reached += sum(t.success for t in seq)
+        out["anticipation" if anticipate else "greedy"] = {"steps": int(steps), "path": float(path),
+                                                           "reached": int(reached)}
+    out["step_saving"] = 1.0 - out["anticipation"]["steps"] / max(1, out["greedy"]["steps"])
+    return out
+
+
+def sequence_ceiling(arm, seed: int = 0, n: int = 100, tolerance: float = 0.2, samples: int = 60_000) -> dict:
+    """The most any anticipation could save on :func:`sequence_triples`, with the true arm: of
+    about `samples` uniform random postures, those whose hand is within `tolerance` of each
+    target stand for its goal manifold, and the fewest steps between two postures is
+    ``max_j abs(dq_j) / max_step_j`` (the plant's bounded step per joint; continuous joints the near way
+    round). Greedy ends movement 1 at the manifold posture fewest steps from the start; the best
+    ends it where the two movements' steps sum least. Returns both totals (steps, without noise)
+    and saving = 1 - best / greedy."""
+    samples = check_int("samples", samples, 1)
+    starts, first, second = sequence_triples(arm, seed, n)
+    rng = np.random.default_rng(seed + 3)
+    Q = arm.random_postures(samples, rng)
+    H = arm.hand(Q)
+    lim = arm.joint_limits
+    cont = ~np.isfinite(lim[:, 0]) & ~np.isfinite(lim[:, 1])
+    step = np.asarray(arm.max_step, np.float64)
+
+    def steps(a, B):
+        d = np.abs(B - a)
+        d[:, cont] = np.minimum(d[:, cont], 2 * np.pi - d[:, cont])
+        return np.max(d / step, axis=1)
+
+    greedy = best = 0.0
+    used = 0
+    for s, t1, t2 in zip(starts, first, second):
+        m1 = Q[np.linalg.norm(H - t1, axis=1) <= tolerance]
+        m2 = Q[np.linalg.norm(H - t2, axis=1) <= tolerance]
+        if len(m1) == 0 or len(m2) == 0:
+            continue
+        d1 = steps(s, m1)
+        d2 = np.array([steps(e, m2).min() for e in m1])
+        greedy += d1[np.argmin(d1)] + d2[np.argmin(d1)]
+        best += float(np.min(d1 + d2))
+        used += 1
+    return {"triples": used, "greedy_steps": float(greedy), "best_steps": float(best),
+            "saving": 1.0 - best / greedy if greedy > 0 else float("nan")}

@@ -3,8 +3,8 @@
 A small local web server (Starlette on uvicorn, the ``surereach[explore]`` extra) and one
 page shipped with the package (``explore_static/``: HTML, JavaScript and CSS, nothing
 fetched from elsewhere). Every number the page shows is computed here, by the library:
-the page sends what the user did (a target, obstacles, a start posture, the mode and
-ReachParams) as JSON and draws what comes back (arm points, the goal manifold, the
+the page sends what the user did (a target, obstacles, a start posture, constraints beside
+the target, the mode and ReachParams) as JSON and draws what comes back (arm points, the goal manifold, the
 propagated activity, the inhibited nodes, the hand location network, learning progress).
 
 Only the explorer's own page is let in (`Guard`, as Jupyter does it): every API request
@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from .body import BodyModel
+from .constraints import Frozen, JointRange
 from .control import goal_set, reach, run_batch
 from .controllers import names as controller_names
 from .errors import FileExists, SurereachError
@@ -54,6 +55,8 @@ MAX_BODY = 1 << 20
 """Largest request body, in bytes."""
 MAX_DRAWN = 4000
 """Most posture nodes sent for drawing (a spread-out sample of a larger network)."""
+MAX_CONSTRAINTS = 32
+"""Most joint ranges one request may give."""
 MAX_GHOSTS = 60
 """Most goal-manifold postures sent as ghost arms (the strongest weights first)."""
 LEARN_CHUNK = 2000
@@ -243,6 +246,29 @@ class Explorer:
         return {"points": np.round(pts, 5).tolist()}
 
     # -- reaching ---------------------------------------------------------------------
+    @staticmethod
+    def _constraints(body: dict) -> list:
+        """The request's constraints beside the target: {"freeze": [joints], "ranges": [[joint,
+        lo, hi], ...]} (surereach.constraints: Frozen, JointRange); their own checks refuse bad
+        ones, the reach call refuses a joint the arm does not have."""
+        raw = _field(body, "constraints", {})
+        if not isinstance(raw, dict) or set(raw) - {"freeze", "ranges"}:
+            raise BadRequest('constraints must be an object {"freeze": [joints], "ranges": [[joint, lo, hi], ...]}')
+        out = []
+        freeze = raw.get("freeze", [])
+        if not isinstance(freeze, list) or len(freeze) > MAX_CONSTRAINTS:
+            raise BadRequest(f"constraints.freeze must be a list of at most {MAX_CONSTRAINTS} joint indices")
+        if freeze:
+            out.append(Frozen(tuple(freeze)))
+        ranges = raw.get("ranges", [])
+        if not isinstance(ranges, list) or len(ranges) > MAX_CONSTRAINTS:
+            raise BadRequest(f"constraints.ranges must be a list of at most {MAX_CONSTRAINTS} [joint, lo, hi]")
+        for r in ranges:
+            if not isinstance(r, list) or len(r) != 3 or any(isinstance(v, bool) for v in r):
+                raise BadRequest(f"a joint range is [joint, lo, hi], got {json.dumps(r)[:60]}")
+            out.append(JointRange(r[0], r[1], r[2]))
+        return out
+
     def _params(self, body: dict) -> tuple[str, ReachParams, np.ndarray]:
         mode = check_mode(_field(body, "mode", "STD"))
         raw = _field(body, "params", {})
@@ -289,13 +315,14 @@ class Explorer:
 
     def reach(self, body: dict) -> dict:
         mode, params, rects = self._params(body)
+        constraints = self._constraints(body)
         seed = check_int("seed", _field(body, "seed", 0))
         with self.lock.read():
             m = self._learned()
             start = _array("start", _field(body, "start", required=True), (m.arm.n_joints,))
             target = check_target(m.arm.reach, _array("target", _field(body, "target", required=True), (2,)),
                                   inner=m.arm.inner_reach)
-            t = reach(m, start, target, mode, rects, params, seed)
+            t = reach(m, start, target, mode, rects, params, seed, constraints)
             out = {"points": np.round(m.arm.forward(t.postures), 5).tolist(), "success": t.success,
                    "reason": t.reason, "steps": t.steps,
                    "qop": None if not math.isfinite(t.qop) else round(t.qop, 4),
@@ -306,13 +333,14 @@ class Explorer:
 
     def reach_batch(self, body: dict) -> dict:
         mode, params, rects = self._params(body)
+        constraints = self._constraints(body)
         seed = check_int("seed", _field(body, "seed", 0))
         with self.lock.read():
             m = self._learned()
             starts = _array("starts", _field(body, "starts", required=True), (m.arm.n_joints,), MAX_BATCH)
             targets = _array("targets", _field(body, "targets", required=True), (2,), MAX_BATCH)
             r = run_batch(m, starts.reshape(-1, m.arm.n_joints), targets.reshape(-1, 2), "location", mode, rects,
-                          params, seed=seed, threads=1)
+                          params, seed=seed, threads=1, constraints=constraints)
         ok = r["reason"] == 0
         return {"trials": int(ok.size), "reached": int(ok.sum()),
                 "qop": float(np.mean(r["qop"][ok])) if ok.any() else None,

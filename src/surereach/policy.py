@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .constraints import unconstrained
-from .control import prepare
+from .constraints import PointRange, check_constraints, resolve, unconstrained
+from .control import constrain, prepare
 from .errors import SurereachError
 from .planning import GoalKind, plan
-from .simulator import CONTINUE, REASONS, Task
+from .simulator import CONTINUE, REASONS, Reason, Task
 
 __all__ = ["ReachPolicy"]
 
@@ -24,11 +24,24 @@ class ReachPolicy:
     does. After the movement ends (reached, stuck, dead end) the action is zero;
     `status` says why. `setup` is what the controller reads (a surereach.control.Setup:
     the plan's inputs, the controller's config and its state).
+
+    constraints: JointRange and Frozen constraints beside every target (surereach.constraints),
+    resolved at the posture where the policy plans for a target (a frozen joint is held there).
+    A held joint's action is always 0; motor noise the environment adds is its own. PointRange
+    is refused: the policy senses the joint angles and the hand only. Where the constraints
+    leave the target no goal, `status` is "infeasible" and the action 0. An environment that
+    ends its episode when the hand is within tolerance ends it before a JointRange is met if the
+    hand gets there first: test the range in the loop, as :func:`surereach.control.reach` does.
     """
 
-    def __init__(self, model, mode: str = "STD", params=None, obstacles=()) -> None:
+    def __init__(self, model, mode: str = "STD", params=None, obstacles=(), constraints=()) -> None:
         self.model = model
         self.setup = prepare(model, mode, obstacles, params)
+        self.constraints = check_constraints(constraints)
+        if any(isinstance(c, PointRange) for c in self.constraints):
+            raise SurereachError("ReachPolicy senses the joint angles and the hand only, not the arm's other "
+                                 "points: a PointRange cannot be checked; give JointRange or Frozen constraints")
+        self._su = self.setup
         nj = model.arm.n_joints
         self._act = np.zeros(self.setup.body.index.nodes.shape[0])
         self._cmd = np.zeros(nj)
@@ -51,16 +64,25 @@ class ReachPolicy:
                                  f"target {xyz}), got shape {obs.shape}")
         q = np.clip(obs[:nj], self.model.arm.joint_limits[:, 0], self.model.arm.joint_limits[:, 1])
         target = obs[nj + dim:]
-        su = self.setup
+        su = self._su
         # Only the hand is sensed: the controllers read the last row of the points.
         self._pts[-1] = obs[nj:nj + dim]
         if self._task is None or not np.array_equal(target, self._task.goal):
             self.reset()
             kind = int(GoalKind.LOCATION)
+            su, bounds = self.setup, self._bounds
+            if self.constraints:
+                bounds, band = resolve(self.model.arm, self.constraints, q)
+                c = constrain(self.model, self.setup, bounds, band, q, target, kind)
+                su = c.setup
+                if not c.feasible:
+                    self.status = REASONS[Reason.INFEASIBLE]
+            self._su = su
             plan(target, kind, su.planner, su.body.graph, su.body.index, self._act, su.controller.reads_activity)
             self._task = Task(target.copy(), kind, -1, su.params.tolerance, self._act,
-                              float(self._act.max(initial=0.0)), su.planner.inhibited, self._bounds)
-            su.controller.loops.start(q, self._pts, self._task, su.body, su.cfg, su.state)
+                              float(self._act.max(initial=0.0)), su.planner.inhibited, bounds)
+            if self.status is None:
+                su.controller.loops.start(q, self._pts, self._task, su.body, su.cfg, su.state)
         elif self._prev_q is not None:
             su.controller.loops.moved(q, self._prev_q, self._pts, self._task, su.body, su.cfg, su.state)
         self._prev_q = None
@@ -70,5 +92,6 @@ class ReachPolicy:
         if code != CONTINUE:
             self.status = REASONS[code]
             return np.zeros(nj, np.float32)
+        self._cmd[self._task.bounds.held] = 0.0
         self._prev_q = q
         return np.clip(self._cmd / self.model.arm.max_step, -1.0, 1.0).astype(np.float32)

@@ -16,14 +16,16 @@ from dataclasses import dataclass, field
 from typing import ClassVar
 
 from ..arms import Arm, PlanarArm, arm_from_dict
+from ..control import ANTICIPATION
+from ..controllers import names as controller_names
 from ..errors import SurereachError
 from ..evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
 from ..exploration import names as strategy_names
 from ..params import MODES, LearningParams, ReachParams, check_mode
-from ..validation import check_int
+from ..validation import Interval, check_int
 
 __all__ = ["config_hash", "normalize", "RunSpec", "Table1", "Sweep", "Obstacles", "Large", "Exploration",
-           "BodyChange", "EXPERIMENTS", "NAMES", "SWEEP_VALUES", "SWEEP_FIELDS", "CHANGES", "jointed_arm", "changed_arm"]
+           "BodyChange", "Flexibility", "EXPERIMENTS", "NAMES", "SWEEP_VALUES", "SWEEP_FIELDS", "CHANGES", "jointed_arm", "changed_arm"]
 
 
 @dataclass(frozen=True)
@@ -364,8 +366,49 @@ class BodyChange(_Experiment):
         return out
 
 
-EXPERIMENTS = {cls.name: cls for cls in (Table1, Sweep, Obstacles, Large, Exploration, BodyChange)}
+@dataclass(frozen=True)
+class Flexibility(_Experiment):
+    """SURE_REACH's flexibility (ours, beyond the paper; Butz, Herbort & Hoffmann 2007): the 702
+    trials (STD, location goals) per controller without a constraint, with a frozen joint and with
+    a joint range (evaluate's constrained protocols); how near the start a reach ends; two-target
+    sequences with and without anticipation, beside the most the true arm lets anticipation save."""
+
+    runs: int = 5
+    sets: int = 1
+    seed: int = 300
+    """Learning seeds 300, 301, ... and set 300: not the seeds anticipation's kappa was chosen on (0, 1)."""
+    controllers: tuple[str, ...] = ("graph", "approach", "straight")
+    """The controllers compared (ReachParams.controller)."""
+    samples: int = 40_000
+    """Postures of the true arm's grid that decide whether a frozen-joint trial is feasible."""
+    sequences: int = 100
+    """Two-target sequences per run (evaluation.sequence_triples of the evaluation seed)."""
+    kappa: float = ANTICIPATION
+    """The anticipation weight of reach_sequence."""
+    ceiling_samples: int = 60_000
+    """Random postures of the true arm that stand for the goal manifolds of the sequences' ceiling."""
+    name: ClassVar[str] = "flexibility"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        known = controller_names()
+        for c in self.controllers:
+            if c not in known:
+                raise SurereachError(f"--controllers must be among {', '.join(known)}, got {c!r}")
+        if not self.controllers:
+            raise SurereachError("the flexibility experiment needs at least one controller")
+        object.__setattr__(self, "controllers", tuple(self.controllers))
+        for name in ("samples", "sequences", "ceiling_samples"):
+            object.__setattr__(self, name, check_int(name, getattr(self, name), 1))
+        object.__setattr__(self, "kappa", float(Interval(0.0, 1e6).check("kappa", self.kappa)))
+
+    def settings(self) -> list[dict]:
+        return [{**self._base(), "modes": ["STD"], "controllers": list(self.controllers), "samples": self.samples,
+                 "sequences": self.sequences, "kappa": self.kappa, "ceiling_samples": self.ceiling_samples}]
+
+
+EXPERIMENTS = {cls.name: cls for cls in (Table1, Sweep, Obstacles, Large, Exploration, BodyChange, Flexibility)}
 """The experiments run by the runner, by name."""
-NAMES = ("table1", "sweep", "obstacles", "large", "calibrate", "exploration", "body-change")
+NAMES = ("table1", "sweep", "obstacles", "large", "calibrate", "exploration", "body-change", "flexibility")
 """Every experiment's name, in the order the CLI shows them (calibrate has its own runner)."""
 assert set(NAMES) == set(EXPERIMENTS) | {"calibrate"}

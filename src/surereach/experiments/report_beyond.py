@@ -198,4 +198,98 @@ def _report_body_change(rows, out):
     return md, files
 
 
-REPORTERS_BEYOND = {"exploration": _report_exploration, "body-change": _report_body_change}
+PROTOCOLS = (("free", "no constraint"), ("frozen", "a frozen joint"), ("range", "a joint range"))
+
+
+def _ms(values, fmt="{:.1f}") -> str:
+    m, sd = stats(values)
+    return f"{fmt.format(m)} ± {fmt.format(sd)}"
+
+
+def _report_flexibility(rows, out):
+    from ..plots import OKABE_ITO, pyplot, save_figure
+    _one_configuration_each(rows, lambda r: "flexibility", "flexibility")
+    res = [r["result"] for r in rows]
+    n = len(res)
+    controllers = list(rows[0]["config"]["controllers"])
+    lines = [f"### Constrained reaching (STD, location goals, 702 trials; mean ± sd over {n} runs)", "",
+             "Frozen: each trial holds one joint at its start angle (drawn uniformly); feasible when the true arm "
+             "can reach the target so (a grid of postures of the free joints). Range: one joint must end within "
+             "1 rad centred on the goal posture's angle (every trial feasible). Honoured: reached trials whose "
+             "held joint never moved and whose final posture lies inside its range.", "",
+             "| controller | constraint | feasible | reached | reached of the feasible | QoP | mean steps | honoured "
+             "| reported infeasible |", "|---|---|---|---|---|---|---|---|---|"]
+    csv_rows = []
+    share = {}
+    for c in controllers:
+        for key, label in PROTOCOLS:
+            ev = [r["controllers"][c][key] for r in res]
+            feasible = [e.get("feasible", 702.0) for e in ev]
+            got = [e.get("reached_feasible", e["reached"]) for e in ev]
+            frac = [g / f if f else float("nan") for g, f in zip(got, feasible)]
+            share[(c, key)] = stats(frac)
+            honoured = _ms([e["honoured"] for e in ev]) if key != "free" else "-"
+            lines.append(f"| {c} | {label} | {_ms(feasible)} | {_ms([e['reached'] for e in ev])} | "
+                         f"{_ms(got)} ({stats(frac)[0]:.1%}) | {_ms([e['qop'] for e in ev], '{:.2f}')} | "
+                         f"{_ms([e['mean_steps'] for e in ev])} | {honoured} | "
+                         f"{_ms([e['reasons'].get('infeasible', 0.0) for e in ev])} |")
+            csv_rows.append([c, key, n, stats(feasible)[0], stats([e["reached"] for e in ev])[0], stats(got)[0],
+                             stats(frac)[0], stats([e["qop"] for e in ev])[0], stats([e["mean_steps"] for e in ev])[0]])
+    seq = [r["sequences"] for r in res]
+    ceil = [r["ceiling"] for r in res]
+    lines += ["", f"### Two-target sequences ({seq[0]['triples']} per run, STD, kappa {seq[0]['kappa']:g}; "
+              f"mean ± sd over {n} runs)", "",
+              "| | greedy | with anticipation |", "|---|---|---|"]
+    for key, label, fmt in (("steps", "total steps", "{:.0f}"), ("path", "total hand path", "{:.1f}"),
+                            ("reached", "targets reached", "{:.1f}")):
+        lines.append(f"| {label} | {_ms([s['greedy'][key] for s in seq], fmt)} | "
+                     f"{_ms([s['anticipation'][key] for s in seq], fmt)} |")
+    saving = [s["step_saving"] for s in seq]
+    lines += ["", f"Steps saved by anticipation: {_ms([100 * v for v in saving])}% (per run: "
+              + ", ".join(f"{100 * v:+.1f}%" for v in saving) + "). The most any anticipation could save on these "
+              f"triples with the true arm (the fewest steps of the bounded-step plant, goal manifolds from "
+              f"{rows[0]['config']['ceiling_samples']:,} random postures): {100 * stats([c['saving'] for c in ceil])[0]:.1f}% "
+              f"({stats([c['greedy_steps'] for c in ceil])[0]:.0f} steps greedy, "
+              f"{stats([c['best_steps'] for c in ceil])[0]:.0f} at best, without noise).", ""]
+    near = [r["near"] for r in res]
+    lines += ["### Final posture near the start (STD, no constraint)", "",
+              f"Joint-space distance from the start to the final posture {_ms([v['final_from_start'] for v in near], '{:.2f}')} "
+              f"rad, against {_ms([v['manifold_from_start'] for v in near], '{:.2f}')} rad on average to the goal "
+              f"manifold's postures; {100 * stats([v['nearer_share'] for v in near])[0]:.1f}% of the reached trials "
+              "end nearer than that mean.", ""]
+    plt = pyplot()
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.5))
+    width = 0.8 / len(PROTOCOLS)
+    colours = (OKABE_ITO["grey"], OKABE_ITO["blue"], OKABE_ITO["vermillion"])
+    for k, (key, label) in enumerate(PROTOCOLS):
+        xs = np.arange(len(controllers)) + (k - 1) * width
+        ax.bar(xs, [100 * share[(c, key)][0] for c in controllers], width,
+               yerr=[100 * share[(c, key)][1] for c in controllers], color=colours[k], label=label, capsize=3)
+    ax.axhline(95, color="black", ls="--", lw=1, label="95%")
+    ax.set_xticks(np.arange(len(controllers)), controllers)
+    ax.set_ylabel("reached, % of the feasible trials")
+    ax.set_ylim(0, 105)
+    ax.set_title("Constrained reaching (702 trials, STD)")
+    ax.legend(fontsize=8, loc="lower right")
+    runs = np.arange(n)
+    bx.bar(runs - 0.2, [s["greedy"]["steps"] for s in seq], 0.4, color=OKABE_ITO["grey"], label="greedy")
+    bx.bar(runs + 0.2, [s["anticipation"]["steps"] for s in seq], 0.4, color=OKABE_ITO["blue"],
+           label="with anticipation")
+    bx.set_xticks(runs, [str(r["seed"]) for r in rows])
+    bx.set_xlabel("learning seed")
+    bx.set_ylabel("total steps of the sequences")
+    bx.set_title(f"Two-target sequences (true arm's ceiling: {100 * stats([c['saving'] for c in ceil])[0]:.1f}% fewer)")
+    bx.legend(fontsize=8)
+    fig.tight_layout()
+    files = [save_figure(fig, out / "flexibility.png")]
+    md = "\n".join(lines) + "\n"
+    (out / "flexibility.md").write_text(md)
+    files += [out / "flexibility.md",
+              write_csv(out / "flexibility.csv", ["controller", "constraint", "runs", "feasible_mean", "reached_mean",
+                                                   "reached_feasible_mean", "share_of_feasible", "qop_mean",
+                                                   "mean_steps_mean"], csv_rows)]
+    return md, files
+
+
+REPORTERS_BEYOND = {"exploration": _report_exploration, "body-change": _report_body_change,
+                    "flexibility": _report_flexibility}

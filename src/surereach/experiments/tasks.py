@@ -13,16 +13,19 @@ import numpy as np
 from .. import plugins
 from ..arms import arm_from_dict
 from ..body import BodyModel
-from ..evaluation import evaluate
+from ..constraints import PROTOCOL_RULES
+from ..evaluation import evaluate, posture_near_start, sequence_ceiling, sequences
 from ..parallel import threads
 from ..params import LearningParams, ReachParams
 
 __all__ = ["run_task"]
 
 
-def _evaluate(model, config: dict, mode: str, goal: str = "location", obstacles=(), params=None) -> dict:
+def _evaluate(model, config: dict, mode: str, goal: str = "location", obstacles=(), params=None,
+              constraints=None) -> dict:
     r = evaluate(model, mode, sets=config["sets"], seed=config["eval_seed"], goal=goal, obstacles=obstacles,
-                 params=params or ReachParams.from_dict(config["reach"]))
+                 params=params or ReachParams.from_dict(config["reach"]), constraints=constraints,
+                 **({"samples": config["samples"]} if constraints else {}))
     return {k: v for k, v in r.items() if k not in ("mode", "goal")}
 
 
@@ -78,6 +81,21 @@ def _run_task(spec: dict) -> dict:
         for a in config["after"]:
             model.learn_more(start + int(a) - model.steps)
             out["checkpoints"].append({"after": int(a), **_sizes(model), "location": _evaluate(model, config, "STD")})
+    elif kind == "flexibility":
+        model.learn_more(config["steps"])
+        out.update(_sizes(model))
+        reach = ReachParams.from_dict(config["reach"])
+        seed_set = config["eval_seed"]
+        out["controllers"] = {}
+        for ctrl in config["controllers"]:
+            p = reach.replace(controller=ctrl)
+            out["controllers"][ctrl] = {"free": _evaluate(model, config, "STD", params=p),
+                                        **{rule: _evaluate(model, config, "STD", params=p, constraints=rule)
+                                           for rule in PROTOCOL_RULES}}
+        out["near"] = posture_near_start(model, seed_set, "STD", reach)
+        out["sequences"] = sequences(model, seed_set, config["sequences"], "STD", reach, config["kappa"])
+        out["ceiling"] = sequence_ceiling(model.arm, seed_set, config["sequences"], reach.tolerance,
+                                          config["ceiling_samples"])
     else:
         model.learn_more(config["steps"])
         out.update(_sizes(model))

@@ -127,7 +127,13 @@ function requestBody() {
     params[p.name] = p.kind === "choice" ? v : p.kind === "integer" ? parseInt(v, 10) : parseFloat(v);
   }
   return {mode: $("mode").value, params, obstacles: view.obstacles.map(normRect),
-          seed: parseInt($("seed").value || "0", 10)};
+          seed: parseInt($("seed").value || "0", 10), constraints: constraintsBody()};
+}
+// "2 0" -> [2, 0]; "1 0.5 1.5; 2 -1 0" -> [[1, 0.5, 1.5], [2, -1, 0]]: the server checks them
+function numbers(text) { return text.trim() === "" ? [] : text.trim().split(/[\s,]+/).map(Number); }
+function constraintsBody() {
+  const ranges = $("ranges").value.split(";").map(numbers).filter((r) => r.length > 0);
+  return {freeze: numbers($("freeze").value), ranges};
 }
 function normRect(o) { return [Math.min(o[0], o[2]), Math.min(o[1], o[3]), Math.max(o[0], o[2]), Math.max(o[1], o[3])]; }
 
