@@ -288,3 +288,51 @@ def test_the_sequences_ceiling_is_never_above_greedy_and_finds_a_saving():
     assert c["saving"] == pytest.approx(1 - c["best_steps"] / c["greedy_steps"])
     # a triple whose second target lies on the way: the best ends movement 1 toward it
     assert sequence_ceiling(ARM, 0, 40, samples=20_000)["saving"] > 0.0
+
+
+def test_a_held_joint_keeps_the_goal_nodes_that_reach_the_target_at_its_angle(model_20k):
+    """Of the target's goal column, a frozen joint leaves the nodes whose hand, with the held joint
+    at its start angle, the learned forward model puts within tolerance (where any is)."""
+    from surereach.control import constrain, prepare
+    from surereach.planning import GoalKind
+    m = model_20k
+    su = prepare(m)
+    starts, goal_postures = sr.start_goal_set(m.arm, 1)
+    checked = 0
+    for t in range(0, 702, 13):
+        start, goal = starts[t], m.arm.hand(goal_postures[t])
+        cons = [sr.Frozen(2)]
+        bounds, band = resolve(m.arm, cons, start)
+        c = constrain(m, su, bounds, band, start, goal, int(GoalKind.LOCATION))
+        gw = c.setup.planner.goal_weight
+        l_star = int(m.location_net.nearest(goal)[0])
+        cols = su.planner.cols
+        col = cols.posture[cols.indptr[l_star]:cols.indptr[l_star + 1]]
+        band_ok = ~held_inhibition(m, bounds, start, band)[col]
+        q = m.posture_net.nodes[col].copy()
+        q[:, 2] = start[2]
+        near = np.linalg.norm(m.predict(q)[:, -1] - goal, axis=1) <= su.params.tolerance
+        if (band_ok & near).any():
+            np.testing.assert_array_equal(gw[col] > 0, band_ok & near)
+            checked += 1
+        else:
+            np.testing.assert_array_equal(gw[col] > 0, band_ok)
+    assert checked >= 5
+
+
+def test_the_goal_set_under_constraints_is_what_the_reach_plans(model_20k):
+    from surereach.control import goal_set
+    m = model_20k
+    starts, goal_postures = sr.start_goal_set(m.arm, 1)
+    start, target = starts[5], m.arm.hand(goal_postures[5])
+    free = goal_set(m, target)
+    rng = [sr.JointRange(1, float(goal_postures[5, 1]) - 0.3, float(goal_postures[5, 1]) + 0.3)]
+    ranged = goal_set(m, target, constraints=rng)
+    nodes = m.posture_net.nodes
+    assert set(ranged.nodes) < set(free.nodes)
+    assert np.all(np.abs(nodes[ranged.nodes, 1] - goal_postures[5, 1]) <= 0.3 + 1e-12)
+    held = goal_set(m, target, constraints=[sr.Frozen(0)], start=start)
+    assert held.inhibited.sum() > free.inhibited.sum()
+    assert not held.inhibited[held.nodes].any()
+    with pytest.raises(SurereachError, match="start posture"):
+        goal_set(m, target, constraints=[sr.Frozen(0)])

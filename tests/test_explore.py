@@ -156,6 +156,11 @@ def test_reach_and_batch_take_constraints_as_the_library_does(server, model):
                                                  "constraints": {"freeze": [0]}})
     ref = run_batch(model, starts, targets, "location", constraints=[sr.Frozen(0)])
     assert status == 200 and b["reason"] == ref["reason"].tolist() and b["steps"] == ref["steps"].tolist()
+    # the plan shows the constrained goal manifold and the held joint's inhibited nodes
+    _, free = server.call("/api/plan", {"target": TARGET})
+    _, held = server.call("/api/plan", {"target": TARGET, "start": START, "constraints": {"freeze": [0]}})
+    assert len(held["inhibited"]) > len(free["inhibited"]) and held["goal_nodes"] < free["goal_nodes"]
+    assert server.call("/api/plan", {"target": TARGET, "constraints": {"freeze": [0]}})[0] == 400
 
 
 BAD = [

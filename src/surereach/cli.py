@@ -266,7 +266,14 @@ def cmd_reach(args) -> int:
 
 def cmd_evaluate(args) -> int:
     from .evaluation import PAPER_TABLE1, evaluate
+    from .params import check_mode
+    from .validation import check_int
     _reach_params(args)
+    # the arguments checked before the model loads (and, on a first run, its kernels compile)
+    check_int("sets", args.sets, 1)
+    check_int("seed", args.seed)
+    for m in args.mode or ():
+        check_mode(m)
     model = _load(args.model)
     params = _reach_params(args, model.arm)
     modes = args.mode or ["STD"]

@@ -13,7 +13,9 @@ separate solver:
 - a *motor* constraint (:class:`Frozen`): joints that must not move ("don't move the
   wrist"). The posture nodes farther than `band` from a held joint's start angle are
   inhibited (propagation and the controllers skip them, so only movements that leave the
-  joint near its angle are planned), they are no goal either, and the plant executes no
+  joint near its angle are planned), they are no goal either (nor, for a location goal, a
+  node whose hand the learned forward model puts beyond tolerance of the target once the held
+  joints are at their start angles, where another is within), and the plant executes no
   command on a held joint: its command *and its motor noise* are zeroed, so a held joint
   never moves (the noise of the other joints is drawn as without constraints).
 

@@ -37,7 +37,7 @@ from .arms.kinematics import arm_hits
 from .errors import SurereachError
 from .parallel import resolve_threads
 from .params import ReachParams, check_mode
-from .constraints import Bounds, check_constraints, goal_mask, held_inhibition, resolve, unconstrained
+from .constraints import Bounds, Frozen, check_constraints, goal_mask, held_inhibition, resolve, unconstrained
 from .planning import MODE_CODES, GoalKind, Planner, activate_location, plan, propagate, unweighted, weigh_goal
 from .simulator import REASONS, Body, Reason, Task, TrialResults, Trials, trajectory_metrics
 from .validation import Interval, Options, check_int
@@ -139,32 +139,50 @@ class GoalSet:
     fallback: bool
     """STD found no weight >= tau and fell back to the strongest node."""
     inhibited: np.ndarray
-    """The posture nodes obstacles inhibit for the chosen controller (bool)."""
+    """The posture nodes obstacles (and held joints' bands) inhibit for the chosen controller (bool)."""
     activity: np.ndarray
     """The activity propagated from a_ext over the posture graph (Eq. 2)."""
     setup: Setup
     """The reaching call's inputs (mode, params, obstacles, graph) it was planned with."""
 
 
-def goal_set(model, target, mode: str = "STD", params: ReachParams | None = None, obstacles=()) -> GoalSet:
+def goal_set(model, target, mode: str = "STD", params: ReachParams | None = None, obstacles=(), constraints=(),
+             start=None) -> GoalSet:
     """The goal activation of a location target and its propagation, as the reaching loops
-    compute them (planning.activate_location and propagate), for figures and the explorer."""
+    compute them (planning.activate_location and propagate), for figures and the explorer.
+
+    constraints (surereach.constraints) weigh the goal activity and inhibit nodes as a reach
+    under them does; a Frozen joint is held at its angle in `start` (required then)."""
     su = prepare(model, mode, obstacles, params)
     target = model.arm.check_target(target)
     graph = model.planning_graph()
+    planner = su.planner
+    constraints = check_constraints(constraints)
+    if constraints:
+        if start is None:
+            if any(isinstance(c, Frozen) for c in constraints):
+                raise SurereachError("a Frozen constraint holds joints at their start angles: give the start posture")
+            start = model.arm.joint_limits.mean(axis=1)
+        q0 = model.arm.check_postures(start, "start posture")
+        bounds, band = resolve(model.arm, constraints, q0)
+        su = constrain(model, su, bounds, band, q0, target, int(GoalKind.LOCATION)).setup
+        planner = su.planner
     l_star = int(model.location_net.nearest(target)[0])
-    cols = su.planner.cols
+    cols = planner.cols
     a, b = cols.indptr[l_star], cols.indptr[l_star + 1]
     a_ext = np.zeros(graph.n_nodes)
-    fallback = bool(activate_location(cols.posture[a:b], cols.weight[a:b], su.planner.activation, su.params.tau,
+    fallback = bool(activate_location(cols.posture[a:b], cols.weight[a:b], planner.activation, su.params.tau,
                                       su.params.xi, a_ext))
+    if planner.weighted:
+        fallback = bool(weigh_goal(cols.posture[a:b], cols.weight[a:b], planner.goal_weight, planner.xi, a_ext)
+                        or fallback)
     weight = dict(zip(cols.posture[a:b].tolist(), cols.weight[a:b].tolist()))
     nodes = np.flatnonzero(a_ext > 0)
     w = np.array([weight.get(int(p), 0.0) for p in nodes])
     order = np.argsort(-w, kind="stable")
     act = np.zeros(graph.n_nodes)
-    propagate(a_ext, su.planner.inhibited, graph.arrays.in_indptr, graph.arrays.in_src, su.params.gamma, act)
-    return GoalSet(target, int(l_star), nodes[order], w[order], a_ext, fallback, su.planner.inhibited, act, su)
+    propagate(a_ext, planner.inhibited, graph.arrays.in_indptr, graph.arrays.in_src, su.params.gamma, act)
+    return GoalSet(target, int(l_star), nodes[order], w[order], a_ext, fallback, planner.inhibited, act, su)
 
 
 SHARED_PIECES_FROM = 10_000
@@ -219,6 +237,24 @@ def trial_seeds(seed, n: int) -> np.ndarray:
     return np.random.default_rng(check_int("seed", seed)).integers(0, 2 ** 63, size=n, dtype=np.uint64)
 
 
+def aim_with_held(model, gw, col, held, start, goal, tolerance: float) -> None:
+    """Zero the goal weight gw of the goal column's nodes (col) whose hand, once the held joints
+    are at their start angles, the learned forward model puts farther than `tolerance` from
+    the goal: a node within the band of a held joint is the goal only if the arm, which cannot
+    turn that joint to the node's angle, reaches the target from there. Where no weighted node
+    would be left, gw stays as it was (the band's nodes remain the goal)."""
+    live = col[gw[col] > 0.0]
+    if live.size == 0:
+        return
+    q = model.posture_net.nodes[live].copy()
+    q[:, held] = np.asarray(start, np.float64)[held]
+    hand = model.predict(q)[:, -1]
+    with np.errstate(invalid="ignore"):             # NaN: a node the forward model has no samples of
+        near = np.linalg.norm(hand - goal, axis=1) <= tolerance
+    if near.any():
+        gw[live[~near]] = 0.0
+
+
 @dataclass(frozen=True)
 class Constrained:
     """A reaching call's Setup under constraints (see :func:`constrain`)."""
@@ -233,7 +269,8 @@ def constrain(model, su: Setup, bounds: Bounds, band, start, goal, goal_kind: in
     """`su` for one trial with constraints (`bounds`, `band`: constraints.resolve) from `start`
     to `goal`, and anticipation's weights on the goal activity (`weight`, (n_nodes,) or None):
     held joints' out-of-band nodes inhibited, the goal activity weighed (planning.weigh_goal) by
-    the kinematic mask, the band and `weight`. The controller state is a fresh copy."""
+    the kinematic mask, the band (and, for a location goal, :func:`aim_with_held`) and `weight`.
+    The controller state is a fresh copy."""
     held = bool(bounds.held.any())
     if not (held or bounds.kinematic or weight is not None):
         return Constrained(replace(su, state=_copied(su.state)), True)
@@ -256,6 +293,8 @@ def constrain(model, su: Setup, bounds: Bounds, band, start, goal, goal_kind: in
         l_star = int(model.location_net.nearest(goal)[0])
         cols = planner.cols
         col = cols.posture[cols.indptr[l_star]:cols.indptr[l_star + 1]]
+        if held and not model.forward.empty:
+            aim_with_held(model, gw, col, bounds.held, start, goal, su.tolerance(goal_kind))
         feasible = bool(np.any(gw[col] > 0.0))
     else:
         q0 = np.asarray(start, np.float64)

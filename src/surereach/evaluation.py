@@ -20,7 +20,8 @@ from .params import MODES, ReachParams, check_mode
 from .validation import check_int
 
 __all__ = ["learning_curve", "start_goal_set", "evaluate", "evaluate_all", "table1", "summarize_runs", "markdown_table1",
-           "reason_names", "posture_near_start", "sequence_triples", "sequences", "sequence_ceiling", "N_POSTURES", "SEPARATION_OF_REACH", "PAPER_TABLE1", "FIG3_START", "FIG3_TARGET", "FIG3_OBSTACLES"]
+           "reason_names", "posture_near_start", "sequence_triples", "sequences", "sequence_ceiling", "N_POSTURES",
+           "SEPARATION_OF_REACH", "PAPER_TABLE1", "FIG3_START", "FIG3_TARGET", "FIG3_OBSTACLES"]
 
 N_POSTURES = 27
 SEPARATION_OF_REACH = 0.23
@@ -308,14 +309,17 @@ def posture_near_start(model, seed: int = 0, mode: str = "STD", params: ReachPar
     the start posture), over the reached trials of the 702-trial set of `seed`: the mean
     distance from the start to the final posture, the mean distance from the start to the
     postures of the target's goal manifold (the posture nodes its goal activation activates,
-    :func:`surereach.control.goal_set`), and the share of trials that end nearer than that mean."""
-    from .control import goal_set, reach
+    :func:`surereach.control.goal_set`), and the share of trials that end nearer than that mean.
+    Trial t's motor noise is seeded with ``trial_seeds(seed, 702)[t]``, as in the constrained protocols."""
+    from .control import goal_set, reach, trial_seeds
     starts, goal_postures = start_goal_set(model.arm, seed)
     goals = model.arm.hand(goal_postures)
-    out = run_batch(model, starts, goals, "location", mode, params=params, seed=seed)
+    seeds = trial_seeds(seed, len(starts))
     near, manifold = [], []
-    for t in np.flatnonzero(out["reason"] == 0):
-        traj = reach(model, starts[t], goals[t], mode, params=params, seed=int(t))
+    for t in range(len(starts)):
+        traj = reach(model, starts[t], goals[t], mode, params=params, seed=int(seeds[t]))
+        if not traj.success:
+            continue
         nodes = model.posture_net.nodes[goal_set(model, goals[t], mode, params=params).nodes]
         near.append(float(np.linalg.norm(traj.postures[-1] - starts[t])))
         manifold.append(float(np.mean(np.linalg.norm(nodes - starts[t], axis=1))))

@@ -283,11 +283,11 @@ class Explorer:
         rects = _array("obstacles", obstacles, (4,), 50).reshape(-1, 4) if obstacles else np.zeros((0, 4))
         return mode, params, rects
 
-    def _plan_view(self, target, mode, params, rects) -> dict:
+    def _plan_view(self, target, mode, params, rects, constraints=(), start=None) -> dict:
         """The goal manifold (ghost arms with their activation), the propagated activity
         and the inhibited nodes, of the drawn posture nodes (control.goal_set)."""
         m = self.model
-        g = goal_set(m, target, mode, params, rects)
+        g = goal_set(m, target, mode, params, rects, constraints, start)
         act = g.activity
         drawn = self._drawn()
         ghosts = g.nodes[:MAX_GHOSTS]
@@ -302,11 +302,14 @@ class Explorer:
 
     def plan(self, body: dict) -> dict:
         mode, params, rects = self._params(body)
+        constraints = self._constraints(body)
         with self.lock.read():
             arm = self.model.arm
             target = check_target(arm.reach, _array("target", _field(body, "target", required=True), (2,)),
                                   inner=arm.inner_reach)
-            return self._plan_view(target, mode, params, rects)
+            start = _field(body, "start")
+            start = None if start is None else _array("start", start, (arm.n_joints,))
+            return self._plan_view(target, mode, params, rects, constraints, start)
 
     def _learned(self) -> BodyModel:
         if self.model.posture_net.n_nodes == 0:
@@ -328,7 +331,7 @@ class Explorer:
                    "qop": None if not math.isfinite(t.qop) else round(t.qop, 4),
                    "path_length": round(t.path_length, 4), "fallback": t.fallback}
             if _field(body, "with_plan", True):
-                out["plan"] = self._plan_view(target, mode, params, rects)
+                out["plan"] = self._plan_view(target, mode, params, rects, constraints, start)
             return out
 
     def reach_batch(self, body: dict) -> dict:

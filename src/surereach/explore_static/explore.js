@@ -146,7 +146,7 @@ async function setStart(q) {
 
 async function updatePlan() {
   if (!view.target || !view.state.posture_nodes) return;
-  const body = requestBody(); body.target = view.target;
+  const body = requestBody(); body.target = view.target; body.start = view.start;
   try { view.plan = await api("/api/plan", body); } catch (e) { view.plan = null; }
   draw();
 }
@@ -283,6 +283,7 @@ canvas.addEventListener("mouseup", (e) => {
 
 $("reach").addEventListener("click", doReach);
 $("mode").addEventListener("change", updatePlan);
+for (const id of ["freeze", "ranges"]) $(id).addEventListener("change", updatePlan);
 $("controller").addEventListener("change", () => showParams().then(updatePlan).catch(() => {}));
 for (const id of ["show-network", "show-activity", "show-ghosts", "show-inhibited"]) $(id).addEventListener("change", draw);
 $("clear-obstacles").addEventListener("click", () => { view.obstacles = []; updatePlan(); });
