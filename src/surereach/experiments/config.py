@@ -25,7 +25,8 @@ from ..params import MODES, LearningParams, ReachParams, check_mode
 from ..validation import Interval, check_int
 
 __all__ = ["config_hash", "normalize", "RunSpec", "Table1", "Sweep", "Obstacles", "Large", "Exploration",
-           "BodyChange", "Flexibility", "EXPERIMENTS", "NAMES", "SWEEP_VALUES", "SWEEP_FIELDS", "CHANGES", "jointed_arm", "changed_arm"]
+           "BodyChange", "Flexibility", "EXPERIMENTS", "NAMES", "SWEEP_VALUES", "SWEEP_FIELDS", "CHANGES", "jointed_arm",
+           "changed_arm"]
 
 
 @dataclass(frozen=True)

@@ -248,13 +248,14 @@ def _report_flexibility(rows, out):
     lines += ["", f"Steps saved by anticipation: {_ms([100 * v for v in saving])}% (per run: "
               + ", ".join(f"{100 * v:+.1f}%" for v in saving) + "). The most any anticipation could save on these "
               f"triples with the true arm (the fewest steps of the bounded-step plant, goal manifolds from "
-              f"{rows[0]['config']['ceiling_samples']:,} random postures): {100 * stats([c['saving'] for c in ceil])[0]:.1f}% "
+              f"{rows[0]['config']['ceiling_samples']:,} random postures): "
+              f"{100 * stats([c['saving'] for c in ceil])[0]:.1f}% "
               f"({stats([c['greedy_steps'] for c in ceil])[0]:.0f} steps greedy, "
               f"{stats([c['best_steps'] for c in ceil])[0]:.0f} at best, without noise).", ""]
     near = [r["near"] for r in res]
     lines += ["### Final posture near the start (STD, no constraint)", "",
-              f"Joint-space distance from the start to the final posture {_ms([v['final_from_start'] for v in near], '{:.2f}')} "
-              f"rad, against {_ms([v['manifold_from_start'] for v in near], '{:.2f}')} rad on average to the goal "
+              "Joint-space distance from the start to the final posture "
+              f"{_ms([v['final_from_start'] for v in near], '{:.2f}')} rad, against {_ms([v['manifold_from_start'] for v in near], '{:.2f}')} rad on average to the goal "
               f"manifold's postures; {100 * stats([v['nearer_share'] for v in near])[0]:.1f}% of the reached trials "
               "end nearer than that mean.", ""]
     plt = pyplot()
