@@ -45,7 +45,7 @@ from .params import MODES, ReachParams, check_mode
 from .validation import check_int, check_target
 
 __all__ = ["Explorer", "Guard", "create_app", "serve", "new_token", "is_loopback", "MAX_STEP_CAP", "MAX_BATCH",
-           "MAX_BODY", "MAX_DRAWN", "LEARN_CHUNK"]
+           "MAX_BODY", "MAX_DRAWN", "MAX_CONSTRAINTS", "LEARN_CHUNK"]
 
 MAX_STEP_CAP = 5000
 """Most steps one reaching trial may take on the server."""
@@ -56,7 +56,7 @@ MAX_BODY = 1 << 20
 MAX_DRAWN = 4000
 """Most posture nodes sent for drawing (a spread-out sample of a larger network)."""
 MAX_CONSTRAINTS = 32
-"""Most joint ranges one request may give."""
+"""Most held joints, and most joint ranges, one request may give."""
 MAX_GHOSTS = 60
 """Most goal-manifold postures sent as ghost arms (the strongest weights first)."""
 LEARN_CHUNK = 2000
