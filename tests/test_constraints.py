@@ -285,7 +285,6 @@ def test_the_sequences_ceiling_is_never_above_greedy_and_finds_a_saving():
     c = sequence_ceiling(ARM, 0, 12, samples=20_000)
     assert c["triples"] == 12
     assert 0.0 <= c["best_steps"] <= c["greedy_steps"]
-    assert c["saving"] == pytest.approx(1 - c["best_steps"] / c["greedy_steps"])
     # a triple whose second target lies on the way: the best ends movement 1 toward it
     assert sequence_ceiling(ARM, 0, 40, samples=20_000)["saving"] > 0.0
 

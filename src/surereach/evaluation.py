@@ -397,7 +397,8 @@ def sequence_ceiling(arm, seed: int = 0, n: int = 100, tolerance: float = 0.2, s
             continue
         d1 = steps(s, m1)
         d2 = np.array([steps(e, m2).min() for e in m1])
-        greedy += d1[np.argmin(d1)] + d2[np.argmin(d1)]
+        nearest = int(np.argmin(d1))
+        greedy += d1[nearest] + d2[nearest]
         best += float(np.min(d1 + d2))
         used += 1
     return {"triples": used, "greedy_steps": float(greedy), "best_steps": float(best),
