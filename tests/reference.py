@@ -682,7 +682,8 @@ def ref_reach(body, q0, goal, goal_kind, inhibited, params, mode, rects, seed):
             if not in_edge:
                 if at_goal(q, cur):
                     return np.array(postures), "reached"
-                interest = {v: act[v] * p.inhibition ** visits[v] if visits[v] else act[v]
+                power = (lambda k: min(k, 1)) if p.inhibition_rule == "once" else (lambda k: k)
+                interest = {v: act[v] * p.inhibition ** power(visits[v]) if visits[v] else act[v]
                             for v in body.neighbours(cur) if not inhibited[v]}
                 chosen = max((v for v in interest if interest[v] > 0), key=lambda v: interest[v], default=-1)
                 if new_node:
@@ -725,8 +726,8 @@ def ref_reach(body, q0, goal, goal_kind, inhibited, params, mode, rects, seed):
             cur, _ = nearest(body.nodes, q)
             continue
         edge_steps += 1
-        d = body.out[cur][best][1]
-        d2 = d * d
+        d = np.sqrt(_sq(body.nodes[best] - edge_start)) if p.transition_distance == "aim" else body.out[cur][best][1]
+        d2 = (p.distance_scale * d) ** 2
         end = (nnem or edge_steps >= p.max_edge_steps or _sq(q - edge_start) >= d2 or _sq(q - qp) < 1e-14
                or (p.motor == "node" and _sq(body.nodes[best] - q) <= 0.01 * d2))
         if end:

@@ -56,6 +56,9 @@ SETTINGS = {
     "node motor": ("STD", {"motor": "node"}, "stuck"),
     "smoothing": ("STD", {"smoothing": 0.3}, "stuck"),
     "short edges": ("STD", {"max_edge_steps": 2}, "stuck"),
+    "aimed distance": ("STD", {"transition_distance": "aim"}, "stuck"),
+    "scaled distance": ("STD", {"distance_scale": 0.6}, "stuck"),
+    "inhibited once": ("STD", {"inhibition_rule": "once", "inhibition": 0.3}, "stuck"),
     "tight cap": ("STD", {"step_cap": 15}, "step_cap"),
 }
 

@@ -430,6 +430,14 @@ def _calibration_from_args(args):
     if given:
         raise SurereachError(f"{', '.join(given)}: the calibration searches the arm and babbling and evaluates the "
                              "paper's parameters; arm, learning and reaching options belong to the other experiments")
+    if args.readings:
+        from .experiments.readings import Readings
+        given = [f"--{a}" for a in ("trials", "batch", "seed", "sensitivity") if getattr(args, a) is not None]
+        if given:
+            raise SurereachError(f"{', '.join(given)}: the readings search evaluates a fixed grid on its own seeds; "
+                                 "it takes --runs, --sets, --steps and --validate")
+        names = {"runs": "fit_runs", "sets": "fit_sets", "steps": "steps", "validate": "validate"}
+        return Readings(**{field: getattr(args, a) for a, field in names.items() if getattr(args, a) is not None})
     names = {"trials": "trials", "batch": "batch", "runs": "fit_runs", "sets": "fit_sets", "steps": "steps",
              "seed": "seed", "validate": "validate", "sensitivity": "sensitivity"}
     return Calibration(**{field: getattr(args, a) for a, field in names.items() if getattr(args, a) is not None})
@@ -437,6 +445,7 @@ def _calibration_from_args(args):
 
 def _calibration_only(args) -> None:
     given = [f"--{a}" for a in ("trials", "batch", "validate", "sensitivity") if getattr(args, a) is not None]
+    given += ["--readings"] if args.readings else []
     if given:
         raise SurereachError(f"{', '.join(given)} belong(s) to `surereach experiment calibrate`")
 
@@ -447,12 +456,14 @@ def cmd_experiment(args) -> int:
     t0 = time.perf_counter()
     if args.name == "calibrate":
         from .experiments.calibrate import run_calibration
+        from .experiments.readings import run_readings
         calibration = _calibration_from_args(args)
-        ran = run_calibration(calibration, args.db, workers=args.workers, scheduler=args.scheduler,
-                              serial=args.serial, progress=not args.quiet)
-        print(f"calibrate: {', '.join(f'{v} {k}' for k, v in ran.items())} setting(s)/run(s) done in "
+        run = run_readings if args.readings else run_calibration
+        ran = run(calibration, args.db, workers=args.workers, scheduler=args.scheduler,
+                  serial=args.serial, progress=not args.quiet)
+        print(f"{calibration.name}: {', '.join(f'{v} {k}' for k, v in ran.items())} setting(s)/run(s) done in "
               f"{time.perf_counter() - t0:.1f} s")
-        md, files = report(args.db, out, "calibrate")
+        md, files = report(args.db, out, calibration.name)
         print(md)
         print("wrote " + ", ".join(str(f) for f in files))
         return 0
@@ -667,6 +678,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--batch", type=int, help="calibrate: settings proposed and evaluated at once (default 8)")
     p.add_argument("--validate", type=int, help="calibrate: best settings validated on held-out seeds (default 3)")
     p.add_argument("--sensitivity", type=int, help="calibrate: values per unknown around the best (default 5; 0: none)")
+    p.add_argument("--readings", action="store_true",
+                   help="calibrate: search the graph controller's readings of Sec. 2.2 (the distance d, the "
+                        "inhibition of visited nodes, the edge guard) instead of the physical unknowns")
     p.add_argument("--strategies", nargs="+", choices=strategy_names(),
                    help="exploration: the strategies compared (default all)")
     p.add_argument("--joints", type=int, nargs="+", help="exploration: the arms' numbers of joints (default 3 7)")

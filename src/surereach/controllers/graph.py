@@ -5,14 +5,17 @@ The arm's current node is the posture node nearest its proprioception. It moves
 toward the most active non-inhibited out-neighbour by executing that edge's motor
 code (or, with GraphParams.motor="node", by stepping toward the neighbour's node
 position). With the distance rule the current node is searched again only after the
-arm has moved at least the edge's length d from where it started the edge; with NNEM
+arm has moved at least the distance d from where it started the edge; with NNEM
 after every movement. A node visited k times counts with activity * inhibition**k when
-the next neighbour is chosen. When the most active node has been reached (the stop
+the next neighbour is chosen. How d is estimated and how a visit inhibits are readings
+of words the paper gives no formula for (GraphParams.transition_distance,
+distance_scale, inhibition_rule). When the most active node has been reached (the stop
 rule) and the target has not, the trial fails ("stuck").
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import NamedTuple
@@ -62,6 +65,16 @@ class GraphParams(Params):
     """Low-pass filter of executed commands, cmd <- s * previous + (1 - s) * cmd; the
     paper suggests it (Sec. 3.2, "Low-pass filters in the motion generation may
     alleviate this problem"). 0 = none (the paper's system)."""
+    transition_distance: str = param("edge", Options(("edge", "aim")))
+    """How the "approximate distance d the arm has to travel when starting at node v and
+    aiming at neighbor node w" is estimated (Sec. 2.2): "edge" the distance between v and
+    w (our reading); "aim" the distance from the posture where the arm began the edge to w."""
+    distance_scale: float = param(1.0, Interval(0.0, 10.0, "right"))
+    """d is this times the distance transition_distance estimates (Sec. 2.2 calls d
+    approximate; 1 = as estimated). Ours."""
+    inhibition_rule: str = param("visits", Options(("visits", "once")))
+    """How a visit makes a node "less interesting" (Sec. 2.2): "visits" activity *
+    inhibition**k after k visits (our reading); "once" activity * inhibition after any."""
     max_edge_steps: int = param(20, Interval(1, 1_000_000, integer=True))
     """At most this many steps are spent following one edge (guard; ours)."""
     obstacle_margin: float = param(0.2, Interval(0.0, float("inf"), "left"))
@@ -121,6 +134,11 @@ class GraphConfig(NamedTuple):
     max_edge_steps: int
     inhibition: float
     smoothing: float
+    aim_distance: bool
+    """transition_distance == "aim": d is measured from the edge's start posture to w."""
+    distance_scale: float
+    inhibit_once: bool
+    """inhibition_rule == "once"."""
 
 
 class GraphState(NamedTuple):
@@ -144,7 +162,9 @@ def config(params, mode: str) -> GraphConfig:
     """The graph controller's config for these ReachParams and mode."""
     return GraphConfig(params.stop_rule == "local", params.extra_transitions,
                        mode == "NNEM" or params.transition == "nnem", params.motor == "node",
-                       params.max_edge_steps, params.inhibition, params.smoothing)
+                       params.max_edge_steps, params.inhibition, params.smoothing,
+                       params.transition_distance == "aim", params.distance_scale,
+                       params.inhibition_rule == "once")
 
 
 def state(n_nodes: int, n_joints: int, theta: float) -> GraphState:
@@ -207,7 +227,12 @@ def command(q, pts, task, body, cfg, state, cmd):
             v = out_dst[k]
             if inhibited[v]:
                 continue
-            a = act[v] * cfg.inhibition ** visits[v] if visits[v] > 0 else act[v]
+            if visits[v] == 0:
+                a = act[v]
+            elif cfg.inhibit_once:
+                a = act[v] * cfg.inhibition
+            else:
+                a = act[v] * cfg.inhibition ** visits[v]
             if a > ba:
                 ba = a
                 best = v
@@ -256,8 +281,8 @@ def command(q, pts, task, body, cfg, state, cmd):
 
 @nb.njit(cache=True, inline="always")
 def moved(q, qp, pts, task, body, cfg, state):
-    """After the arm moved from qp to q: end the edge (distance rule: moved at least its
-    length d from where it started; NNEM: after every movement; or no progress, or the
+    """After the arm moved from qp to q: end the edge (distance rule: moved at least d
+    from where it started; NNEM: after every movement; or no progress, or the
     step guard) and then search the current node again."""
     s = state.slots
     nodes = body.index.nodes
@@ -265,14 +290,17 @@ def moved(q, qp, pts, task, body, cfg, state):
     nj = q.shape[0]
     s[Slot.MOVES] += 1
     s[Slot.EDGE_STEPS] += 1
-    d2_edge = body.graph.out_len[s[Slot.EDGE]] ** 2
     prog2 = 0.0
     moved2 = 0.0
     rest2 = 0.0
+    aim2 = 0.0
     for j in range(nj):
         prog2 += (q[j] - qp[j]) ** 2
         moved2 += (q[j] - qs[j]) ** 2
         rest2 += (nodes[s[Slot.BEST], j] - q[j]) ** 2
+        aim2 += (nodes[s[Slot.BEST], j] - qs[j]) ** 2
+    d_edge = math.sqrt(aim2) if cfg.aim_distance else body.graph.out_len[s[Slot.EDGE]]
+    d2_edge = (cfg.distance_scale * d_edge) ** 2
     end = (cfg.nnem or s[Slot.EDGE_STEPS] >= cfg.max_edge_steps or moved2 >= d2_edge
            or prog2 < 1e-14 or (cfg.motor_node and rest2 <= 0.01 * d2_edge))
     if end:

@@ -373,39 +373,18 @@ def run_calibration(calibration: Calibration, db, workers: int | None = None, sc
     evaluate: the function that evaluates a setting (default `evaluate_setting`; tests
     count calls through it).
     """
-    from .runner import dask_client, run_experiment
+    from .runner import run_experiment
     from .store import ResultStore
 
     _optuna()
     evaluate = evaluate or evaluate_setting
-    client = cluster = None
-    if scheduler and not serial:
-        client, cluster = dask_client(workers, scheduler, timeout)
+    pool = Settings(evaluate, workers, scheduler, serial, progress, timeout)
     store = ResultStore(db)
     store.rekey(config_hash)
     ran = {"search": 0, "validate": 0, "sensitivity": 0}
     try:
         def run_specs(specs: list[tuple[int, dict]], h: str, label: str) -> None:
-            nonlocal client, cluster
-            if not specs:
-                return
-            bar = _bar(progress, label, len(specs))
-            try:
-                if serial:
-                    for n, spec in specs:
-                        store.insert("calibrate", h, n, evaluate(spec))
-                        bar(1)
-                    return
-                from distributed import as_completed
-                if client is None:
-                    client, cluster = dask_client(workers, scheduler, timeout)
-                futures = {client.submit(evaluate, spec, key=f"surereach-calibrate-{h}-{n}", pure=False,
-                                         retries=3): n for n, spec in specs}
-                for fut in as_completed(futures):
-                    store.insert("calibrate", h, futures[fut], fut.result())
-                    bar(1)
-            finally:
-                bar(None)
+            pool.run(store, "calibrate", specs, h, label)
 
         # 1. the search
         cfg = calibration.search_config()
@@ -431,10 +410,7 @@ def run_calibration(calibration: Calibration, db, workers: int | None = None, sc
         ranked = best_trials(history)
         if not ranked:
             return ran
-        if cluster is not None:   # run_experiment starts its own; don't keep two sets of workers
-            client.close()
-            cluster.close()
-            client = cluster = None
+        pool.close()   # run_experiment starts its own workers; don't keep two sets
         best = ranked[0][1]["params"]
 
         # 2. validation on held-out seeds: the best feasible settings, each also rounded, and
@@ -464,10 +440,51 @@ def run_calibration(calibration: Calibration, db, workers: int | None = None, sc
         return ran
     finally:
         store.close()
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+        pool.close()
+
+
+class Settings:
+    """Evaluates settings (trial number, spec) into a store: one after another in this process
+    (serial) or on Dask workers, started on first use (a scheduler's address is tried at once,
+    so a bad one fails before anything runs)."""
+
+    def __init__(self, evaluate: Callable[[dict], dict], workers: int | None, scheduler: str | None, serial: bool,
+                 progress, timeout: float) -> None:
+        from .runner import dask_client
+        self.evaluate, self.workers, self.scheduler, self.serial = evaluate, workers, scheduler, serial
+        self.progress, self.timeout = progress, timeout
+        self.client = self.cluster = None
+        if scheduler and not serial:
+            self.client, self.cluster = dask_client(workers, scheduler, timeout)
+
+    def run(self, store, experiment: str, specs: list[tuple[int, dict]], h: str, label: str) -> None:
+        if not specs:
+            return
+        bar = _bar(self.progress, label, len(specs))
+        try:
+            if self.serial:
+                for n, spec in specs:
+                    store.insert(experiment, h, n, self.evaluate(spec))
+                    bar(1)
+                return
+            from distributed import as_completed
+            from .runner import dask_client
+            if self.client is None:
+                self.client, self.cluster = dask_client(self.workers, self.scheduler, self.timeout)
+            futures = {self.client.submit(self.evaluate, spec, key=f"surereach-{experiment}-{h}-{n}", pure=False,
+                                          retries=3): n for n, spec in specs}
+            for fut in as_completed(futures):
+                store.insert(experiment, h, futures[fut], fut.result())
+                bar(1)
+        finally:
+            bar(None)
+
+    def close(self) -> None:
+        if self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+        self.client = self.cluster = None
 
 
 def _bar(progress, label: str, total: int):

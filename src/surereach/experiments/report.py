@@ -356,8 +356,127 @@ def _report_calibrate(rows, out):
     return md, files + [out / "calibration.md"]
 
 
+def _mode_cells(per_run: list[dict], modes) -> list[str]:
+    return [" / ".join(_run_stats([x[m][k] for x in per_run], k, FORMATS[k]) for k in ("reached", "qop", "mean_steps"))
+            for m in modes]
+
+
+def _reading_cells(r: dict) -> list[str]:
+    return [r["transition_distance"], f"{r['distance_scale']:g}", f"{r['inhibition']:g}", r["inhibition_rule"],
+            str(r.get("max_edge_steps", 20))]
+
+
+def _report_readings(rows, out):
+    """The readings search: the best readings on the fit seeds, the trade-off figure, the guard
+    and the validation beside the defaults with the adoption verdict."""
+    from ..params import MODES
+    from ..plots import OKABE_ITO, pyplot, save_figure
+    from .readings import DEFAULT_READING, adoptable, ranked, readings_objective
+    grid, guard, validation = defaultdict(dict), defaultdict(dict), defaultdict(list)
+    for r in rows:
+        if r["experiment"] == "calibrate-readings-validate":
+            validation[r["config"]["trial"]].append(r)
+        elif r["config"]["phase"] == "grid":
+            grid[r["config_hash"]][r["seed"]] = r["result"]
+        else:
+            guard[r["config_hash"]][r["seed"]] = r["result"]
+    head = ("| trial | d | d scale | inhibition | rule | max edge steps | "
+            + " | ".join(f"{m} reached / QoP / steps" for m in MODES) + " | objective |")
+    paper = "| paper | | | | | | " + " | ".join(
+        " / ".join(FORMATS[k].format(PAPER_TABLE1[m][k]) for k in ("reached", "qop", "mean_steps"))
+        for m in MODES) + " | 0 |"
+    defaults = {k: DEFAULT_READING[k] for k in ("transition_distance", "distance_scale", "inhibition",
+                                                 "inhibition_rule")}
+    lines, files = [], []
+    for h, history in grid.items():
+        order = ranked(history)
+        lines += [f"### Controller readings ({h[:8]}): {len(history)} readings of Sec. 2.2 on the fit seeds", "",
+                  "Fit: learning seeds and trial sets of their own (mean ± sd over runs), the physical settings at "
+                  "the defaults. Objective: RMS of log ratios to the paper's Table 1 (failures and QoP of every "
+                  "mode where worse than the paper, STD's mean steps either way). d: how the distance d is "
+                  "estimated (edge: between the nodes; aim: from the edge's start posture to the aimed node). "
+                  "Ten best readings, and the defaults:", "", head, "|---" * (7 + len(MODES)) + "|"]
+        shown = order[:10] + [(n, r) for n, r in order[10:] if r["params"] == defaults]
+        for n, r in shown:
+            label = f"{n} (defaults)" if r["params"] == defaults else str(n)
+            lines.append(f"| {label} | " + " | ".join(_reading_cells(r["params"]) + _mode_cells(r["runs"], MODES))
+                         + f" | {r['objective']:.3f} |")
+        lines += [paper, ""]
+        files.append(write_csv(out / "readings.csv", ["trial", "reading"] + [f"{m}_{k}" for m in MODES
+                                                                             for k in TABLE1_METRICS] + ["objective"],
+                               [[n, json.dumps(r["params"])] + [r["modes"][m][k] for m in MODES
+                                                                for k in TABLE1_METRICS] + [r["objective"]]
+                                for n, r in sorted(history.items())]))
+        plt = pyplot()
+        from matplotlib.lines import Line2D
+        fig, axes = plt.subplots(1, len(MODES), figsize=(4.2 * len(MODES), 5), squeeze=False)
+        scales = sorted({r["params"]["distance_scale"] for r in history.values()})
+        colours = [OKABE_ITO[c] for c in ("vermillion", "orange", "black", "sky", "blue", "green", "purple")]
+        kinds = {(d, rule): marker for (d, rule), marker in zip([(a, b) for a in ("edge", "aim")
+                                                                 for b in ("visits", "once")], "os^D")}
+        for ax, m in zip(axes[0], MODES):
+            for r in history.values():
+                p = r["params"]
+                ax.scatter([r["modes"][m]["reached"]], [r["modes"][m]["qop"]], s=14, alpha=0.8,
+                           marker=kinds[(p["transition_distance"], p["inhibition_rule"])],
+                           color=colours[scales.index(p["distance_scale"]) % len(colours)])
+            d = [r["modes"][m] for r in history.values() if r["params"] == defaults]
+            if d:
+                ax.scatter([d[0]["reached"]], [d[0]["qop"]], s=120, facecolors="none", edgecolors="k", lw=1.5)
+            ax.scatter([PAPER_TABLE1[m]["reached"]], [PAPER_TABLE1[m]["qop"]], s=120, marker="*", color="k")
+            ax.set_title(m)
+            ax.set_xlabel("reached (of 702)")
+            ax.grid(alpha=0.3)
+        axes[0, 0].set_ylabel("QoP (lower is straighter)")
+        handles = [Line2D([], [], ls="", marker="o", color=colours[k % len(colours)], label=f"d x {sc:g}")
+                   for k, sc in enumerate(scales)]
+        handles += [Line2D([], [], ls="", marker=mk, color="0.4", label=f"d {d}, " + ("inhibited per visit" if rule == "visits" else "inhibited once"))
+                    for (d, rule), mk in kinds.items()]
+        handles += [Line2D([], [], ls="", marker="o", mfc="none", mec="k", ms=10, label="defaults"),
+                    Line2D([], [], ls="", marker="*", color="k", ms=12, label="paper")]
+        fig.legend(handles=handles, fontsize=8, ncol=6, loc="lower center")
+        fig.suptitle("Every reading of Sec. 2.2: goals reached against path quality (fit seeds)")
+        fig.tight_layout(rect=(0, 0.12, 1, 1))
+        files.append(save_figure(fig, out / "readings.png"))
+
+    for h, results in guard.items():
+        lines += [f"### Guard ({h[:8]}): max_edge_steps around the best reading", "", head, "|---" * (7 + len(MODES))
+                  + "|"]
+        for n, r in sorted(results.items()):
+            lines.append(f"| {n} | " + " | ".join(_reading_cells(r["params"]) + _mode_cells(r["runs"], MODES))
+                         + f" | {r['objective']:.3f} |")
+        lines.append("")
+
+    if validation:
+        lines += ["#### Validation beside the defaults", "",
+                  "Held-out learning seeds and trial sets, every configuration (mean ± sd over runs). A reading is "
+                  "adopted only where its objective is lower than the defaults' and no configuration loses more "
+                  "than one reached goal or gains more than one mean step.", "",
+                  "| reading | runs | " + " | ".join(f"{m} reached / QoP / steps" for m in MODES)
+                  + " | objective | adoptable |", "|---" * (4 + len(MODES)) + "|"]
+        means = {n: {m: {k: stats([x["result"]["modes"][m][k] for x in vs])[0] for k in TABLE1_METRICS}
+                     for m in MODES} for n, vs in validation.items()}
+        for n in sorted(validation, key=lambda t: (t != -1, t)):
+            vs = validation[n]
+            reading = {**DEFAULT_READING, **vs[0]["config"]["reading"]}
+            verdict = ""
+            if n != -1 and -1 in means:
+                ok, why = adoptable(means[n], means[-1])
+                verdict = "yes" if ok else "no: " + "; ".join(why)
+            label = "defaults" if n == -1 else f"trial {n}: " + ", ".join(_reading_cells(reading))
+            lines.append(f"| {label} | {len(vs)} | " + " | ".join(_mode_cells([x["result"]["modes"] for x in vs], MODES))
+                         + f" | {readings_objective(means[n]):.3f} | {verdict} |")
+        lines += [paper.replace("| paper | | | | | | ", "| paper | 100 | "), ""]
+    md = "\n".join(lines) + "\n"
+    (out / "readings.md").write_text(md)
+    return md, files + [out / "readings.md"]
+
+
 REPORTERS = {"table1": _report_table1, "sweep": _report_sweep, "obstacles": _report_obstacles,
-             "large": _report_large, "calibrate": _report_calibrate}
+             "large": _report_large, "calibrate": _report_calibrate, "calibrate-readings": _report_readings}
+
+VALIDATES = {"calibrate-validate": "calibrate", "calibrate-readings-validate": "calibrate-readings"}
+"""Validation experiments, reported beside the search they validate."""
 
 
 POOLED = {"exploration": ("strategy", "joints", "arm", "steps", "checkpoints"),
@@ -421,8 +540,7 @@ def report(db, out, experiment: str | None = None) -> tuple[str, list[Path]]:
     store = ResultStore(db, readonly=True)
     try:
         rows = store.results(experiment)
-        if experiment == "calibrate":
-            rows += store.results("calibrate-validate")
+        rows += [r for v, of in VALIDATES.items() if experiment == of for r in store.results(v)]
     finally:
         store.close()
     rows = _rekeyed(rows)
@@ -431,11 +549,11 @@ def report(db, out, experiment: str | None = None) -> tuple[str, list[Path]]:
     by_exp = defaultdict(list)
     for r in rows:
         # a calibration's validation runs are reported beside its search
-        by_exp["calibrate" if r["experiment"] == "calibrate-validate" else r["experiment"]].append(r)
+        by_exp[VALIDATES.get(r["experiment"], r["experiment"])].append(r)
     reporters = {**REPORTERS, **REPORTERS_BEYOND}
     texts, files = [], []
     for name, exp_rows in by_exp.items():
-        if name == "calibrate":
+        if name in VALIDATES.values():
             md, f = reporters[name](exp_rows, out)
             texts.append(md)
             files += f
