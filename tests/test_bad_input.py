@@ -133,13 +133,14 @@ REACH_RANGES = {
     "tau": (-0.1, 1.5), "xi": (-0.3,), "gamma": (0.0, 1.0), "tolerance": (0.0, -0.2),
     "posture_tolerance": (0.0, -1.0), "extra_transitions": (-1, 1_000_001), "inhibition": (-0.5, 1.5),
     "smoothing": (-0.1, 1.0), "max_edge_steps": (0, 1_000_001), "step_cap": (0, 10_000_001),
-    "obstacle_margin": (-0.2,), "approach_steps": (-1, 1_000_001), "clearance": (-0.01,), "node_clearance": (-0.1,),
+    "obstacle_margin": (-0.2,), "distance_scale": (0.0, 10.5), "approach_steps": (-1, 1_000_001), "clearance": (-0.01,), "node_clearance": (-0.1,),
 }
 INTEGER_FIELDS = {"max_weights", "explore_every", "extra_transitions", "max_edge_steps", "step_cap", "approach_steps"}
 LEARNING_CHOICES = {"decay_count": ("trace", "updates"), "location_activity": ("winner", "trace"),
                     "exploration": ("random", "goal", "curiosity")}
 REACH_CHOICES = {"stop_rule": ("global", "local"), "transition": ("distance", "nnem"), "motor": ("code", "node"),
                  "obstacle_rule": ("points", "segments"), "controller": ("graph", "approach"),
+                 "transition_distance": ("edge", "aim"), "inhibition_rule": ("visits", "once"),
                  "slopes": ("hinge", "fit", "pooled")}
 OWN_COMPONENT = {"approach_steps": {"controller": "approach"}, "slopes": {"controller": "straight"},
                  "clearance": {"controller": "straight"}, "node_clearance": {"controller": "straight"},

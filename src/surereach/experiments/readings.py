@@ -51,8 +51,8 @@ from ..params import MODES, LearningParams, ReachParams
 from ..validation import check_int
 from .config import Table1, config_hash
 
-__all__ = ["Readings", "GRID", "DEFAULT_READING", "grid_settings", "readings_objective", "adoptable",
-           "evaluate_reading", "run_readings"]
+__all__ = ["Readings", "ReadingValidation", "GRID", "GUARD_VALUES", "DEFAULT_READING", "grid_settings",
+           "readings_objective", "adoptable", "reach_params", "ranked", "evaluate_reading", "run_readings"]
 
 GRID: dict[str, tuple] = {
     "transition_distance": ("edge", "aim"),

@@ -1,8 +1,8 @@
 """Tables and figures of every experiment in a results database, from the database alone.
 
-One reporter per experiment kind (Table 1, sweeps, obstacles, the large run, calibration; those
-of the experiments beyond the paper are in report_beyond.py),
-sharing the statistics and table helpers at the top; at about 450 lines they stay together
+One reporter per experiment kind (Table 1, sweeps, obstacles, the large run, the calibration and
+the readings search; those of the experiments beyond the paper are in report_beyond.py),
+sharing the statistics and table helpers at the top; at about 600 lines they stay together
 so that a report reads the same for every experiment.
 """
 
@@ -362,8 +362,10 @@ def _mode_cells(per_run: list[dict], modes) -> list[str]:
 
 
 def _reading_cells(r: dict) -> list[str]:
+    from .readings import DEFAULT_READING
+    r = {**DEFAULT_READING, **r}
     return [r["transition_distance"], f"{r['distance_scale']:g}", f"{r['inhibition']:g}", r["inhibition_rule"],
-            str(r.get("max_edge_steps", 20))]
+            str(r["max_edge_steps"])]
 
 
 def _report_readings(rows, out):
@@ -458,7 +460,7 @@ def _report_readings(rows, out):
                      for m in MODES} for n, vs in validation.items()}
         for n in sorted(validation, key=lambda t: (t != -1, t)):
             vs = validation[n]
-            reading = {**DEFAULT_READING, **vs[0]["config"]["reading"]}
+            reading = vs[0]["config"]["reading"]
             verdict = ""
             if n != -1 and -1 in means:
                 ok, why = adoptable(means[n], means[-1])
