@@ -293,13 +293,17 @@ def moved(q, qp, pts, task, body, cfg, state):
     prog2 = 0.0
     moved2 = 0.0
     rest2 = 0.0
-    aim2 = 0.0
     for j in range(nj):
         prog2 += (q[j] - qp[j]) ** 2
         moved2 += (q[j] - qs[j]) ** 2
         rest2 += (nodes[s[Slot.BEST], j] - q[j]) ** 2
-        aim2 += (nodes[s[Slot.BEST], j] - qs[j]) ** 2
-    d_edge = math.sqrt(aim2) if cfg.aim_distance else body.graph.out_len[s[Slot.EDGE]]
+    if cfg.aim_distance:   # from where the edge began to the aimed node; else the stored edge length
+        aim2 = 0.0
+        for j in range(nj):
+            aim2 += (nodes[s[Slot.BEST], j] - qs[j]) ** 2
+        d_edge = math.sqrt(aim2)
+    else:
+        d_edge = body.graph.out_len[s[Slot.EDGE]]
     d2_edge = (cfg.distance_scale * d_edge) ** 2
     end = (cfg.nnem or s[Slot.EDGE_STEPS] >= cfg.max_edge_steps or moved2 >= d2_edge
            or prog2 < 1e-14 or (cfg.motor_node and rest2 <= 0.01 * d2_edge))

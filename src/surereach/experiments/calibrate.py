@@ -383,9 +383,6 @@ def run_calibration(calibration: Calibration, db, workers: int | None = None, sc
     store.rekey(config_hash)
     ran = {"search": 0, "validate": 0, "sensitivity": 0}
     try:
-        def run_specs(specs: list[tuple[int, dict]], h: str, label: str) -> None:
-            pool.run(store, "calibrate", specs, h, label)
-
         # 1. the search
         cfg = calibration.search_config()
         h = config_hash(cfg)
@@ -403,8 +400,8 @@ def run_calibration(calibration: Calibration, db, workers: int | None = None, sc
                     raise SurereachError(f"trial {n} in {db} holds another setting than this search proposes; "
                                          "the database was written by a different version of the search")
             todo = {n: p for n, p in proposed.items() if n not in history}
-            run_specs([(n, {"params": p, "protocol": protocol}) for n, p in sorted(todo.items())], h,
-                      f"calibration batch {b + 1}/{batches}")
+            pool.run(store, "calibrate", [(n, {"params": p, "protocol": protocol}) for n, p in sorted(todo.items())],
+                     h, f"calibration batch {b + 1}/{batches}")
             ran["search"] += len(todo)
         history = store.rows("calibrate", h)
         ranked = best_trials(history)
@@ -435,7 +432,7 @@ def run_calibration(calibration: Calibration, db, workers: int | None = None, sc
             specs = [(n, {"params": p, "protocol": protocol, "varied": key})
                      for n, (key, p) in enumerate(sensitivity_settings(best, calibration.sensitivity))
                      if n not in done]
-            run_specs(specs, sh, "sensitivity")
+            pool.run(store, "calibrate", specs, sh, "sensitivity")
             ran["sensitivity"] = len(specs)
         return ran
     finally:

@@ -387,8 +387,8 @@ def _report_readings(rows, out):
     paper = "| paper | | | | | | " + " | ".join(
         " / ".join(FORMATS[k].format(PAPER_TABLE1[m][k]) for k in ("reached", "qop", "mean_steps"))
         for m in MODES) + " | 0 |"
-    defaults = {k: DEFAULT_READING[k] for k in ("transition_distance", "distance_scale", "inhibition",
-                                                 "inhibition_rule")}
+    from .readings import GRID
+    defaults = {k: DEFAULT_READING[k] for k in GRID}
     lines, files = [], []
     for h, history in grid.items():
         order = ranked(history)
