@@ -29,6 +29,8 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from ._inline import inlined
+
 __all__ = ["NodeIndex", "TreeIndex", "BoxTree", "Walk", "index_nearest", "index_nearest_from", "index_nearest_walk",
            "grid_nearest", "tree_nearest", "tree_within", "walk_nearest", "new_walk", "nearest_many", "cell_of",
            "grid_push", "grid_remove", "tree_insert", "tree_build", "tree_move", "new_tree", "MAX_GRID_CELLS", "TREE_MIN_DIM",
@@ -683,7 +685,7 @@ def _is_tree_index(index) -> bool:
     return isinstance(index, nb.types.BaseNamedTuple) and index.instance_class is TreeIndex
 
 
-@nb.extending.overload(index_nearest, inline="always", jit_options={"cache": True})
+@inlined(index_nearest)
 def _ov_index_nearest(x, index):
     if _is_tree_index(index):
         return lambda x, index: tree_nearest(x, index.nodes, index.tree, -1, np.inf)
@@ -691,7 +693,7 @@ def _ov_index_nearest(x, index):
                                          index.shape, index.strides, np.inf)
 
 
-@nb.extending.overload(index_nearest_from, inline="always", jit_options={"cache": True})
+@inlined(index_nearest_from)
 def _ov_index_nearest_from(x, index, hint):
     if _is_tree_index(index):
         return lambda x, index, hint: tree_nearest(x, index.nodes, index.tree, hint, np.inf)
@@ -699,7 +701,7 @@ def _ov_index_nearest_from(x, index, hint):
                                                index.cell, index.shape, index.strides, np.inf)
 
 
-@nb.extending.overload(index_nearest_walk, inline="always", jit_options={"cache": True})
+@inlined(index_nearest_walk)
 def _ov_index_nearest_walk(x, index, hint, walk):
     if _is_tree_index(index):
         return lambda x, index, hint, walk: walk_nearest(x, index.nodes, index.tree, hint, walk)

@@ -30,8 +30,8 @@ from typing import NamedTuple
 
 import numba as nb
 import numpy as np
-from numba.extending import overload
 
+from ._inline import inlined
 from .arms.kinematics import ArmSpec, arm_hits, arm_points, arm_step, point_distance, standard_normal
 from .constraints import Bounds, satisfied
 from .planning import GoalKind, PostureGraph, plan
@@ -163,17 +163,17 @@ _WRAPPERS = (lambda k: lambda q, pts, task, body, cfg, state: k(q, pts, task, bo
              lambda k: lambda q, qp, pts, task, body, cfg, state: k(q, qp, pts, task, body, cfg, state))
 
 
-@overload(controller_start, inline="always")
+@inlined(controller_start)
 def _start_impl(q, pts, task, body, cfg, state):
     return _kernel(cfg, 0, controller_start)
 
 
-@overload(controller_command, inline="always")
+@inlined(controller_command)
 def _command_impl(q, pts, task, body, cfg, state, cmd):
     return _kernel(cfg, 1, controller_command)
 
 
-@overload(controller_moved, inline="always")
+@inlined(controller_moved)
 def _moved_impl(q, qp, pts, task, body, cfg, state):
     return _kernel(cfg, 2, controller_moved)
 
