@@ -2,9 +2,11 @@
 
 Numba keys a cached kernel on its own source file only: a kernel in simulator.py that
 calls one from planning.py or a controller keeps the old machine code after that file
-changes (seen in development). We stamp each cache folder of the package with a hash of
-all its sources and clear the cached kernels there whenever that hash changes. An
-installed release never changes, so there this costs one small file read.
+changes (seen in development). We stamp each cache folder of this installation (its
+``__pycache__`` folders, or its own folders under NUMBA_CACHE_DIR, before Numba first
+writes there) with a hash of all its sources and clear the cached kernels there whenever
+that hash changes. An installed release never changes, so there this costs one small
+file read.
 
 A controller registered from outside the package runs in loops that are never cached
 (surereach.simulator.loops), so its kernels cannot go stale inside them.
@@ -23,13 +25,26 @@ def _package_dirs() -> list[Path]:
     return [_HERE] + sorted(p for p in _HERE.iterdir() if p.is_dir() and (p / "__init__.py").is_file())
 
 
+def _user_subdir(pkg_dir: Path) -> str:
+    """The folder under NUMBA_CACHE_DIR where Numba caches the kernels of one package
+    folder: "<folder name>_<sha1 of its absolute path>"."""
+    try:
+        from numba.core.caching import _CacheLocator
+        return _CacheLocator.get_suitable_cache_subpath(str(pkg_dir / "__init__.py"))
+    except (ImportError, AttributeError):   # pragma: no cover - another Numba's internals
+        return f"{pkg_dir.name}_{hashlib.sha1(str(pkg_dir).encode()).hexdigest()}"
+
+
 def _cache_dirs(pkg_dirs: list[Path]) -> list[Path]:
     dirs = [d / "__pycache__" for d in pkg_dirs]
     user = os.environ.get("NUMBA_CACHE_DIR")
-    if user and Path(user).is_dir():
-        # Numba names these "<package dir name>_<hash of its path>".
+    if user:
+        # this installation's folders only (another one's have other hashes), stamped
+        # before Numba first writes there: an unstamped folder counts as stale
+        unresolved = Path(os.path.abspath(os.path.dirname(__file__)))
         for d in pkg_dirs:
-            dirs += [c for c in Path(user).glob(f"{d.name}_*") if c.is_dir()]
+            names = {_user_subdir(d), _user_subdir(unresolved / d.relative_to(_HERE))}
+            dirs += [Path(user) / name for name in sorted(names)]
     return dirs
 
 
