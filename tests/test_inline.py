@@ -81,7 +81,7 @@ def test_an_inlined_overload_picks_the_implementation_of_its_types_and_is_never_
     compiled = _compiled(rec)
     assert caller.py_func in compiled and _twice.py_func in compiled
     assert not {_impl_float, _impl_int} & compiled
-    assert sorted(map(str, calls)) == sorted(map(str, set(calls))), "an implementation was typed twice for the same types"
+    assert len(calls) == len(set(calls)), "an implementation was typed twice for the same types"
     assert len(set(calls)) == 2
 
 

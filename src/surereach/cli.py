@@ -336,6 +336,10 @@ def _demo(args, out, t0, warm) -> int:
                                                             params=ReachParams(tolerance=0.1)),
              "location goals, motor='node', extra_transitions=10": evaluate(
                  model, "STD", sets=args.sets, seed=args.seed, params=ReachParams(motor="node", extra_transitions=10))}
+    start, target, obstacles = FIG3_START, FIG3_TARGET, FIG3_OBSTACLES
+    free = model.reach(start, target)
+    blocked = model.reach(start, target, obstacles=obstacles)
+    nets = plot_networks(model, out / "networks.png")
     joined(warm)                # the straight controller's loops: compiled beside, loaded from the cache here
     straight = ReachParams(controller="straight")
     extra |= {"location goals, controller='straight' (learned forward model)": evaluate(
@@ -344,15 +348,11 @@ def _demo(args, out, t0, warm) -> int:
                   model, "STD", sets=args.sets, seed=args.seed, params=straight.replace(tolerance=0.05))}
     for name, r in extra.items():
         print(f"  {name}: {r['reached']:.1f} of 702 reached, QoP {r['qop']:.2f}, mean steps {r['mean_steps']:.1f}")
-    start, target, obstacles = FIG3_START, FIG3_TARGET, FIG3_OBSTACLES
-    free = model.reach(start, target)
-    blocked = model.reach(start, target, obstacles=obstacles)
     direct = model.reach(start, target, obstacles=obstacles, params=straight)
     fig3 = plot_trajectories(model, [free, blocked, direct],
                              ["(a) without obstacles", "(b) with two obstacles",
                               "(c) with two obstacles, controller='straight'"],
                              out / "fig3_trajectories.png", suptitle="Reaching the same target (cf. the paper's Fig. 3)")
-    nets = plot_networks(model, out / "networks.png")
     with open(out / "table1.json", "w") as f:
         json.dump({"summary": res["summary"], "runs": res["runs"], "paper": PAPER_TABLE1,
                    "seed_model": extra}, f, indent=2)

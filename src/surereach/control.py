@@ -39,7 +39,7 @@ from .parallel import resolve_threads
 from .params import ReachParams, check_mode
 from .constraints import Bounds, Frozen, check_constraints, goal_mask, held_inhibition, resolve, unconstrained
 from .planning import MODE_CODES, GoalKind, Planner, activate_location, plan, propagate, unweighted, weigh_goal
-from .simulator import REASONS, Body, Reason, Task, TrialResults, Trials, trajectory_metrics
+from .simulator import REASONS, Body, Reason, TrialResults, Trials, no_recording
 from .validation import Interval, Options, check_int
 
 __all__ = ["Trajectory", "REASONS", "Setup", "prepare", "GoalSet", "goal_set", "reach", "reach_posture", "run_batch",
@@ -328,20 +328,21 @@ def _reach(model, start, goal, goal_kind, mode, obstacles, params, seed, constra
         hands = model.arm.hand(postures)
         return Trajectory(postures, hands, False, REASONS[Reason.INFEASIBLE], 0, 0.0, float("nan"), np.array(goal),
                           GoalKind(goal_kind).label, su.mode, su.rects, False)
-    act = np.zeros(su.body.index.nodes.shape[0])
-    goal_node, fallback = plan(goal, int(goal_kind), su.planner, su.body.graph, su.body.index, act,
-                                su.controller.reads_activity)
-    traj = np.empty((su.params.step_cap + 1, model.arm.n_joints))
-    hands = np.empty((su.params.step_cap + 1, model.arm.dim))
-    task = Task(goal, int(goal_kind), goal_node, su.tolerance(goal_kind), act, float(act.max(initial=0.0)),
-                su.planner.inhibited, bounds)
-    steps, reason = su.controller.loops.reach_trial(q0, task, su.body, su.cfg, su.state, seeds, su.rects,
-                                                    su.params.step_cap, traj, hands)
-    postures = traj[: steps + 1].copy()
-    path, straight, _ = trajectory_metrics(postures, hands, steps, goal, int(goal_kind))
-    return Trajectory(postures, model.arm.hand(postures), reason == Reason.REACHED, REASONS[reason], int(steps),
+    # one trial through the loop every evaluation runs (so it compiles once), recorded
+    cap, arm = su.params.step_cap, model.arm
+    record = np.empty((1, cap + 1, arm.n_joints))
+    out = TrialResults(np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(1), np.zeros(1), np.zeros(1, np.bool_),
+                       np.zeros(1))
+    su.controller.loops.run_trials(Trials(np.ascontiguousarray(q0[None], np.float64),
+                                          np.ascontiguousarray(goal[None], np.float64), seeds),
+                                   np.zeros(1, np.int64), int(goal_kind), su.planner, su.controller.reads_activity,
+                                   su.tolerance(goal_kind), su.body, su.cfg, su.state, su.rects, cap, bounds, out,
+                                   record)
+    steps, reason, path, straight = int(out.steps[0]), int(out.reason[0]), float(out.path[0]), float(out.straight[0])
+    postures = record[0, : steps + 1].copy()
+    return Trajectory(postures, arm.hand(postures), reason == Reason.REACHED, REASONS[reason], steps,
                       path, path / straight if straight > 0 else float("nan"), np.array(goal),
-                      GoalKind(goal_kind).label, su.mode, su.rects, bool(fallback))
+                      GoalKind(goal_kind).label, su.mode, su.rects, bool(out.fallback[0]))
 
 
 def reach(model, start_posture, target_xy, mode: str = "STD", obstacles=(), params=None,
@@ -467,11 +468,12 @@ def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode
                            out["final_distance"])
 
     free = unconstrained(arm.n_joints, arm.n_points, arm.dim)
+    unrecorded = no_recording(arm.n_joints)
 
     def run(part, state):
         su.controller.loops.run_trials(trials, part, int(kind), su.planner, su.controller.reads_activity,
                                        su.tolerance(kind), su.body, su.cfg, state, rects, su.params.step_cap, free,
-                                       results)
+                                       results, unrecorded)
 
     if n == 1:
         run(order, su.state)
@@ -524,6 +526,7 @@ def _run_constrained(model, su: Setup, starts, goals, kind, seeds, per_trial, ou
     results = TrialResults(out["steps"], out["reason"], out["path"], out["straight"], out["fallback"],
                            out["final_distance"])
     trials = Trials(starts, goals, seeds)
+    unrecorded = no_recording(arm.n_joints)
     hands = arm.hand(starts) if kind == GoalKind.LOCATION else None
     for t in range(starts.shape[0]):
         bounds, band = resolve(arm, per_trial[t], starts[t])
@@ -536,4 +539,4 @@ def _run_constrained(model, su: Setup, starts, goals, kind, seeds, per_trial, ou
         s = c.setup
         s.controller.loops.run_trials(trials, np.array([t], np.int64), int(kind), s.planner,
                                       s.controller.reads_activity, s.tolerance(kind), s.body, s.cfg, s.state, s.rects,
-                                      s.params.step_cap, bounds, results)
+                                      s.params.step_cap, bounds, results, unrecorded)

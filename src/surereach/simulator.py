@@ -37,8 +37,9 @@ from .constraints import Bounds, satisfied
 from .planning import GoalKind, PostureGraph, plan
 from .nearest import NodeIndex
 
-__all__ = ["Reason", "REASONS", "CONTINUE", "Task", "Body", "Trials", "TrialResults", "Loops", "loops", "reach_trial",
-           "run_trials", "trajectory_metrics", "plant_move", "start_kernel", "command_kernel", "moved_kernel"]
+__all__ = ["Reason", "REASONS", "CONTINUE", "Task", "Body", "Trials", "TrialResults", "no_recording", "Loops", "loops",
+           "reach_trial", "run_trials", "trajectory_metrics", "plant_move", "start_kernel", "command_kernel",
+           "moved_kernel"]
 
 
 class Reason(IntEnum):
@@ -215,11 +216,15 @@ def plant_move(q, qp, cmd, noise, arm, rects, pts):
     return False
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def reach_trial(q0, task, body, cfg, state, rng_state, rects, step_cap, traj, hands):
     """One reaching trial from posture q0 in the simulator; postures into traj[0..steps],
     hand positions into hands[0..steps]. Returns (steps, reason code). A held joint
-    (task.bounds.held) is commanded nothing and gets no noise: it does not move."""
+    (task.bounds.held) is commanded nothing and gets no noise: it does not move.
+
+    Inlined into run_trials, which every evaluation and single reach runs through: a
+    controller's trial then compiles once, inside that loop (compiled on its own as well,
+    and linked into run_trials, it cost the straight controller's first run a fifth more)."""
     arm = body.arm
     held = task.bounds.held
     nj = q0.shape[0]
@@ -297,6 +302,11 @@ class Trials(NamedTuple):
     seeds: np.ndarray
 
 
+def no_recording(n_joints: int) -> np.ndarray:
+    """A `record` for run_trials that records no trial."""
+    return np.empty((0, 1, n_joints))
+
+
 class TrialResults(NamedTuple):
     """What run_trials writes per trial (T,) each."""
 
@@ -314,11 +324,14 @@ class TrialResults(NamedTuple):
 
 
 @nb.njit(cache=True, nogil=True)
-def run_trials(trials, order, goal_kind, planner, spread, tol, body, cfg, state, rects, step_cap, bounds, out):
+def run_trials(trials, order, goal_kind, planner, spread, tol, body, cfg, state, rects, step_cap, bounds, out,
+               record):
     """A batch of Trials into TrialResults `out` (see trajectory_metrics). Trials run in
     `order`; consecutive trials with the same goal share one plan (the plan depends on
     the goal alone; `spread`: whether it propagates activity, see planning.plan). Every
-    trial has the constraints `bounds` (a constraints.Bounds)."""
+    trial has the constraints `bounds` (a constraints.Bounds). Trial t's postures go into
+    record[t, 0..steps] (record: (T, step_cap + 1, n_joints)), unless it has no rows
+    (`no_recording`)."""
     starts, goals, seeds = trials.starts, trials.goals, trials.seeds
     out_steps, out_reason, out_path, out_straight = out.steps, out.reason, out.path, out.straight
     out_fallback, out_final = out.fallback, out.final
@@ -345,6 +358,10 @@ def run_trials(trials, order, goal_kind, planner, spread, tol, body, cfg, state,
         task = Task(goals[t], goal_kind, goal_node, tol, act, act_max, planner.inhibited, bounds)
         steps, reason = reach_trial(starts[t], task, body, cfg, state, rng, rects, step_cap, traj, hands)
         out_path[t], out_straight[t], out_final[t] = trajectory_metrics(traj, hands, steps, goals[t], goal_kind)
+        if record.shape[0] > 0:
+            for s in range(steps + 1):
+                for j in range(nj):
+                    record[t, s, j] = traj[s, j]
         out_steps[t] = steps
         out_reason[t] = reason
         out_fallback[t] = fb
@@ -378,6 +395,6 @@ def loops(cached: bool) -> Loops:
             f = globals()[name].py_func
             # the copies call each other: reach_trial in run_trials is the uncached one
             scope[name] = nb.njit(types.FunctionType(f.__code__, scope, f.__name__, f.__defaults__, f.__closure__),
-                                  nogil=True)
+                                  nogil=True, inline=globals()[name].targetoptions.get("inline", "never"))
         _UNCACHED.append(Loops(*(scope[name] for name in _LOOP_NAMES)))
     return _UNCACHED[0]
