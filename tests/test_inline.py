@@ -117,3 +117,23 @@ def test_the_seam_inlines_a_controller_kernel_without_compiling_it_alone():
         assert not {start.py_func, command.py_func} & compiled
     finally:
         del simulator.KERNELS[Cfg]
+
+
+def stub_elsewhere(x):
+    raise NotImplementedError
+
+
+def test_without_numbas_template_class_it_falls_back_to_numbas_overload(monkeypatch):
+    """On a Numba whose internals differ, `inlined` is Numba's own inlining overload."""
+    from surereach import _inline
+    monkeypatch.setattr(_inline, "_OverloadFunctionTemplate", None)
+
+    @_inline.inlined(stub_elsewhere)
+    def _ov(x):
+        return lambda x: x + 1.5
+
+    @nb.njit
+    def caller(x):
+        return stub_elsewhere(x)
+
+    assert caller(1.0) == 2.5

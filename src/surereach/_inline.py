@@ -67,7 +67,7 @@ if _OverloadFunctionTemplate is not None:
 def inlined(stub, **jit_options):
     """``numba.extending.overload(stub, inline="always", jit_options=...)``, without the
     standalone compile and the repeated typing of each implementation (see the module)."""
-    if _OverloadFunctionTemplate is None:  # pragma: no cover
+    if _OverloadFunctionTemplate is None:
         return overload(stub, inline="always", jit_options=jit_options)
 
     def decorate(overload_func):
