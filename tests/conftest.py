@@ -46,6 +46,18 @@ def model_20k():
     return learn(steps=20_000, seed=0, progress=False)
 
 
+def pytest_configure(config):
+    """Under pytest-xdist without a --dist of one's own, tests marked with one xdist_group
+    run in one worker (the site is built once, not once per worker that gets one of its
+    tests): the controller schedules by group, each worker names its tests' groups."""
+    worker = getattr(config, "workerinput", None)
+    if worker is not None:
+        if not any(a.startswith("--dist") for a in worker.get("mainargv", ())):
+            config.option.loadgroup = True
+    elif getattr(config.option, "dist", "no") == "load" and not any(a.startswith("--dist") for a in sys.argv):
+        config.option.dist = "loadgroup"
+
+
 def pytest_collection_modifyitems(config, items):
     """The documentation site's build runs last: its notebooks then find the kernels the other
     tests compiled in Numba's cache instead of compiling them again."""
