@@ -64,15 +64,14 @@ if _OverloadFunctionTemplate is not None:
             return self._typed[key]
 
 
-def inlined(stub, **jit_options):
-    """``numba.extending.overload(stub, inline="always", jit_options=...)``, without the
-    standalone compile and the repeated typing of each implementation (see the module)."""
+def inlined(stub):
+    """``numba.extending.overload(stub, inline="always")``, without the standalone compile
+    and the repeated typing of each implementation (see the module)."""
     if _OverloadFunctionTemplate is None:
-        return overload(stub, inline="always", jit_options=jit_options)
+        return overload(stub, inline="always")
 
     def decorate(overload_func):
-        opts = {"no_cpython_wrapper": True, **jit_options}
-        base = make_overload_template(stub, overload_func, opts, True, "always")
+        base = make_overload_template(stub, overload_func, {"no_cpython_wrapper": True}, True, "always")
         fields = {k: v for k, v in vars(base).items() if not k.startswith("__")}
         template = type(base)(base.__name__, (_InlinedOnly,), {**fields, "_typed": {}})
         infer(template)
