@@ -46,19 +46,46 @@ def model_20k():
     return learn(steps=20_000, seed=0, progress=False)
 
 
+@pytest.fixture(autouse=True, scope="module")
+def _registrations_stay_in_their_module():
+    """What a test module registers (a controller, an exploration strategy, an example module
+    it imports) is gone after it: files run in any order and worker, so none may see
+    another's registrations (an Exploration, say, runs every registered strategy)."""
+    from surereach import registry
+    saved = [(reg, dict(reg)) for reg in (registry.CONTROLLERS, registry.STRATEGIES)]
+    modules = set(sys.modules)
+    yield
+    for reg, entries in saved:
+        reg.clear()
+        reg.update(entries)
+    examples = str(Path(__file__).resolve().parents[1] / "examples")
+    for name in set(sys.modules) - modules:
+        if (getattr(sys.modules[name], "__file__", None) or "").startswith(examples):
+            del sys.modules[name]
+
+
+# Files whose tests compile the most kernels of their own (3-D bodies, every controller, a
+# plugin's uncached loops, fresh processes): they start first, so none of them is a run's tail.
+FIRST = ("test_body_3d.py", "test_plugins.py", "test_controllers.py", "test_faults.py", "test_experiments.py",
+         "test_control.py", "test_cli.py")
+LAST = "test_site.py"
+
+
 def pytest_configure(config):
-    """Under pytest-xdist without a --dist of one's own, tests marked with one xdist_group
-    run in one worker (the site is built once, not once per worker that gets one of its
-    tests): the controller schedules by group, each worker names its tests' groups."""
-    worker = getattr(config, "workerinput", None)
-    if worker is not None:
-        if not any(a.startswith("--dist") for a in worker.get("mainargv", ())):
-            config.option.loadgroup = True
-    elif getattr(config.option, "dist", "no") == "load" and not any(a.startswith("--dist") for a in sys.argv):
-        config.option.dist = "loadgroup"
+    """Under pytest-xdist without a --dist of one's own, the controller hands out whole files
+    in the order `pytest_collection_modifyitems` sorts them. The tests of one file share their
+    kernels, so a file in one worker compiles them once, not once per worker (measured: half
+    of the suite's time is compiling), and the site is built once."""
+    if getattr(config, "workerinput", None) is None and getattr(config.option, "dist", "no") == "load" \
+            and not any(a.startswith("--dist") for a in sys.argv):
+        config.option.dist = "loadfile"
+        config.option.loadscopereorder = False       # xdist would reorder the files by their number of tests
 
 
 def pytest_collection_modifyitems(config, items):
-    """The documentation site's build runs last: its notebooks then find the kernels the other
-    tests compiled in Numba's cache instead of compiling them again."""
-    items.sort(key=lambda item: item.nodeid.startswith("tests/test_site.py"))
+    """The files in FIRST run first; the documentation site's build runs last, where its
+    notebooks find the kernels the other tests compiled in Numba's cache."""
+    def rank(item):
+        name = item.nodeid.split("::")[0].rsplit("/", 1)[-1]
+        return FIRST.index(name) if name in FIRST else len(FIRST) + (name == LAST)
+    items.sort(key=rank)
