@@ -66,26 +66,47 @@ def _registrations_stay_in_their_module():
 
 # Files whose tests compile the most kernels of their own (3-D bodies, every controller, a
 # plugin's uncached loops, fresh processes): they start first, so none of them is a run's tail.
-FIRST = ("test_body_3d.py", "test_plugins.py", "test_controllers.py", "test_faults.py", "test_experiments.py",
-         "test_control.py", "test_cli.py")
+FIRST = ("test_body_3d.py", "test_control.py", "test_plugins.py", "test_controllers.py", "test_faults.py",
+         "test_cli.py")
 LAST = "test_site.py"
+# Files that compile the same long kernels run in one worker, one after the other, so the
+# later ones load them from Numba's cache: the straight controller's loops (35 s on one core)
+SAME_WORKER = {"test_straight.py": "test_control.py", "test_experiments.py": "test_control.py"}
+
+
+def _file(item) -> str:
+    return item.nodeid.split("::")[0].rsplit("/", 1)[-1]
+
+
+def _user_dist(argv) -> bool:
+    return any(a.startswith("--dist") for a in argv)
 
 
 def pytest_configure(config):
     """Under pytest-xdist without a --dist of one's own, the controller hands out whole files
-    in the order `pytest_collection_modifyitems` sorts them. The tests of one file share their
-    kernels, so a file in one worker compiles them once, not once per worker (measured: half
-    of the suite's time is compiling), and the site is built once."""
-    if getattr(config, "workerinput", None) is None and getattr(config.option, "dist", "no") == "load" \
-            and not any(a.startswith("--dist") for a in sys.argv):
-        config.option.dist = "loadfile"
-        config.option.loadscopereorder = False       # xdist would reorder the files by their number of tests
+    (an xdist group each; `pytest_collection_modifyitems` names them and sorts them). The
+    tests of one file share their kernels, so a file in one worker compiles them once, not
+    once per worker (measured: about half of the suite's time is compiling), and the site is
+    built once."""
+    worker = getattr(config, "workerinput", None)
+    if worker is not None:
+        if not _user_dist(worker.get("mainargv", ())):
+            config.option.loadgroup = True
+    elif getattr(config.option, "dist", "no") == "load" and not _user_dist(sys.argv):
+        config.option.dist = "loadgroup"
+        config.option.loadscopereorder = False       # xdist would reorder the groups by their number of tests
 
 
 def pytest_collection_modifyitems(config, items):
-    """The files in FIRST run first; the documentation site's build runs last, where its
-    notebooks find the kernels the other tests compiled in Numba's cache."""
+    """The files in FIRST run first, the documentation site's build last (its notebooks then
+    find the kernels the other tests compiled in Numba's cache); under the scheduling of
+    `pytest_configure` each file is an xdist group (files in SAME_WORKER join another's)."""
     def rank(item):
-        name = item.nodeid.split("::")[0].rsplit("/", 1)[-1]
+        name = SAME_WORKER.get(_file(item), _file(item))
         return FIRST.index(name) if name in FIRST else len(FIRST) + (name == LAST)
     items.sort(key=rank)
+    worker = getattr(config, "workerinput", None)
+    if worker is not None and config.option.loadgroup and not _user_dist(worker.get("mainargv", ())):
+        for item in items:
+            if item.get_closest_marker("xdist_group") is None:
+                item.add_marker(pytest.mark.xdist_group(SAME_WORKER.get(_file(item), _file(item))))

@@ -18,7 +18,7 @@ import surereach as sr
 
 pytest.importorskip("sphinx", reason="the site needs the test extras (pip install -e '.[test]')")
 
-pytestmark = pytest.mark.xdist_group("site")       # one build of the site under --dist loadgroup too
+pytestmark = pytest.mark.xdist_group("site")       # one build of the site (tests/conftest.py)
 
 ROOT = Path(__file__).resolve().parents[1]
 
