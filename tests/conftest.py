@@ -7,6 +7,7 @@ None has a deadline: the first call of a Numba kernel may compile it.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 from pathlib import Path
@@ -46,27 +47,37 @@ def model_20k():
     return learn(steps=20_000, seed=0, progress=False)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _registrations_stay_in_their_module():
-    """What a test module registers (a controller, an exploration strategy, an example module
-    it imports) is gone after it: files run in any order and worker, so none may see
-    another's registrations (an Exploration, say, runs every registered strategy)."""
+@contextlib.contextmanager
+def registrations_restored():
+    """On leaving, the registries of controllers and exploration strategies hold what they
+    held on entering, and the example modules imported inside are forgotten (an example
+    registers on import, so a later import must register again)."""
     from surereach import registry
     saved = [(reg, dict(reg)) for reg in (registry.CONTROLLERS, registry.STRATEGIES)]
     modules = set(sys.modules)
-    yield
-    for reg, entries in saved:
-        reg.clear()
-        reg.update(entries)
-    examples = str(Path(__file__).resolve().parents[1] / "examples")
-    for name in set(sys.modules) - modules:
-        if (getattr(sys.modules[name], "__file__", None) or "").startswith(examples):
-            del sys.modules[name]
+    try:
+        yield
+    finally:
+        for reg, entries in saved:
+            reg.clear()
+            reg.update(entries)
+        examples = str(Path(__file__).resolve().parents[1] / "examples")
+        for name in set(sys.modules) - modules:
+            if (getattr(sys.modules[name], "__file__", None) or "").startswith(examples):
+                del sys.modules[name]
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _registrations_stay_in_their_module():
+    """What a test module registers is gone after it: files run in any order and worker, so
+    none may see another's registrations (an Exploration, say, runs every registered strategy)."""
+    with registrations_restored():
+        yield
 
 
 # Files whose tests compile the most kernels of their own (3-D bodies, every controller, a
 # plugin's uncached loops, fresh processes): they start first, so none of them is a run's tail.
-FIRST = ("test_body_3d.py", "test_control.py", "test_plugins.py", "test_controllers.py", "test_faults.py",
+FIRST = ("test_body_3d.py", "test_plugins.py", "test_controllers.py", "test_control.py", "test_faults.py",
          "test_cli.py")
 LAST = "test_site.py"
 # Files that compile the same long kernels run in one worker, one after the other, so the
@@ -100,7 +111,7 @@ def pytest_configure(config):
 def pytest_collection_modifyitems(config, items):
     """The files in FIRST run first, the documentation site's build last (its notebooks then
     find the kernels the other tests compiled in Numba's cache); under the scheduling of
-    `pytest_configure` each file is an xdist group (files in SAME_WORKER join another's)."""
+    `pytest_configure` each file is an xdist group (a file in SAME_WORKER joins another's)."""
     def rank(item):
         name = SAME_WORKER.get(_file(item), _file(item))
         return FIRST.index(name) if name in FIRST else len(FIRST) + (name == LAST)

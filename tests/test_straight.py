@@ -218,9 +218,12 @@ def test_its_kernels_read_no_arm_geometry():
     bit for bit: the kernels read the learned model and the sensed hand only."""
     m = model()
     su = prepare(m, "STD", (), STRAIGHT)
-    nan = np.full(m.arm.n_joints, np.nan)
-    blind = Body(su.body.graph, su.body.index, su.body.arm._replace(lengths=nan, lo=nan.copy(), hi=nan.copy(),
-                                                                     max_step=nan.copy(), noise=float("nan")))
+    def nan():      # read-only, as a model's arrays are: the same kernel types, so no compile of their own
+        a = np.full(m.arm.n_joints, np.nan)
+        a.setflags(write=False)
+        return a
+    blind = Body(su.body.graph, su.body.index, su.body.arm._replace(lengths=nan(), lo=nan(), hi=nan(),
+                                                                     max_step=nan(), noise=float("nan")))
     starts, goal_postures = sr.start_goal_set(m.arm, 1)
     reached = 0
     for i in range(0, 702, 70):
