@@ -78,11 +78,21 @@ def _registrations_stay_in_their_module():
 # Files whose tests compile the most kernels of their own (3-D bodies, every controller, a
 # plugin's uncached loops, fresh processes): they start first, so none of them is a run's tail.
 FIRST = ("test_body_3d.py", "test_plugins.py", "test_controllers.py", "test_control.py", "test_faults.py",
-         "test_cli.py")
+         "test_experiments.py", "test_cli.py")
 LAST = "test_site.py"
-# Files that compile the same long kernels run in one worker, one after the other, so the
-# later ones load them from Numba's cache: the straight controller's loops (35 s on one core)
-SAME_WORKER = {"test_straight.py": "test_control.py", "test_experiments.py": "test_control.py"}
+# The kernels most test files run: learning the default arm, and reaching with the graph
+# controller in every mode (obstacles and posture goals included), the approach controller
+# and the straight one (two processes of about the same length)
+WARM = ("""
+import surereach as sr
+from surereach.evaluation import FIG3_OBSTACLES, FIG3_START, FIG3_TARGET
+m = sr.learn(steps=2000, seed=0, progress=False)
+for mode in sr.MODES:
+    sr.evaluate(m, mode, sets=1)
+sr.evaluate(m, "STD", sets=1, params=sr.ReachParams(controller="approach"))
+m.reach(FIG3_START, FIG3_TARGET, obstacles=FIG3_OBSTACLES)
+m.reach_posture(FIG3_START, (0.5, 0.5, 0.5))
+""", "from surereach import _warm; _warm.compile_straight()")
 
 
 def _file(item) -> str:
@@ -108,16 +118,39 @@ def pytest_configure(config):
         config.option.loadscopereorder = False       # xdist would reorder the groups by their number of tests
 
 
+def pytest_xdist_setupnodes(config, specs):
+    """Before the workers start, the kernels of WARM compile into Numba's cache, in two
+    processes side by side; otherwise the workers compile them at about the same time, each
+    for itself (in whichever files come first)."""
+    import subprocess
+    procs = [subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                              text=True) for code in WARM]
+    for proc in procs:
+        try:                # a warm-up only saves time: the tests compile whatever it did not
+            err = proc.communicate(timeout=900)[1]
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            continue
+        if proc.returncode:
+            last = (err.strip().splitlines() or ["no message"])[-1]
+            msg = f"tests/conftest.py: a warm-up failed, so the tests compile its kernels: {last}"
+            reporter = config.pluginmanager.get_plugin("terminalreporter")
+            if reporter is None:
+                sys.stderr.write(msg + "\n")
+            else:
+                reporter.write_line(msg)
+
+
 def pytest_collection_modifyitems(config, items):
     """The files in FIRST run first, the documentation site's build last (its notebooks then
     find the kernels the other tests compiled in Numba's cache); under the scheduling of
-    `pytest_configure` each file is an xdist group (a file in SAME_WORKER joins another's)."""
+    `pytest_configure` each file is an xdist group."""
     def rank(item):
-        name = SAME_WORKER.get(_file(item), _file(item))
+        name = _file(item)
         return FIRST.index(name) if name in FIRST else len(FIRST) + (name == LAST)
     items.sort(key=rank)
     worker = getattr(config, "workerinput", None)
     if worker is not None and config.option.loadgroup and not _user_dist(worker.get("mainargv", ())):
         for item in items:
             if item.get_closest_marker("xdist_group") is None:
-                item.add_marker(pytest.mark.xdist_group(SAME_WORKER.get(_file(item), _file(item))))
+                item.add_marker(pytest.mark.xdist_group(_file(item)))

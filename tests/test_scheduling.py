@@ -1,5 +1,5 @@
 """The suite's own scheduling (tests/conftest.py): what one test module registers stays in it,
-and under pytest-xdist the files run as whole units in the planned order."""
+and under pytest-xdist the files run as whole units in the planned order, after a warm-up."""
 
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ def test_registrations_and_imported_examples_are_undone():
 
 
 def test_every_file_the_plan_names_exists():
-    named = {*conftest.FIRST, conftest.LAST, *conftest.SAME_WORKER, *conftest.SAME_WORKER.values()}
+    named = {*conftest.FIRST, conftest.LAST}
     assert not {n for n in named if not (TESTS / n).is_file()}
 
 
@@ -47,17 +47,21 @@ class _Item:
 
 @pytest.mark.parametrize("argv, grouped", [((), True), (("--dist", "load"), False)])
 def test_files_are_sorted_and_grouped_unless_a_dist_is_given(argv, grouped):
-    names = ["test_arm.py", conftest.LAST, *conftest.SAME_WORKER, "test_tgng.py", *reversed(conftest.FIRST)]
+    names = ["test_arm.py", conftest.LAST, "test_tgng.py", *reversed(conftest.FIRST)]
     items = [_Item(f"tests/{n}::test_x", "site" if n == conftest.LAST else None) for n in names]
     config = SimpleNamespace(workerinput={"mainargv": argv}, option=SimpleNamespace(loadgroup=True))
     conftest.pytest_collection_modifyitems(config, items)
     files = [i.nodeid.split("/")[1].split("::")[0] for i in items]
-    planned = [conftest.SAME_WORKER.get(f, f) for f in files[:-3]]     # a joined file runs with its partner
-    assert planned == sorted(planned, key=conftest.FIRST.index) and set(planned) == set(conftest.FIRST)
-    assert files[-1] == conftest.LAST
+    assert files[:-3] == list(conftest.FIRST) and files[-1] == conftest.LAST
     assert set(files[-3:-1]) == {"test_arm.py", "test_tgng.py"}
     groups = {f: [m.args[0] for m in i.marks] for f, i in zip(files, items)}
     assert groups[conftest.LAST] == ["site"]
     for f in files[:-1]:
-        assert groups[f] == ([conftest.SAME_WORKER.get(f, f)] if grouped else [])
+        assert groups[f] == ([f] if grouped else [])
 
+
+
+@pytest.mark.parametrize("code", conftest.WARM, ids=["graph-and-approach", "straight"])
+def test_the_warm_up_runs(code):
+    """Under pytest-xdist it runs before the workers start, where a failure only warns."""
+    exec(compile(code, "<warm-up>", "exec"), {})
