@@ -3,6 +3,10 @@
 Profiles: "default" (local runs), "ci" (fewer examples, derandomized) and "thorough"
 (bug hunting, minutes); choose one with the environment variable HYPOTHESIS_PROFILE.
 None has a deadline: the first call of a Numba kernel may compile it.
+
+Under pytest-xdist (``-n auto``), about half of the suite's time is Numba compiling, so the
+scheduling below is about compiling each kernel once: the kernels most files share compile
+before the workers start, each file runs in one worker, and the site is built last.
 """
 
 from __future__ import annotations
