@@ -111,8 +111,7 @@ def pytest_configure(config):
     """Under pytest-xdist without a --dist of one's own, the controller hands out whole files
     (an xdist group each; `pytest_collection_modifyitems` names them and sorts them). The
     tests of one file share their kernels, so a file in one worker compiles them once, not
-    once per worker (measured: about half of the suite's time is compiling), and the site is
-    built once."""
+    once per worker, and the site is built once."""
     worker = getattr(config, "workerinput", None)
     if worker is not None:
         if not _user_dist(worker.get("mainargv", ())):

@@ -60,7 +60,6 @@ def test_files_are_sorted_and_grouped_unless_a_dist_is_given(argv, grouped):
         assert groups[f] == ([f] if grouped else [])
 
 
-
 @pytest.mark.parametrize("code", conftest.WARM, ids=["graph-and-approach", "straight"])
 def test_the_warm_up_runs(code):
     """Under pytest-xdist it runs before the workers start, where a failure only warns."""
