@@ -331,8 +331,7 @@ def _reach(model, start, goal, goal_kind, mode, obstacles, params, seed, constra
     # one trial through the loop every evaluation runs (so it compiles once), recorded
     cap, arm = su.params.step_cap, model.arm
     record = np.empty((1, cap + 1, arm.n_joints))
-    out = TrialResults(np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(1), np.zeros(1), np.zeros(1, np.bool_),
-                       np.zeros(1))
+    out = TrialResults.zeros(1)
     su.controller.loops.run_trials(Trials(np.ascontiguousarray(q0[None], np.float64),
                                           np.ascontiguousarray(goal[None], np.float64), seeds),
                                    np.zeros(1, np.int64), int(goal_kind), su.planner, su.controller.reads_activity,
@@ -450,10 +449,11 @@ def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode
                                  f"{np.round(starts[hit[0]], 4).tolist()}")
     T = starts.shape[0]
     per_trial = _per_trial_constraints(constraints, T)
-    out = {"steps": np.zeros(T, np.int64), "reason": np.zeros(T, np.int64), "path": np.zeros(T),
-           "straight": np.zeros(T), "fallback": np.zeros(T, np.bool_), "final_distance": np.zeros(T)}
+    results = TrialResults.zeros(T)
+    out = {"steps": results.steps, "reason": results.reason, "path": results.path, "straight": results.straight,
+           "fallback": results.fallback, "final_distance": results.final}
     if per_trial is not None:
-        _run_constrained(model, su, starts, goals, kind, seeds, per_trial, out)
+        _run_constrained(model, su, starts, goals, kind, seeds, per_trial, results)
         with np.errstate(divide="ignore", invalid="ignore"):
             out["qop"] = np.where(out["straight"] > 0, out["path"] / out["straight"], np.nan)
         return out
@@ -464,9 +464,6 @@ def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode
     n = min(n, len(pieces))
 
     trials = Trials(starts, goals, seeds)
-    results = TrialResults(out["steps"], out["reason"], out["path"], out["straight"], out["fallback"],
-                           out["final_distance"])
-
     free = unconstrained(arm.n_joints, arm.n_points, arm.dim)
     unrecorded = no_recording(arm.n_joints)
 
@@ -520,11 +517,9 @@ def _per_trial_constraints(constraints, T: int):
     return per if any(per) else None
 
 
-def _run_constrained(model, su: Setup, starts, goals, kind, seeds, per_trial, out) -> None:
-    """run_batch's constrained trials, one plan each (see run_batch)."""
+def _run_constrained(model, su: Setup, starts, goals, kind, seeds, per_trial, results) -> None:
+    """run_batch's constrained trials, one plan each, into `results` (see run_batch)."""
     arm = model.arm
-    results = TrialResults(out["steps"], out["reason"], out["path"], out["straight"], out["fallback"],
-                           out["final_distance"])
     trials = Trials(starts, goals, seeds)
     unrecorded = no_recording(arm.n_joints)
     hands = arm.hand(starts) if kind == GoalKind.LOCATION else None
@@ -533,8 +528,8 @@ def _run_constrained(model, su: Setup, starts, goals, kind, seeds, per_trial, ou
         c = constrain(model, su, bounds, band, starts[t], goals[t], int(kind))
         if not c.feasible:
             d = float(np.linalg.norm((hands[t] if hands is not None else starts[t]) - goals[t]))
-            out["reason"][t] = Reason.INFEASIBLE
-            out["straight"][t] = out["final_distance"][t] = d
+            results.reason[t] = Reason.INFEASIBLE
+            results.straight[t] = results.final[t] = d
             continue
         s = c.setup
         s.controller.loops.run_trials(trials, np.array([t], np.int64), int(kind), s.planner,

@@ -322,6 +322,12 @@ class TrialResults(NamedTuple):
     final: np.ndarray
     """The final distance to the goal."""
 
+    @staticmethod
+    def zeros(n_trials: int) -> "TrialResults":
+        """Results of n_trials trials, all zero, for run_trials to fill."""
+        return TrialResults(np.zeros(n_trials, np.int64), np.zeros(n_trials, np.int64), np.zeros(n_trials),
+                            np.zeros(n_trials), np.zeros(n_trials, np.bool_), np.zeros(n_trials))
+
 
 @nb.njit(cache=True, nogil=True)
 def run_trials(trials, order, goal_kind, planner, spread, tol, body, cfg, state, rects, step_cap, bounds, out,
