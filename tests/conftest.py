@@ -80,7 +80,7 @@ def _registrations_stay_in_their_module():
 
 
 # Files whose tests compile the most kernels of their own (3-D bodies, every controller, a
-# plugin's uncached loops, fresh processes): they start first, so none of them is a run's tail.
+# plugin controller and a toy one, fresh processes): they start first, so none of them is a run's tail.
 FIRST = ("test_body_3d.py", "test_plugins.py", "test_controllers.py", "test_control.py", "test_faults.py",
          "test_experiments.py", "test_cli.py")
 LAST = "test_site.py"

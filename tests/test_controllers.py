@@ -270,22 +270,27 @@ def test_an_unknown_controller_is_refused_with_the_known_ones():
         sr.ReachParams(controller="curved")
 
 
-def test_a_controller_from_outside_leaves_the_package_cache_alone():
-    """Loops compiled for a user's controller are not written to the package's Numba cache:
-    an index entry naming a class of the user's module would make the index unreadable in
-    every process that cannot import that module (every other user of the installation)."""
+def test_a_controller_from_outside_is_cached_apart_from_the_package_loops():
+    """Loops compiled for a user's controller are cached in indexes of their own: an entry
+    naming a class of the user's module in the package's own loops' index would make that
+    index unreadable in every process that cannot import that module (every other user of
+    the installation)."""
     import os
     from pathlib import Path
 
     m = model()
     m.reach(trials(1, seed=6)[0][0], m.arm.hand(trials(1, seed=6)[1][0]), params=sr.ReachParams(controller="toy"))
+    toy = sr.controllers.get("toy").loops
+    assert toy is not sr.controllers.get("graph").loops and toy is sr.controllers.get("toy").loops
     pkg = Path(sr.__file__).parent
     dirs = [pkg / "__pycache__"]
     if os.environ.get("NUMBA_CACHE_DIR"):
         dirs += list(Path(os.environ["NUMBA_CACHE_DIR"]).glob("surereach_*"))
     indexes = [f for d in dirs for f in d.glob("simulator.*.nbi")]
-    assert not any(b"ToyConfig" in f.read_bytes() for f in indexes)
-    assert sr.controllers.get("toy").loops is not sr.controllers.get("graph").loops
+    own = toy.run_trials.py_func.__qualname__
+    assert own.startswith("run_trials__")
+    assert not any(b"ToyConfig" in f.read_bytes() for f in indexes if "__" not in f.name)
+    assert any(b"ToyConfig" in f.read_bytes() for f in indexes if f.name.startswith(f"simulator.{own}-"))
 
 
 def test_register_refuses_what_is_not_a_controller():

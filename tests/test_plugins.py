@@ -18,6 +18,7 @@ import numba as nb
 import numpy as np
 import pytest
 
+import conftest
 import surereach as sr
 from surereach.controllers import Controller, register
 from surereach.params import Params, param
@@ -181,3 +182,118 @@ def test_the_extending_pages_python_runs(tmp_path):
     p = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=e, capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr
     assert "'reached'" in p.stdout
+
+
+TINY = '''
+from typing import NamedTuple
+import numba as nb
+from surereach.controllers import Controller, register
+import tiny_helper
+from tiny_other import fixed
+
+
+class TinyConfig(NamedTuple):
+    unused: float
+
+
+def build(model, params, mode, rects):
+    return TinyConfig(0.0), TinyConfig(0.0)
+
+
+@nb.njit
+def start(q, pts, task, body, cfg, state):
+    pass
+
+
+@nb.njit
+def command(q, pts, task, body, cfg, state, cmd):
+    return tiny_helper.reason() + fixed()
+
+
+@nb.njit
+def moved(q, qp, pts, task, body, cfg, state):
+    pass
+
+
+register(Controller("tiny", TinyConfig, build, start, command, moved))
+'''
+HELPER = '''
+import numba as nb
+
+
+@nb.njit
+def reason():
+    return {}
+'''
+OTHER = '''
+import numba as nb
+
+
+@nb.njit
+def fixed():
+    return 0
+'''
+RUN_TINY = '''
+import sys
+import numpy as np
+import surereach as sr
+from surereach.policy import ReachPolicy
+import tiny_plugin
+
+m = sr.BodyModel.load(sys.argv[1])
+policy = ReachPolicy(m, params=sr.ReachParams(controller="tiny"))
+q = m.posture_net.nodes[0]
+policy(np.concatenate([q, m.arm.hand(q), m.arm.hand(m.posture_net.nodes[1])]))
+k = sr.controllers.get("tiny").loops.command
+print(policy.status, sum(k.stats.cache_hits.values()), sum(k.stats.cache_misses.values()), k.py_func.__qualname__,
+      k.stats.cache_path)
+'''
+
+
+def _tiny_files(tmp_path, reason: int):
+    (tmp_path / "tiny_plugin.py").write_text(TINY)
+    (tmp_path / "tiny_helper.py").write_text(HELPER.format(reason))
+    (tmp_path / "tiny_other.py").write_text(OTHER)
+    (tmp_path / "run_tiny.py").write_text(RUN_TINY)
+
+
+def test_kernel_files_follow_the_numba_functions_a_kernel_calls(tmp_path, monkeypatch):
+    """A controller's loops are named by the files of its kernels and of every Numba
+    function they call, by a name imported or as a module's attribute; not the package's."""
+    from surereach import _cache
+    _tiny_files(tmp_path, 1)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with conftest.registrations_restored():
+        tiny = importlib.import_module("tiny_plugin")
+        files = _cache._kernel_files([tiny.start, tiny.command, tiny.moved])
+        key = _cache.code_key([tiny.start, tiny.command, tiny.moved], tiny.TinyConfig)
+    assert files == sorted((tmp_path / f"tiny_{m}.py").resolve() for m in ("plugin", "helper", "other"))
+    assert len(key) == 2 and all(len(k) >= 12 and int(k, 16) >= 0 for k in key)
+    assert _cache.code_key([tiny.start], tiny.TinyConfig)[0] == key[0]          # the owner: the config class
+    assert _cache.code_key([tiny.start], tiny.TinyConfig)[1] != key[1]          # the version: the sources
+    assert _cache.code_key([tiny.start, tiny.command, tiny.moved], _Cfg)[0] != key[0]
+
+
+def test_a_plugins_loops_compile_once_and_again_when_its_sources_change(model_path, tmp_path):
+    """The loops of a controller from outside the package are cached on disk: a second
+    process loads them; after an edit of a file its kernels call (not even the plugin's
+    own file), the next process compiles them anew and moves as the edited code says, and
+    the old version's cache files are gone."""
+    sys.modules.pop("tiny_plugin", None)
+
+    def run():
+        p = subprocess.run([sys.executable, "run_tiny.py", str(model_path)], cwd=tmp_path, capture_output=True,
+                           text=True, timeout=600, env={**os.environ, "PYTHONPATH": os.pathsep.join(
+                               [str(tmp_path), *filter(None, [os.environ.get("PYTHONPATH")])])})
+        assert p.returncode == 0, p.stderr
+        status, hits, misses, name, folder = p.stdout.split()
+        return (status, int(hits), int(misses)), sorted(Path(folder).glob(f"simulator.{name}-*"))
+
+    _tiny_files(tmp_path, int(sr.simulator.Reason.STUCK))
+    assert run()[0] == ("stuck", 0, 1)
+    moved, old = run()
+    assert moved == ("stuck", 1, 0) and {f.suffix for f in old} == {".nbi", ".nbc"}
+    _tiny_files(tmp_path, int(sr.simulator.Reason.DEAD_END))
+    moved, new = run()
+    assert moved == ("dead_end", 0, 1) and new and new[0].name != old[0].name
+    assert not any(f.exists() for f in old)

@@ -8,14 +8,17 @@ writes there) with a hash of all its sources and clear the cached kernels there 
 that hash changes. An installed release never changes, so there this costs one small
 file read.
 
-A controller registered from outside the package runs in loops that are never cached
-(surereach.simulator.loops), so its kernels cannot go stale inside them.
+A controller registered from outside the package runs in copies of the loops of its own
+(surereach.simulator.loops), named by `code_key`: a hash of the files its kernels come from,
+so an edited controller compiles anew instead of running its old machine code.
 """
 
 from __future__ import annotations
 
 import hashlib
+import inspect
 import os
+import types
 from pathlib import Path
 
 _HERE = Path(__file__).resolve().parent
@@ -74,6 +77,51 @@ def clear_stale_numba_cache() -> None:
     pkg = _package_dirs()
     digest = _digest(sorted(f for d in pkg for f in d.glob("*.py")))
     _refresh(_cache_dirs(pkg), digest)
+
+
+def _kernel_files(functions) -> list[Path]:
+    """The files defining `functions` (Numba dispatchers) and every Numba function they call
+    by a global name or a module's attribute, transitively; the package's own and Numba's
+    are left out (the package's are in the stamp above, Numba's version is in every index)."""
+    import numba
+
+    skip = (_HERE, Path(numba.__file__).resolve().parent)
+    files, seen, todo = set(), set(), list(functions)
+    while todo:
+        py = getattr(todo.pop(), "py_func", None)
+        if not isinstance(py, types.FunctionType) or id(py) in seen:
+            continue
+        seen.add(id(py))
+        try:
+            path = Path(inspect.getfile(py)).resolve()
+        except TypeError:       # pragma: no cover - a function without a source file
+            continue
+        if any(path == d or d in path.parents for d in skip):
+            continue
+        files.add(path)
+        names = set(py.__code__.co_names)
+        for obj in [py.__globals__.get(n) for n in names] + [c.cell_contents for c in py.__closure__ or ()]:
+            if isinstance(obj, types.ModuleType):
+                todo += [getattr(obj, n, None) for n in names]
+            else:
+                todo.append(obj)
+    return sorted(files)
+
+
+def code_key(functions, config: type) -> tuple[str, str]:
+    """(owner, version) naming the compiled loops of a controller from outside the package:
+    owner a hash of its config class's module and name, version a hash of the source files
+    of its kernels (see `_kernel_files`). Loops compiled under an older version of the same
+    owner are stale; surereach.simulator.loops deletes them."""
+    owner = hashlib.sha256(f"{config.__module__}.{config.__qualname__}".encode()).hexdigest()[:12]
+    h = hashlib.sha256()
+    for f in _kernel_files(functions):
+        h.update(str(f).encode() + b"\0")
+        try:
+            h.update(f.read_bytes())
+        except OSError:         # pragma: no cover - a source gone since import: compile anew
+            h.update(os.urandom(16))
+    return owner, h.hexdigest()[:16]
 
 
 _ANNOUNCING: list = []

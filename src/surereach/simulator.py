@@ -12,7 +12,7 @@ Controllers plug in at the kernel level: ``controller_start``, ``controller_comm
 and ``controller_moved`` below are resolved at compile time, by the type of the
 controller's config (a ``NamedTuple``), to that controller's kernels, so the loops
 here are written once, compiled once per controller, and cached on disk like every
-other kernel (controllers registered from outside the package run in uncached copies,
+other kernel (a controller registered from outside the package runs in copies of its own,
 see `loops`). `surereach.controllers` registers the kernels.
 
 What kernels read travels in NamedTuples built by the classes that own the data:
@@ -26,6 +26,7 @@ import inspect
 import math
 import types
 from enum import IntEnum
+from pathlib import Path
 from typing import NamedTuple
 
 import numba as nb
@@ -384,23 +385,45 @@ class Loops(NamedTuple):
 
 
 _LOOP_NAMES = Loops._fields[:2] + ("start_kernel", "command_kernel", "moved_kernel")
-_UNCACHED: list[Loops] = []
+_COPIES: dict[tuple[str, str], Loops] = {}
 
 
-def loops(cached: bool) -> Loops:
-    """The loops for a controller of the package (`cached`: compiled once, kept in Numba's
-    disk cache) or for one registered from outside it. The latter get copies of the same
-    loops that are never cached: Numba keeps one cache index per function, and an entry
-    naming a config class of a user's module would make that index unreadable in every
-    process that cannot import the module."""
-    if cached:
+def loops(key: tuple[str, str] | None = None) -> Loops:
+    """The loops one controller runs in, all kept in Numba's disk cache: the package's own
+    (`key` None), or copies of them for a controller registered from outside the package,
+    named by its `key` (owner, version: surereach._cache.code_key).
+
+    Numba keeps one cache index per function, and an entry naming a user's config class
+    would make the package's index unreadable in every process that cannot import the
+    user's module; a copy's index is opened only where its controller runs. Numba does not
+    notice when the file of an inlined kernel changes, so the version (a hash of the
+    controller's sources) is part of the copies' names, and the cached copies of the same
+    owner's other versions are deleted."""
+    if key is None:
         return Loops(*(globals()[name] for name in _LOOP_NAMES))
-    if not _UNCACHED:
+    if key not in _COPIES:
+        owner, version = key
         scope = dict(globals())
         for name in _LOOP_NAMES:
-            f = globals()[name].py_func
-            # the copies call each other: reach_trial in run_trials is the uncached one
-            scope[name] = nb.njit(types.FunctionType(f.__code__, scope, f.__name__, f.__defaults__, f.__closure__),
-                                  nogil=True, inline=globals()[name].targetoptions.get("inline", "never"))
-        _UNCACHED.append(Loops(*(scope[name] for name in _LOOP_NAMES)))
-    return _UNCACHED[0]
+            original = globals()[name]
+            f = original.py_func
+            copy = types.FunctionType(f.__code__, scope, f.__name__, f.__defaults__, f.__closure__)
+            copy.__qualname__ = f"{name}__{owner}_{version}"
+            # the copies call each other: reach_trial in run_trials is this key's copy
+            options = {k: v for k, v in original.targetoptions.items() if k in ("inline", "nogil")}
+            scope[name] = nb.njit(copy, cache=True, **options)
+            _drop_other_versions(scope[name], f"{f.__module__.rsplit('.', 1)[-1]}.{name}__{owner}_", version)
+        _COPIES[key] = Loops(*(scope[name] for name in _LOOP_NAMES))
+    return _COPIES[key]
+
+
+def _drop_other_versions(dispatcher, prefix: str, version: str) -> None:
+    """Delete the cache files of `prefix` (a loop's copy for one owner) but this version's."""
+    try:
+        folder = Path(dispatcher._cache._cache_path)
+        stale = [f for f in folder.glob(prefix + "*") if not f.name.startswith(f"{prefix}{version}-")]
+    except (AttributeError, OSError):   # pragma: no cover - another Numba's internals; a folder not there
+        return
+    for f in stale:
+        if f.suffix in (".nbi", ".nbc"):
+            f.unlink(missing_ok=True)

@@ -3,11 +3,13 @@ docstring says what a controller is)."""
 
 from __future__ import annotations
 
+import functools
 import inspect
 from dataclasses import dataclass
 from typing import Any, Callable
 
 from .. import registry, simulator
+from .._cache import code_key
 from ..errors import SurereachError
 from ..params import SHARED, NoParams, ReachParams
 
@@ -47,12 +49,22 @@ class Controller:
 
     @property
     def loops(self) -> simulator.Loops:
-        """The simulator's loops for this controller: disk-cached for the package's own
-        controllers, compiled in each process for one registered from outside."""
-        return simulator.loops(self.start.py_func.__module__.startswith(_PACKAGE + "."))
+        """The simulator's loops for this controller, kept in Numba's disk cache: the
+        package's own loops for its own controllers, copies named by the sources of its
+        kernels for one registered from outside (see surereach.simulator.loops)."""
+        if self.start.py_func.__module__.startswith(_PACKAGE + "."):
+            return simulator.loops()
+        return simulator.loops(_code_key(self.start, self.command, self.moved, self.config))
 
 
 _PACKAGE = __name__.rsplit(".", 1)[0]
+
+
+@functools.lru_cache(maxsize=None)
+def _code_key(start, command, moved, config) -> tuple[str, str]:
+    return code_key((start, command, moved), config)
+
+
 KERNEL_ARGS = {"start": ("q", "pts", "task", "body", "cfg", "state"),
                "command": ("q", "pts", "task", "body", "cfg", "state", "cmd"),
                "moved": ("q", "qp", "pts", "task", "body", "cfg", "state")}
