@@ -6,7 +6,7 @@ None has a deadline: the first call of a Numba kernel may compile it.
 
 Under pytest-xdist (``-n auto``), about half of the suite's time is Numba compiling, so the
 scheduling below is about compiling each kernel once: the kernels most files share compile
-before the workers start, each file runs in one worker, and the site is built last.
+before the workers start, each file runs in one worker, and the site is built near the end.
 """
 
 from __future__ import annotations
@@ -83,7 +83,14 @@ def _registrations_stay_in_their_module():
 # plugin controller and a toy one, fresh processes): they start first, so none of them is a run's tail.
 FIRST = ("test_body_3d.py", "test_plugins.py", "test_controllers.py", "test_control.py", "test_faults.py",
          "test_experiments.py", "test_cli.py")
-LAST = "test_site.py"
+SITE = "test_site.py"
+# Quick files whose kernels the site's notebooks do not use: they run after the site's build
+# is handed out, so the worker not building it has work meanwhile (the build takes about a
+# minute, these files about as long together)
+TAIL = ("test_calibrate.py", "test_readings.py", "test_tgng.py", "test_cache.py", "test_pinned.py",
+        "test_planning.py", "test_arms_serial.py", "test_arm.py", "test_babbling.py", "test_layout.py",
+        "test_scheduling.py", "test_mapping.py", "test_inline.py", "test_arms_observed.py", "test_kinematics.py",
+        "test_forward.py", "test_params.py", "test_parallel.py")
 # The kernels most test files run: learning the default arm, and reaching with the graph
 # controller in every mode (obstacles and posture goals included), the approach controller
 # and the straight one (two processes of about the same length)
@@ -145,12 +152,14 @@ def pytest_xdist_setupnodes(config, specs):
 
 
 def pytest_collection_modifyitems(config, items):
-    """The files in FIRST run first, the documentation site's build last (its notebooks then
-    find the kernels the other tests compiled in Numba's cache); under the scheduling of
-    `pytest_configure` each file is an xdist group."""
+    """The files in FIRST run first, then the others, then the documentation site's build (its
+    notebooks then find the kernels the other tests compiled in Numba's cache) and the TAIL
+    beside it; under the scheduling of `pytest_configure` each file is an xdist group."""
     def rank(item):
         name = _file(item)
-        return FIRST.index(name) if name in FIRST else len(FIRST) + (name == LAST)
+        if name in FIRST:
+            return FIRST.index(name)
+        return len(FIRST) + (name == SITE) + 2 * (name in TAIL)
     items.sort(key=rank)
     worker = getattr(config, "workerinput", None)
     if worker is not None and config.option.loadgroup and not _user_dist(worker.get("mainargv", ())):

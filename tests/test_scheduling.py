@@ -30,8 +30,9 @@ def test_registrations_and_imported_examples_are_undone():
 
 
 def test_every_file_the_plan_names_exists():
-    named = {*conftest.FIRST, conftest.LAST}
+    named = {*conftest.FIRST, conftest.SITE, *conftest.TAIL}
     assert not {n for n in named if not (TESTS / n).is_file()}
+    assert len(named) == len(conftest.FIRST) + 1 + len(conftest.TAIL)
 
 
 class _Item:
@@ -47,17 +48,20 @@ class _Item:
 
 @pytest.mark.parametrize("argv, grouped", [((), True), (("--dist", "load"), False)])
 def test_files_are_sorted_and_grouped_unless_a_dist_is_given(argv, grouped):
-    names = ["test_arm.py", conftest.LAST, "test_tgng.py", *reversed(conftest.FIRST)]
-    items = [_Item(f"tests/{n}::test_x", "site" if n == conftest.LAST else None) for n in names]
+    tail = list(conftest.TAIL[:2])
+    names = [*tail, "test_body.py", conftest.SITE, "test_docs.py", *reversed(conftest.FIRST)]
+    items = [_Item(f"tests/{n}::test_x", "site" if n == conftest.SITE else None) for n in names]
     config = SimpleNamespace(workerinput={"mainargv": argv}, option=SimpleNamespace(loadgroup=True))
     conftest.pytest_collection_modifyitems(config, items)
     files = [i.nodeid.split("/")[1].split("::")[0] for i in items]
-    assert files[:-3] == list(conftest.FIRST) and files[-1] == conftest.LAST
-    assert set(files[-3:-1]) == {"test_arm.py", "test_tgng.py"}
+    n = len(conftest.FIRST)
+    assert files[:n] == list(conftest.FIRST)
+    assert files[n:] == ["test_body.py", "test_docs.py", conftest.SITE, *tail]
     groups = {f: [m.args[0] for m in i.marks] for f, i in zip(files, items)}
-    assert groups[conftest.LAST] == ["site"]
-    for f in files[:-1]:
-        assert groups[f] == ([f] if grouped else [])
+    assert groups[conftest.SITE] == ["site"]
+    for f in files:
+        if f != conftest.SITE:
+            assert groups[f] == ([f] if grouped else [])
 
 
 @pytest.mark.parametrize("code", conftest.WARM, ids=["graph-and-approach", "straight"])
