@@ -128,6 +128,7 @@ def pytest_configure(config):
         config.option.loadscopereorder = False       # xdist would reorder the groups by their number of tests
 
 
+@pytest.hookimpl(optionalhook=True)     # an xdist hook: the suite runs without xdist too (-p no:xdist)
 def pytest_xdist_setupnodes(config, specs):
     """Before the workers start, the kernels of WARM compile into Numba's cache, in two
     processes side by side; otherwise the workers compile them at about the same time, each

@@ -96,6 +96,19 @@ def test_start_goal_set_that_cannot_be_drawn_says_why():
         sr.start_goal_set(arm, 0, obstacles=[(-0.1, -0.1, 0.1, 0.1)])
 
 
+
+@pytest.mark.parametrize("arm", [sr.PlanarArm(), sr.PlanarArm([0.5, 0.4], [(-3.0, 3.0), (-3.2, 3.2)], 0.1, 0.0)])
+def test_start_goal_candidates_are_drawn_as_one_at_a_time(arm):
+    """The candidates come in batches but are the postures (and points) of drawing one at a
+    time from the same generator, all n of them, in order."""
+    one = np.random.default_rng(4)
+    want = np.array([arm.random_postures(1, one)[0] for _ in range(600)])
+    got = list(evaluation._candidates(arm, np.random.default_rng(4), 600))
+    assert len(got) == 600
+    np.testing.assert_array_equal(np.array([q for q, _ in got]), want)
+    np.testing.assert_array_equal(np.array([pts for _, pts in got]), arm.forward(want))
+
+
 # --------------------------------------------------------------------------------------
 # evaluate
 # --------------------------------------------------------------------------------------

@@ -68,3 +68,12 @@ def test_files_are_sorted_and_grouped_unless_a_dist_is_given(argv, grouped):
 def test_the_warm_up_runs(code):
     """Under pytest-xdist it runs before the workers start, where a failure only warns."""
     exec(compile(code, "<warm-up>", "exec"), {})
+
+
+def test_the_suite_runs_without_xdist():
+    """The xdist hook is optional: `-p no:xdist` (or no xdist installed) runs the tests serially."""
+    import subprocess
+    p = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:xdist", "-p", "no:cacheprovider",
+                        str(TESTS / "test_params.py")], cwd=TESTS.parent, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    assert " passed" in p.stdout

@@ -47,6 +47,14 @@ PAPER_TABLE1 = {
 """Table 1 of the paper: location goals, mean over 100 runs x 20 sets of 702 trials."""
 
 
+def _candidates(arm, rng: np.random.Generator, n: int, batch: int = 256):
+    """n random postures and their sensed points, one by one: drawn and moved in batches, the
+    same numbers as drawing them one at a time (Generator.random fills its output in order)."""
+    for done in range(0, n, batch):
+        Q = arm.random_postures(min(batch, n - done), rng)
+        yield from zip(Q, arm.forward(Q))
+
+
 def start_goal_set(arm, seed: int = 0, min_separation: float | None = None,
                    obstacles=()) -> tuple[np.ndarray, np.ndarray]:
     """27 random valid postures and all 702 ordered pairs of them.
@@ -63,9 +71,7 @@ def start_goal_set(arm, seed: int = 0, min_separation: float | None = None,
     chosen: list[np.ndarray] = []
     hands = np.empty((N_POSTURES, arm.dim))
     blocked = 0
-    for attempt in range(20_000):
-        q = arm.random_postures(1, rng)[0]
-        pts = arm.forward(q)
+    for attempt, (q, pts) in enumerate(_candidates(arm, rng, 20_000)):
         if rects.shape[0] and arm_hits(pts, base, rects):
             blocked += 1
             if attempt >= 1000 and blocked > 0.99 * (attempt + 1):
