@@ -64,6 +64,22 @@ def test_tasks_are_one_per_run_and_setting_with_distinct_keys():
     assert not {t.config_hash for t in tasks} & {t.config_hash for t in other}
 
 
+
+def test_a_configurations_hash_is_of_its_normalized_form_however_it_is_written():
+    """config_hash remembers what it hashed; the same configuration written with tuples,
+    NumPy numbers or keys in another order has the same hash, and any change another."""
+    from surereach.experiments.config import config_hash, normalize
+    import hashlib
+    cfg = Sweep(param="theta_p", values=(0.5,), runs=1, sets=1).tasks()[0].config
+    plain = hashlib.sha256(json.dumps(normalize(cfg), sort_keys=True).encode()).hexdigest()[:16]
+    assert config_hash(cfg) == config_hash(json.loads(json.dumps(cfg))) == plain
+    reordered = dict(reversed(list(cfg.items())))
+    numpy = {**cfg, "learning": {**cfg["learning"], "theta_p": np.float32(0.5)}}   # not JSON
+    tuples = {**cfg, "arm": {k: tuple(v) if isinstance(v, list) else v for k, v in cfg["arm"].items()}}
+    assert config_hash(reordered) == config_hash(numpy) == config_hash(tuples) == plain
+    assert config_hash({**cfg, "learning": {**cfg["learning"], "theta_p": 0.4}}) != plain
+
+
 @pytest.mark.parametrize("bad, match", [
     (dict(runs=0), "runs"), (dict(sets=-1), "sets"), (dict(steps=1.5), "steps"), (dict(seed=-1), "seed")])
 def test_bad_experiment_settings_are_refused(bad, match):

@@ -9,6 +9,7 @@ key the run in the results store, so a rerun skips what is done.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -74,7 +75,22 @@ def normalize(config):
 
 def config_hash(config: dict) -> str:
     """Hash of a run configuration (normalized, so older rows keep their identity)."""
+    try:
+        raw = json.dumps(config, sort_keys=True)
+    except (TypeError, ValueError):
+        return _hash_of(config)
+    return _hash_of_json(raw)
+
+
+def _hash_of(config) -> str:
     return hashlib.sha256(json.dumps(normalize(config), sort_keys=True).encode()).hexdigest()[:16]
+
+
+@functools.lru_cache(maxsize=4096)
+def _hash_of_json(raw: str) -> str:
+    # a report hashes the same few configurations thousands of times, and normalizing one
+    # builds and validates its parameter dataclasses
+    return _hash_of(json.loads(raw))
 
 
 @dataclass(frozen=True)
