@@ -202,6 +202,21 @@ def test_reachable_finds_a_witness_or_none():
     assert not reachable(ARM, q0, np.array([0.0, 0.5]), [sr.Frozen([0, 1])], 0.05, 2_000)
 
 
+
+@pytest.mark.parametrize("row", [0, 1, 4096, -1])
+def test_reachable_searches_every_point_of_its_grid(row):
+    """A witness at a single grid point (any one: the search goes in strided passes) is found;
+    a target off every grid point is not."""
+    q0 = np.zeros(3)
+    lim = ARM.joint_limits
+    per = int(np.ceil(100_000 ** 0.5))
+    axes = [np.linspace(lim[j, 0], lim[j, 1], per) for j in (1, 2)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 2)
+    q = np.array([0.0, *grid[row]])
+    assert reachable(ARM, q0, ARM.hand(q), [sr.Frozen(0)], 1e-9)
+    assert not reachable(ARM, q0, ARM.hand(q) + 1e-4 * (axes[0][1] - axes[0][0]), [sr.Frozen(0)], 1e-9)
+
+
 # -- movement sequences --------------------------------------------------------------------
 
 def test_a_sequence_starts_each_movement_where_the_last_ended(protocol):

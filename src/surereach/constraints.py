@@ -317,9 +317,12 @@ def reachable(arm, start, target, constraints=(), tolerance: float = 0.2, sample
         axes.append(np.linspace(lo, hi, per))
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, free.size)
     target = np.asarray(target, np.float64)
-    for a in range(0, grid.shape[0], 50_000):
-        q = np.repeat(q0[None], min(50_000, grid.shape[0] - a), 0)
-        q[:, free] = grid[a:a + 50_000]
+    # the grid in strided passes, each spread over all of it: a witness region spans many grid
+    # points, so the first pass mostly finds one; the answer is the same in any order
+    stride = max(1, grid.shape[0] // 4096)
+    for first in range(stride):
+        q = np.repeat(q0[None], grid[first::stride].shape[0], 0)
+        q[:, free] = grid[first::stride]
         pts = arm.forward(q)
         ok = np.sum((pts[:, -1] - target) ** 2, axis=1) <= tolerance ** 2
         if bounds.kinematic:
