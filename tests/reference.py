@@ -480,6 +480,33 @@ def reference_learn(arm, params, seed, steps):
 
 
 # --------------------------------------------------------------------------------------
+# evaluation.py
+# --------------------------------------------------------------------------------------
+
+def start_goal_postures(lengths, limits, seed, min_separation=0.4, rects=()):
+    """The 27 postures of evaluation.start_goal_set for a planar arm with finite limits:
+    one candidate at a time, each first tested against the obstacles (exactly), then against
+    every hand chosen so far. Returns the (27, n_joints) postures or the error's message."""
+    rng = np.random.default_rng(seed)
+    lo, hi = np.asarray(limits, float)[:, 0], np.asarray(limits, float)[:, 1]
+    chosen, hands, blocked = [], [], 0
+    for attempt in range(20_000):
+        q = lo + (hi - lo) * rng.random((1, len(lengths)))[0]
+        pts = forward_one(q, lengths)
+        if rects and arm_collides(pts, rects):
+            blocked += 1
+            if attempt >= 1000 and blocked > 0.99 * (attempt + 1):
+                return f"the obstacles touch {blocked} of {attempt + 1} random postures"
+            continue
+        if all(math.hypot(*(h - pts[-1])) >= min_separation for h in hands):
+            chosen.append(q)
+            hands.append(pts[-1])
+            if len(chosen) == 27:
+                return np.array(chosen)
+    return f"could not draw 27 postures with hands {min_separation:g} apart"
+
+
+# --------------------------------------------------------------------------------------
 # comparison helpers
 # --------------------------------------------------------------------------------------
 

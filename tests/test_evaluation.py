@@ -104,9 +104,32 @@ def test_start_goal_candidates_are_drawn_as_one_at_a_time(arm):
     one = np.random.default_rng(4)
     want = np.array([arm.random_postures(1, one)[0] for _ in range(600)])
     got = list(evaluation._candidates(arm, np.random.default_rng(4), 600))
-    assert len(got) == 600
-    np.testing.assert_array_equal(np.array([q for q, _ in got]), want)
-    np.testing.assert_array_equal(np.array([pts for _, pts in got]), arm.forward(want))
+    np.testing.assert_array_equal(np.concatenate([q for q, _ in got]), want)
+    np.testing.assert_array_equal(np.concatenate([pts for _, pts in got]), arm.forward(want))
+
+
+STRIP = [(-4, -4, 4, -0.2), (-4, 0.2, 4, 4), (-4, -4, -0.2, 4)]     # the arm fits in a strip: 0.7% of postures
+
+
+@pytest.mark.parametrize("lengths, limits, sep, obstacles", [
+    ((1.0, 0.8, 0.6), None, 0.4, ()), ((1.0, 0.8, 0.6), None, 0.4, FIG3_OBSTACLES),
+    ((1.0, 0.8, 0.6), None, 0.4, STRIP), ((0.5, 0.4), [(-3.0, 3.0), (-3.2, 3.2)], 0.3, ()),
+    ((0.5, 0.4), [(-3.0, 3.0), (-3.2, 3.2)], 0.12, ())])
+def test_start_goal_set_is_its_plain_twins(lengths, limits, sep, obstacles):
+    """The same postures as one candidate at a time (reference.start_goal_postures), or the
+    same refusal with the same counts: for a free arm, obstacles, an arm with almost no room
+    (the refusal after thousands of attempts) and a too large separation."""
+    import reference
+    arm = sr.PlanarArm(lengths, limits) if limits else sr.PlanarArm()
+    for seed in range(3):
+        want = reference.start_goal_postures(arm.lengths, arm.joint_limits, seed, sep, list(obstacles))
+        try:
+            starts, _ = sr.start_goal_set(arm, seed, sep, obstacles)
+        except sr.SurereachError as e:
+            assert isinstance(want, str) and str(e).startswith(want), (str(e), want)
+            continue
+        assert not isinstance(want, str), want
+        np.testing.assert_array_equal(starts[::26], want)
 
 
 # --------------------------------------------------------------------------------------

@@ -48,11 +48,11 @@ PAPER_TABLE1 = {
 
 
 def _candidates(arm, rng: np.random.Generator, n: int, batch: int = 256):
-    """n random postures and their sensed points, one by one: drawn and moved in batches, the
-    same numbers as drawing them one at a time (Generator.random fills its output in order)."""
+    """n random postures and their sensed points in batches (postures, points): the same
+    numbers as drawing them one at a time (Generator.random fills its output in order)."""
     for done in range(0, n, batch):
         Q = arm.random_postures(min(batch, n - done), rng)
-        yield from zip(Q, arm.forward(Q))
+        yield Q, arm.forward(Q)
 
 
 def start_goal_set(arm, seed: int = 0, min_separation: float | None = None,
@@ -70,22 +70,32 @@ def start_goal_set(arm, seed: int = 0, min_separation: float | None = None,
     base = arm.base
     chosen: list[np.ndarray] = []
     hands = np.empty((N_POSTURES, arm.dim))
-    blocked = 0
-    for attempt, (q, pts) in enumerate(_candidates(arm, rng, 20_000)):
-        if rects.shape[0] and arm_hits(pts, base, rects):
-            blocked += 1
-            if attempt >= 1000 and blocked > 0.99 * (attempt + 1):
-                raise SurereachError(f"the obstacles touch {blocked} of {attempt + 1} random postures: "
-                                     "there is no room for start and goal postures; make them smaller "
-                                     "or move them away from the arm's base")
-            continue
-        apart = (np.hypot(*(hands[: len(chosen)] - pts[-1]).T) if arm.dim == 2
-                 else np.linalg.norm(hands[: len(chosen)] - pts[-1], axis=1))
-        if np.all(apart >= min_separation):
-            hands[len(chosen)] = pts[-1]
-            chosen.append(q)
-            if len(chosen) == N_POSTURES:
-                break
+    blocked, attempt = 0, -1
+    for Q, points in _candidates(arm, rng, 20_000):
+        # a hand nearer than min_separation to one chosen before this batch, by a margin far
+        # above rounding, is refused below anyway: skip the exact test for it
+        d2 = ((points[:, None, -1, :] - hands[None, :len(chosen)]) ** 2).sum(axis=-1)
+        near = np.any(d2 < (min_separation * (1.0 - 1e-9)) ** 2, axis=1)
+        for q, pts, skip in zip(Q, points, near):
+            attempt += 1
+            if rects.shape[0] and arm_hits(pts, base, rects):
+                blocked += 1
+                if attempt >= 1000 and blocked > 0.99 * (attempt + 1):
+                    raise SurereachError(f"the obstacles touch {blocked} of {attempt + 1} random postures: "
+                                         "there is no room for start and goal postures; make them smaller "
+                                         "or move them away from the arm's base")
+                continue
+            if skip:
+                continue
+            apart = (np.hypot(*(hands[: len(chosen)] - pts[-1]).T) if arm.dim == 2
+                     else np.linalg.norm(hands[: len(chosen)] - pts[-1], axis=1))
+            if np.all(apart >= min_separation):
+                hands[len(chosen)] = pts[-1]
+                chosen.append(q)
+                if len(chosen) == N_POSTURES:
+                    break
+        if len(chosen) == N_POSTURES:
+            break
     else:
         raise SurereachError(f"could not draw {N_POSTURES} postures with hands {min_separation:g} apart; "
                              "lower min_separation")
