@@ -279,8 +279,6 @@ def test_a_plugins_loops_compile_once_and_again_when_its_sources_change(model_pa
     process loads them; after an edit of a file its kernels call (not even the plugin's
     own file), the next process compiles them anew and moves as the edited code says, and
     the old version's cache files are gone."""
-    sys.modules.pop("tiny_plugin", None)
-
     def run():
         p = subprocess.run([sys.executable, "run_tiny.py", str(model_path)], cwd=tmp_path, capture_output=True,
                            text=True, timeout=600, env={**os.environ, "PYTHONPATH": os.pathsep.join(
