@@ -114,7 +114,7 @@ STRIP = [(-4, -4, 4, -0.2), (-4, 0.2, 4, 4), (-4, -4, -0.2, 4)]     # the arm fi
 @pytest.mark.parametrize("lengths, limits, sep, obstacles", [
     ((1.0, 0.8, 0.6), None, 0.4, ()), ((1.0, 0.8, 0.6), None, 0.4, FIG3_OBSTACLES),
     ((1.0, 0.8, 0.6), None, 0.4, STRIP), ((0.5, 0.4), [(-3.0, 3.0), (-3.2, 3.2)], 0.3, ()),
-    ((0.5, 0.4), [(-3.0, 3.0), (-3.2, 3.2)], 0.12, ())])
+    ((0.5, 0.4), [(-3.0, 3.0), (-3.2, 3.2)], 0.12, ()), ((1.0, 0.8, 0.6), None, -1.0, STRIP)])
 def test_start_goal_set_is_its_plain_twins(lengths, limits, sep, obstacles):
     """The same postures as one candidate at a time (reference.start_goal_postures), or the
     same refusal with the same counts: for a free arm, obstacles, an arm with almost no room

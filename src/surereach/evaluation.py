@@ -75,7 +75,7 @@ def start_goal_set(arm, seed: int = 0, min_separation: float | None = None,
         # a hand nearer than min_separation to one chosen before this batch, by a margin far
         # above rounding, is refused below anyway: skip the exact test for it
         d2 = ((points[:, None, -1, :] - hands[None, :len(chosen)]) ** 2).sum(axis=-1)
-        near = np.any(d2 < (min_separation * (1.0 - 1e-9)) ** 2, axis=1)
+        near = np.any(d2 < (max(min_separation, 0.0) * (1.0 - 1e-9)) ** 2, axis=1)
         for q, pts, skip in zip(Q, points, near):
             attempt += 1
             if rects.shape[0] and arm_hits(pts, base, rects):
