@@ -321,8 +321,9 @@ def reachable(arm, start, target, constraints=(), tolerance: float = 0.2, sample
     # points, so the first pass mostly finds one; the answer is the same in any order
     stride = max(1, grid.shape[0] // 4096)
     for first in range(stride):
-        q = np.repeat(q0[None], grid[first::stride].shape[0], 0)
-        q[:, free] = grid[first::stride]
+        rows = grid[first::stride]
+        q = np.repeat(q0[None], rows.shape[0], 0)
+        q[:, free] = rows
         pts = arm.forward(q)
         ok = np.sum((pts[:, -1] - target) ** 2, axis=1) <= tolerance ** 2
         if bounds.kinematic:
