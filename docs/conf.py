@@ -29,6 +29,6 @@ html_theme = "pydata_sphinx_theme"
 html_title = f"surereach {release}"
 html_theme_options = {"navigation_with_keys": False, "show_toc_level": 2}
 html_static_path: list[str] = []
-# the site works offline: MathJax from the package is not shipped, so formulas are plain
-# LaTeX in the page when there is no network (the text around them says what they mean)
+# the site works offline: sphinx-mathjax-offline ships MathJax with the pages, so formulas
+# typeset without a network (tests/test_site.py checks that no page loads from another host)
 suppress_warnings = ["myst.header"]
