@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from fractions import Fraction
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -567,6 +568,9 @@ class RefBody:
         self.out: dict[int, dict[int, tuple]] = {v: {} for v in range(net.n_nodes)}
         for (a, b), code, length in zip(net.edges.tolist(), np.asarray(net.motor_codes), net.edge_lengths):
             self.out[a][b] = (np.array(code), float(length))
+        self.edges = (np.array([a for a in self.out for _ in self.out[a]], np.int64),
+                      np.array([b for a in self.out for b in self.out[a]], np.int64))
+        """The out-edges as (source, target) arrays."""
         self.hand_nodes = np.array(model.location_net.nodes)
         self.W = model.mapping.dense(model.location_net.n_nodes)
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -605,15 +609,15 @@ def ref_goal_activation(body, target, mode, tau, xi):
 
 
 def ref_propagate(body, a_ext, inhibited, gamma):
-    """Eq. 2 iterated to its fixed point, all nodes at once (Jacobi), until nothing changes."""
+    """Eq. 2 iterated to its fixed point, all nodes at once (Jacobi), until nothing changes:
+    each sweep sets every node that is not inhibited to max(a_ext, gamma * its best
+    out-neighbour's activity), 0 where it has none."""
+    src, dst = body.edges
     act = np.where(inhibited, 0.0, a_ext)
     while True:
-        new = act.copy()
-        for p in range(act.shape[0]):
-            if inhibited[p]:
-                continue
-            best = max((act[q] for q in body.out[p]), default=0.0)
-            new[p] = max(a_ext[p], gamma * best)
+        best = np.zeros_like(act)
+        np.maximum.at(best, src, act[dst])
+        new = np.where(inhibited, act, np.maximum(a_ext, gamma * best))
         if np.array_equal(new, act):
             return act
         act = new
@@ -651,7 +655,7 @@ def ref_reach(body, q0, goal, goal_kind, inhibited, params, mode, rects, seed):
     """One trial of the graph controller (with the approach phase when
     params.controller == "approach") in the plant: (postures, reason). Written from the rules
     in the controllers' docstrings, one decision at a time."""
-    p = params
+    p = SimpleNamespace(**params.to_dict())     # read as plain attributes (the loop reads them often)
     budget = p.approach_steps if p.controller == "approach" else 0
     nnem = mode == "NNEM" or p.transition == "nnem"
     if goal_kind == "location":
