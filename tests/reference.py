@@ -568,9 +568,9 @@ class RefBody:
         self.out: dict[int, dict[int, tuple]] = {v: {} for v in range(net.n_nodes)}
         for (a, b), code, length in zip(net.edges.tolist(), np.asarray(net.motor_codes), net.edge_lengths):
             self.out[a][b] = (np.array(code), float(length))
+        # the same out-edges as (source, target) arrays, for ref_propagate's sweeps
         self.edges = (np.array([a for a in self.out for _ in self.out[a]], np.int64),
                       np.array([b for a in self.out for b in self.out[a]], np.int64))
-        """The out-edges as (source, target) arrays."""
         self.hand_nodes = np.array(model.location_net.nodes)
         self.W = model.mapping.dense(model.location_net.n_nodes)
         with np.errstate(invalid="ignore", divide="ignore"):
