@@ -610,8 +610,8 @@ def ref_goal_activation(body, target, mode, tau, xi):
 
 def ref_propagate(body, a_ext, inhibited, gamma):
     """Eq. 2 iterated to its fixed point, all nodes at once (Jacobi), until nothing changes:
-    each sweep sets every node that is not inhibited to max(a_ext, gamma * its best
-    out-neighbour's activity), 0 where it has none."""
+    each sweep sets every node that is not inhibited to max(a_ext, gamma * the highest
+    activity of its out-neighbours), that highest being 0 for a node without any."""
     src, dst = body.edges
     act = np.where(inhibited, 0.0, a_ext)
     while True:
