@@ -59,6 +59,7 @@ def cpu_of_children() -> float:
 
 def timed(cmd: str, cwd: Path, env: dict, log: Path) -> dict:
     """Run one shell command to its end; its wall time, CPU time and the tail of its output."""
+    start = log.stat().st_size if log.exists() else 0
     cpu, t = cpu_of_children(), time.perf_counter()
     with open(log, "a") as f:
         f.write(f"$ {cmd}\n")
@@ -67,7 +68,9 @@ def timed(cmd: str, cwd: Path, env: dict, log: Path) -> dict:
                             stderr=subprocess.STDOUT).returncode
     out = {"command": cmd, "wall_s": round(time.perf_counter() - t, 1), "cpu_s": round(cpu_of_children() - cpu, 1),
            "rc": rc}
-    tail = log.read_text().splitlines()[-3:]
+    with open(log) as f:
+        f.seek(start)
+        tail = f.read().splitlines()[-3:]           # of this command's output only
     if rc:
         raise SystemExit(f"{cmd!r} failed (exit {rc}); the end of its output:\n" + "\n".join(tail))
     passed = [re.search(r"(\d+ passed.* in [\d.]+s)", line) for line in tail]
