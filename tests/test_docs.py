@@ -60,15 +60,21 @@ def test_result_tables_in_the_documents_come_from_the_databases(rebuilt, doc):
         assert line in lines, f"{doc}: a row in no report of results/*.db or benchmarks/*.md:\n{line}"
 
 
-def test_the_straight_report_holds_out_the_seeds_its_controller_was_tuned_on():
+def _benchmark(name: str):
+    """A script of benchmarks/, imported as a module (sys.path as it was afterwards)."""
     import importlib
-    import re
     import sys
+    saved = list(sys.path)
     sys.path.insert(0, str(ROOT / "benchmarks"))
     try:
-        script = importlib.import_module("straight_report")
+        return importlib.import_module(name)
     finally:
-        sys.path.remove(str(ROOT / "benchmarks"))
+        sys.path[:] = saved
+
+
+def test_the_straight_report_holds_out_the_seeds_its_controller_was_tuned_on():
+    import re
+    script = _benchmark("straight_report")
     assert not set(script.REPORT_SEEDS) & set(script.TUNING_SEEDS)
     committed = re.search(r"learning seeds \[([\d, ]+)\]", (ROOT / "benchmarks" / "straight_report.md").read_text())
     assert committed and not {int(s) for s in committed.group(1).split(",")} & set(script.TUNING_SEEDS)
@@ -82,3 +88,15 @@ def test_the_readme_says_what_planning_graph_returns(small_model):
     g = small_model.planning_graph()
     assert isinstance(g, PlanningGraph) and isinstance(g.arrays, PostureGraph)
     assert all(isinstance(c, MappingColumns) for c in g.cols.values())
+
+
+def test_the_first_run_benchmark_times_the_readmes_commands():
+    """benchmarks/first_run.py times the demo command the README gives and the test command
+    CI runs, as .ci/run reads it (its own awk program, run on the README)."""
+    import re
+    import subprocess
+    demo, test = _benchmark("first_run").readme_commands((ROOT / "README.md").read_text())
+    awk = re.search(r"awk '(.+?)' README\.md", (ROOT / ".ci" / "run").read_text()).group(1)
+    ci = subprocess.run(["awk", awk, "README.md"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    assert test == ci.strip() and "pytest" in test
+    assert demo.split(" && ")[-1] == ".venv/bin/surereach demo" and "pip install -q ." in demo
