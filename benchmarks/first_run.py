@@ -58,7 +58,7 @@ def cpu_of_children() -> float:
 
 
 def timed(cmd: str, cwd: Path, env: dict, log: Path) -> dict:
-    """Run one shell command to its end; its wall time, CPU time and the tail of its output."""
+    """Run one shell command to its end: its wall time, its CPU time and, for a test run, pytest's summary."""
     start = log.stat().st_size if log.exists() else 0
     cpu, t = cpu_of_children(), time.perf_counter()
     with open(log, "a") as f:
@@ -66,16 +66,15 @@ def timed(cmd: str, cwd: Path, env: dict, log: Path) -> dict:
         f.flush()
         rc = subprocess.run(["bash", "-euo", "pipefail", "-c", cmd], cwd=cwd, env=env, stdout=f,
                             stderr=subprocess.STDOUT).returncode
-    out = {"command": cmd, "wall_s": round(time.perf_counter() - t, 1), "cpu_s": round(cpu_of_children() - cpu, 1),
-           "rc": rc}
+    out = {"command": cmd, "wall_s": round(time.perf_counter() - t, 1), "cpu_s": round(cpu_of_children() - cpu, 1)}
     with open(log) as f:
         f.seek(start)
         tail = f.read().splitlines()[-3:]           # of this command's output only
     if rc:
         raise SystemExit(f"{cmd!r} failed (exit {rc}); the end of its output:\n" + "\n".join(tail))
-    passed = [re.search(r"(\d+ passed.* in [\d.]+s)", line) for line in tail]
-    if any(passed):
-        out["pytest"] = next(p.group(1) for p in passed if p)
+    summary = re.search(r"\d+ passed.* in [\d.]+s", "\n".join(tail))
+    if summary:
+        out["pytest"] = summary.group(0)
     return out
 
 
