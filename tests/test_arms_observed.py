@@ -10,7 +10,7 @@ import pytest
 
 import surereach as sr
 from surereach.arms import ObservedArm, SerialArm, arm_from_dict
-from surereach.arms.observed import wrap_angles
+from surereach.geometry import wrap_angles
 from surereach.forward import pooled_moments
 
 

@@ -16,7 +16,7 @@ from hypothesis import given, strategies as st
 from surereach import Obstacle, SurereachError
 from surereach.arms import SerialArm, arm_from_dict, from_mujoco, pusher
 from surereach.arms.mujoco import PUSHER_JOINTS, pusher_path
-from surereach.arms.observed import wrap_angles
+from surereach.geometry import wrap_angles
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -501,7 +501,7 @@ PLAIN = dict(frame_pos=[[0, 0, 0], [1, 0, 0]], frame_rot=[np.eye(3), np.eye(3)],
     ({"axes": [[0, 0, 0], [0, 1, 0]]}, r"axes\[0\] must be a nonzero vector"),
     ({"joint_limits": [(1, -1), (-2, 2)]}, "low < high"),
     ({"joint_limits": [(-math.inf, 1), (-2, 2)]}, "continuous"),
-    ({"joint_limits": [(-1, 1)]}, "joint_limits must be 2"),
+    ({"joint_limits": [(-1, 1)]}, r"joint_limits must have shape \(2, 2\)"),
     ({"points": [(1, [0, 0, 0]), (0, [1, 0, 0])]}, "sorted by joint index"),
     ({"points": [(2, [0, 0, 0])]}, "joint must be an index 0 to 1"),
     ({"points": []}, "at least the hand"),

@@ -13,9 +13,9 @@ from surereach import _cache
 PROBE = """
 import numpy as np
 from numba.core.event import install_recorder
-from surereach.arms.kinematics import point_distance
+from surereach.geometry import distance
 with install_recorder("numba:compile") as rec:
-    point_distance(np.zeros(2), np.ones(2))
+    distance(np.zeros(2), np.ones(2))
 print("compiled" if rec.buffer else "loaded")
 """
 
@@ -27,7 +27,7 @@ def _probe(cache_dir: Path) -> str:
 
 
 def _kernel_files(cache_dir: Path) -> list[Path]:
-    return sorted(cache_dir.glob("*/kinematics.point_distance-*"))
+    return sorted(cache_dir.glob("*/geometry.distance-*"))
 
 
 def test_a_fresh_numba_cache_dir_keeps_what_the_first_process_compiled(tmp_path):
@@ -45,12 +45,12 @@ def test_a_stale_stamp_clears_the_kernels_and_other_installations_are_left_alone
     mine = _kernel_files(cache)[0].parent
     other = cache / f"{mine.name.split('_')[0]}_{'0' * 40}"       # another checkout's folder
     other.mkdir()
-    (other / "kinematics.point_distance-170.py311.nbi").write_bytes(b"theirs")
+    (other / "geometry.distance-170.py311.nbi").write_bytes(b"theirs")
     (mine / "surereach-sources.sha256").write_text("the sources of another version")
 
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(cache))
     _cache.clear_stale_numba_cache()
     assert not list(mine.glob("*.nbi")) and not list(mine.glob("*.nbc"))
-    assert (other / "kinematics.point_distance-170.py311.nbi").read_bytes() == b"theirs"
+    assert (other / "geometry.distance-170.py311.nbi").read_bytes() == b"theirs"
     assert _probe(cache) == "compiled"
 

@@ -510,7 +510,7 @@ def test_cli_experiments_on_an_arm_in_3d_take_its_scale_or_refuse_in_one_line():
     task = experiment.tasks()[0]
     assert sr.arms.arm_from_dict(task.config["arm"]) == arm
     for name in ("obstacles", "exploration", "body-change"):
-        with pytest.raises(sr.SurereachError, match=f"the {name} experiment needs a planar arm"):
+        with pytest.raises(sr.SurereachError, match=f"the {name} experiment needs a planar chain .*this arm is of kind 'serial'"):
             _experiment_from_args(build_parser().parse_args(["experiment", name, "--arm", "pusher"]))
 
 

@@ -592,5 +592,14 @@ def test_a_model_in_3d_is_refused_in_one_line():
     pytest.importorskip("mujoco")
     from surereach.explore import Explorer
     m = sr.BodyModel(sr.arms.pusher())
-    with pytest.raises(sr.SurereachError, match="the explorer draws planar arms only, and this model's arm moves in 3-D"):
+    with pytest.raises(sr.SurereachError, match="the explorer draws planar chains .* this model's arm is of kind 'serial'"):
         Explorer(m, learn_to=0)
+
+
+def test_an_observed_arm_is_refused_in_one_line_not_at_its_missing_lengths():
+    # an observed body moves in the plane but has no segments to draw (a Reacher agent's model)
+    from surereach.explore import Explorer
+    arm = sr.arms.ObservedArm([None, (-3.0, 3.0)], 0.1, (0.0, 0.0), 0.21)
+    with pytest.raises(sr.SurereachError) as err:
+        Explorer(sr.BodyModel(arm), learn_to=0)
+    assert "kind 'observed'" in str(err.value) and len(str(err.value).splitlines()) == 1

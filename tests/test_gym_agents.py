@@ -10,7 +10,7 @@ import pytest
 import surereach as sr
 import surereach.gym_agents as ga
 from surereach.arms import ObservedArm
-from surereach.arms.observed import wrap_angles
+from surereach.geometry import wrap_angles
 
 pytest.importorskip("mujoco")
 gym = pytest.importorskip("gymnasium")

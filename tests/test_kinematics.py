@@ -50,8 +50,9 @@ def random_chain(rng, n, n_points):
 
 def serial_spec(frame_pos, frame_rot, axes, point_joint, point_offset):
     n = len(axes)
-    return make_spec(SERIAL, np.zeros(0), np.full(n, -np.inf), np.full(n, np.inf), np.full(n, 0.1), 0.0,
-                     frame_pos[0], frame_pos, frame_rot, axes, point_joint, point_offset)
+    return make_spec(SERIAL, lo=np.full(n, -np.inf), hi=np.full(n, np.inf), max_step=np.full(n, 0.1),
+                     base=frame_pos[0], frame_pos=frame_pos, frame_rot=frame_rot, axes=axes, point_joint=point_joint,
+                     point_offset=point_offset)
 
 
 @pytest.mark.parametrize("n,n_points", [(1, 1), (3, 2), (7, 4), (5, 7)])

@@ -295,3 +295,82 @@ def test_a_plugins_loops_compile_once_and_again_when_its_sources_change(model_pa
     moved, new = run()
     assert moved == ("dead_end", 0, 1) and new and new[0].name != old[0].name
     assert not any(f.exists() for f in old)
+
+
+@pytest.fixture(scope="module")
+def elbow():
+    sys.path.insert(0, str(EXAMPLES))
+    try:
+        yield importlib.import_module("elbow_arm")
+    finally:
+        sys.path.remove(str(EXAMPLES))
+
+
+def test_a_kind_of_body_from_a_plugin_learns_reaches_and_evaluates_on_the_command_line(elbow, tmp_path):
+    """The extending page's body, a class and one register line outside the package, through
+    every command: learned with its recommended parameters, described, reached, evaluated;
+    without the plugin its model file is refused in one line."""
+    plugin = ["--plugin", "elbow_arm"]
+    r = _cli([*plugin, "learn", "--arm", "elbow", "--steps", "6000", "--seed", "1", "--out", "e.npz", "--quiet"],
+             tmp_path, [EXAMPLES])
+    assert r.returncode == 0, r.stderr
+    arm = elbow.ElbowArm()
+    model = sr.BodyModel.load(tmp_path / "e.npz")
+    assert model.arm == arm and model.params == sr.LearningParams.for_arm(arm)
+    assert model.fingerprint() == sr.BodyModel(arm, sr.LearningParams.for_arm(arm), seed=1).learn_more(6000).fingerprint()
+    r = _cli([*plugin, "info", "e.npz"], tmp_path, [EXAMPLES])
+    assert r.returncode == 0 and "arm: elbow arm, upper arm 0.5 m, forearm 0.4 m" in r.stdout, r.stderr
+    start, target = [0.3, 0.5, -1.0], arm.hand([-0.8, 0.2, -0.6]).tolist()
+    r = _cli([*plugin, "reach", "e.npz", "--start", *map(str, start), "--target", *map(str, target),
+              "--controller", "straight", "--json"], tmp_path, [EXAMPLES])
+    assert r.returncode == 0, r.stderr
+    trajectory = json.loads(r.stdout)
+    assert trajectory["success"] and len(trajectory["final_posture"]) == 3
+    assert np.linalg.norm(np.subtract(trajectory["final_hand"], target)) <= sr.ReachParams.for_arm(arm).tolerance
+    r = _cli([*plugin, "evaluate", "e.npz", "--controller", "straight", "--json"], tmp_path, [EXAMPLES])
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["STD"]["reached"] > 600
+    r = _cli(["info", "e.npz"], tmp_path)
+    assert r.returncode == 2 and "unknown kind of arm 'elbow'" in r.stderr and len(r.stderr.splitlines()) == 1
+    site = tmp_path / "site" / "elbow_plugin-0.1.dist-info"     # an installed package's entry point
+    site.mkdir(parents=True)
+    (site / "METADATA").write_text("Metadata-Version: 2.1\nName: elbow-plugin\nVersion: 0.1\n")
+    (site / "entry_points.txt").write_text("[surereach.arms]\nelbow = elbow_arm\n")
+    r = _cli(["info", "e.npz"], tmp_path, [site.parent, EXAMPLES])
+    assert r.returncode == 0 and "arm: elbow arm" in r.stdout, r.stderr
+
+
+class _Toy(sr.arms.PlanarArm):
+    kind = "toy"
+
+
+class _NoSpec(sr.arms.Arm):
+    kind = "nospec"
+
+    def to_dict(self):
+        return {}
+
+    @classmethod
+    def from_dict(cls, d):
+        return cls()
+
+    point_names = ("hand",)
+    reach = 1.0
+
+
+@pytest.mark.parametrize("args, message", [
+    ((int,), "register takes a subclass of surereach.arms.Arm, got int"),
+    ((type("Nameless", (sr.arms.PlanarArm,), {"kind": ""}),), "Nameless must name its kind"),
+    ((type("Twin", (sr.arms.PlanarArm,), {}),), "arm kind 'planar' is registered already"),
+    ((_NoSpec,), "arm kind 'nospec': _NoSpec must define _build_spec"),
+    ((_Toy, {"pusher": _Toy}), "arm kind 'toy': 'pusher' names a body of kind 'serial' already"),
+    ((_Toy, None, {".urdf": _Toy}), "arm kind 'toy': '.urdf' names a body of kind 'serial' already"),
+    ((_Toy, None, {"urdf": _Toy}), "file suffixes start with a dot"),
+    ((_Toy, {"toy": 3}), "each name must be a string with a callable"),
+])
+def test_registering_a_kind_of_body_says_what_is_wrong_in_one_line(args, message):
+    before = dict(sr.registry.ARMS)
+    with pytest.raises(sr.SurereachError, match=message) as e:
+        sr.arms.register(*args)
+    assert len(str(e.value).splitlines()) == 1
+    assert dict(sr.registry.ARMS) == before

@@ -22,8 +22,8 @@ import numpy as np
 from . import model_file
 from .arms import Arm, PlanarArm, arm_from_dict
 from .arms.base import as_float_array
-from .arms.observed import wrap_angles
 from .errors import SurereachError
+from .geometry import wrap_angles
 from .exploration import babbler
 from .forward import ForwardModel
 from .mapping import ActivityTrace, HebbianMapping

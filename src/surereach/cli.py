@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 from .errors import SurereachError
-from .params import LearningParams, ReachParams
+from .params import LearningParams, ReachParams, recommended
 from .validation import Options
 
 
@@ -69,11 +69,14 @@ ARM_OPTIONS = ("arm", "lengths", "joint_limit", "max_step", "noise")
 
 
 def _add_arm_options(p: argparse.ArgumentParser) -> None:
+    from .arms.kinds import body_names, file_suffixes
     from .arms.planar import DEFAULT_JOINT_LIMIT, DEFAULT_LENGTHS, DEFAULT_MAX_STEP, DEFAULT_NOISE
     g = p.add_argument_group("arm")
+    others = ", ".join(n for n in body_names() if n != "planar")
     g.add_argument("--arm", default=None, metavar="ARM",
-                   help="the body: planar (default; shaped by --lengths and --joint-limit), pusher (Gymnasium's "
-                        "Pusher arm, 7 joints in 3-D) or an MJCF or URDF file (its chain of hinge joints; needs "
+                   help=f"the body: planar (default; shaped by --lengths and --joint-limit), {others} (pusher: "
+                        f"Gymnasium's Pusher arm, 7 joints in 3-D; a plugin's bodies by their names) or a file "
+                        f"({', '.join(file_suffixes())}: MJCF or URDF, its chain of hinge joints; needs "
                         "surereach[mujoco])")
     g.add_argument("--lengths", type=float, nargs="+", default=None,
                    help=f"segment lengths, base to hand; their number is the number of joints (default "
@@ -169,17 +172,7 @@ def cmd_info(args) -> int:
         print(json.dumps(s, indent=2))
         return 0
     print(f"{args.model}: format {s['format_version']}, {s['steps']:,} learning steps, seed {s['seed']}")
-    a = s["arm"]
-    if "lengths" in a:
-        print(f"arm: {len(a['lengths'])} segments {a['lengths']}, joint limits {a['joint_limits']}, "
-              f"max step {a['max_step']}, noise {a['noise']}")
-    elif a.get("kind") == "observed":
-        print(f"arm: observed (kinematics learned only), {len(a['joint_limits'])} joints, sensing {a['point_names']}, "
-              f"joint limits {a['joint_limits']} (None: continuous), max step {a['max_step']}, "
-              f"workspace centre {a['centre']} radius {a['radius']}")
-    else:
-        print(f"arm: {a['kind']}, {len(a['joint_names'])} joints {a['joint_names']}, sensing {a['point_names']}, "
-              f"joint limits {a['joint_limits']}, max step {a['max_step']}, noise {a['noise']}")
+    print(f"arm: {model.arm.describe()}")
     print("parameters: " + ", ".join(f"{k}={v}" for k, v in s["params"].items()))
     for name, n in s["networks"].items():
         print(f"{name:>16}: {n['nodes']:6d} nodes {n['edges']:7d} edges (mean out-degree {n['mean_out_degree']})")
@@ -201,21 +194,16 @@ def cmd_plot(args) -> int:
 
 
 def _reach_params(args, arm=None):
-    """The reaching options given (checked before any model is read); for an arm in 3-D over
-    ReachParams.for_arm's (its scale)."""
+    """The reaching options given (checked before any model is read), over the arm's
+    recommended ones (surereach.params.recommended)."""
     given = _composed_given(ReachParams, args)
     params = ReachParams(**given)
-    if arm is not None and arm.dim != 2:
-        return ReachParams.for_arm(arm, **given)
-    return params
+    return params if arm is None else recommended(ReachParams, arm, **given)
 
 
 def _learning_params(args, arm):
-    """The learning options given; for an arm in 3-D over LearningParams.for_arm's (its scale)."""
-    given = _composed_given(LearningParams, args)
-    if arm.dim != 2:
-        return LearningParams.for_arm(arm, **given)
-    return LearningParams(**given)
+    """The learning options given, over the arm's recommended ones (surereach.params.recommended)."""
+    return recommended(LearningParams, arm, **_composed_given(LearningParams, args))
 
 
 def _obstacles(args):
@@ -388,7 +376,7 @@ def _experiment_from_args(args):
     if any(getattr(args, a) is not None for a in ARM_OPTIONS):
         kw["arm"] = _arm_from_args(args)
     learning = _composed_given(LearningParams, args)
-    if kw.get("arm") is not None and kw["arm"].dim != 2:      # a body in 3-D: the parameters of its scale
+    if kw.get("arm") is not None and kw["arm"].scaled_defaults:      # the parameters of its scale
         kw["learning"] = LearningParams.for_arm(kw["arm"], **learning)
         kw["reach"] = ReachParams.for_arm(kw["arm"], **_composed_given(ReachParams, args))
     elif learning:  # over the experiment's own learning defaults (the large run's thresholds)
@@ -578,7 +566,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="surereach", description="A planar arm that learns its body model from scratch and reaches with it.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     parser.add_argument("--plugin", action="append", metavar="MODULE",
-                        help="import MODULE first: a plugin that registers controllers or exploration strategies "
+                        help="import MODULE first: a plugin that registers controllers, exploration strategies "
+                             "or kinds of body "
                              "(repeatable; installed plugins load by their entry points)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 

@@ -39,6 +39,8 @@ import numba as nb
 import numpy as np
 
 from .errors import SurereachError
+from .geometry import wrap_angles
+from .params import TOLERANCE
 
 __all__ = ["JointRange", "PointRange", "Frozen", "Bounds", "resolve", "unconstrained", "satisfied", "goal_mask",
            "held_inhibition", "check_constraints", "describe", "reachable", "protocol_constraints", "honoured",
@@ -290,11 +292,11 @@ def held_inhibition(model, bounds: Bounds, start, band: float | None) -> np.ndar
     q0 = np.asarray(start, np.float64)
     diff = nodes[:, held] - q0[held]
     cont = model.arm.continuous[held]
-    diff[:, cont] = (diff[:, cont] + np.pi) % (2 * np.pi) - np.pi
+    diff[:, cont] = wrap_angles(diff[:, cont])
     return np.any(np.abs(diff) > band, axis=1)
 
 
-def reachable(arm, start, target, constraints=(), tolerance: float = 0.2, samples: int = 100_000) -> bool:
+def reachable(arm, start, target, constraints=(), tolerance: float = TOLERANCE, samples: int = 100_000) -> bool:
     """Whether the true arm can put its hand within `tolerance` of `target` under the
     constraints, decided by dense sampling: a regular grid over the joints that may move
     (each within its limits and its JointRange; held joints at their start angles), about

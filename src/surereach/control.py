@@ -39,7 +39,7 @@ from .parallel import resolve_threads
 from .params import ReachParams, check_mode
 from .constraints import Bounds, Frozen, check_constraints, goal_mask, held_inhibition, resolve, unconstrained
 from .planning import MODE_CODES, GoalKind, Planner, activate_location, plan, propagate, unweighted, weigh_goal
-from .simulator import REASONS, Body, Reason, TrialResults, Trials, no_recording
+from .simulator import REASONS, Body, Reason, TrialResults, Trials, TrialSettings, no_recording
 from .validation import Interval, Options, check_int
 
 __all__ = ["Trajectory", "REASONS", "Setup", "prepare", "GoalSet", "goal_set", "reach", "reach_posture", "run_batch",
@@ -99,6 +99,12 @@ class Setup:
 
     def tolerance(self, goal_kind: int) -> float:
         return self.params.tolerance if goal_kind == GoalKind.LOCATION else self.params.posture_tolerance
+
+    def settings(self, goal_kind: int, bounds, rects: np.ndarray | None = None) -> TrialSettings:
+        """What every trial of a batch toward goals of `goal_kind` under `bounds` shares (the
+        obstacles `rects`, default this setup's)."""
+        return TrialSettings(int(goal_kind), self.planner, self.controller.reads_activity, self.tolerance(goal_kind),
+                             self.rects if rects is None else rects, self.params.step_cap, bounds)
 
 
 def prepare(model, mode: str = "STD", obstacles=(), params: ReachParams | None = None) -> Setup:
@@ -334,9 +340,8 @@ def _reach(model, start, goal, goal_kind, mode, obstacles, params, seed, constra
     out = TrialResults.zeros(1)
     su.controller.loops.run_trials(Trials(np.ascontiguousarray(q0[None], np.float64),
                                           np.ascontiguousarray(goal[None], np.float64), seeds),
-                                   np.zeros(1, np.int64), int(goal_kind), su.planner, su.controller.reads_activity,
-                                   su.tolerance(goal_kind), su.body, su.cfg, su.state, su.rects, cap, bounds, out,
-                                   record)
+                                   np.zeros(1, np.int64), su.settings(goal_kind, bounds), su.body, su.cfg, su.state,
+                                   out, record)
     steps, reason, path, straight = int(out.steps[0]), int(out.reason[0]), float(out.path[0]), float(out.straight[0])
     postures = record[0, : steps + 1].copy()
     return Trajectory(postures, arm.hand(postures), reason == Reason.REACHED, REASONS[reason], steps,
@@ -464,13 +469,11 @@ def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode
     n = min(n, len(pieces))
 
     trials = Trials(starts, goals, seeds)
-    free = unconstrained(arm.n_joints, arm.n_points, arm.dim)
+    settings = su.settings(kind, unconstrained(arm.n_joints, arm.n_points, arm.dim))
     unrecorded = no_recording(arm.n_joints)
 
     def run(part, state):
-        su.controller.loops.run_trials(trials, part, int(kind), su.planner, su.controller.reads_activity,
-                                       su.tolerance(kind), su.body, su.cfg, state, rects, su.params.step_cap, free,
-                                       results, unrecorded)
+        su.controller.loops.run_trials(trials, part, settings, su.body, su.cfg, state, results, unrecorded)
 
     if n == 1:
         run(order, su.state)
@@ -532,6 +535,5 @@ def _run_constrained(model, su: Setup, starts, goals, kind, seeds, per_trial, re
             results.straight[t] = results.final[t] = d
             continue
         s = c.setup
-        s.controller.loops.run_trials(trials, np.array([t], np.int64), int(kind), s.planner,
-                                      s.controller.reads_activity, s.tolerance(kind), s.body, s.cfg, s.state, s.rects,
-                                      s.params.step_cap, bounds, results, unrecorded)
+        s.controller.loops.run_trials(trials, np.array([t], np.int64), s.settings(kind, bounds), s.body, s.cfg,
+                                      s.state, results, unrecorded)

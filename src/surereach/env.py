@@ -65,6 +65,8 @@ from gymnasium.envs.registration import register, registry
 from .arms import Arm, PlanarArm
 from .arms.kinematics import arm_hits, arm_points
 from .errors import SurereachError
+from .geometry import distances
+from .params import TOLERANCE
 from .simulator import plant_move
 from .validation import Interval, check_int
 
@@ -98,7 +100,7 @@ class ReachEnv(Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
-    def __init__(self, arm: Arm | None = None, tolerance: float = 0.2, max_steps: int = 200,
+    def __init__(self, arm: Arm | None = None, tolerance: float = TOLERANCE, max_steps: int = 200,
                  obstacles=(), collision_penalty: float | None = None, render_mode: str | None = None,
                  render_size: int = 400) -> None:
         if arm is None:
@@ -166,10 +168,7 @@ class ReachEnv(Env):
 
     # -- the episode ------------------------------------------------------------------------
     def _hand_distance(self) -> float:
-        h = self._pts[-1]
-        if h.shape[0] == 2:
-            return math.hypot(h[0] - self._target[0], h[1] - self._target[1])
-        return float(np.sqrt(np.sum((h - self._target) ** 2)))
+        return float(distances(self._pts[-1], self._target))
 
     def _obs(self) -> np.ndarray:
         return np.concatenate([self._q, self._pts[-1], self._target]).astype(np.float32)
@@ -284,7 +283,7 @@ class ReachEnv(Env):
             FigureCanvasAgg(self._fig)
         fig = self._fig
         fig.clear()
-        if self.arm.dim == 3:
+        if not self.arm.in_plane:
             self._draw_3d(fig)
             fig.canvas.draw()
             return np.ascontiguousarray(np.asarray(fig.canvas.buffer_rgba())[..., :3])

@@ -4,8 +4,9 @@
 the first the start posture, the second giving the goal (its hand location for a
 location goal, the posture itself for a posture goal). "20 sets" are 20 such draws.
 A posture is valid when it lies within the joint limits; the 27 are drawn so that
-their hand positions are at least `min_separation` apart (0.4 for a planar arm, a
-fixed fraction of the reach in 3-D: SEPARATION_OF_REACH), so that no trial starts
+their hand positions are at least `min_separation` apart (the paper's arm's 0.4 for a
+body that takes the paper's numbers as they are, Arm.scaled_defaults False; for the others a
+fixed fraction of the reach: SEPARATION_OF_REACH), so that no trial starts
 already at its goal (and QoP's straight-line distance is never tiny).
 """
 
@@ -16,7 +17,8 @@ import numpy as np
 from .constraints import PROTOCOL_RULES, honoured, protocol_constraints, reachable
 from .control import REASONS, run_batch
 from .errors import SurereachError
-from .params import MODES, ReachParams, check_mode
+from .geometry import distances
+from .params import MODES, TOLERANCE, ReachParams, check_mode
 from .validation import check_int
 
 __all__ = ["learning_curve", "start_goal_set", "evaluate", "evaluate_all", "table1", "summarize_runs", "markdown_table1",
@@ -25,8 +27,12 @@ __all__ = ["learning_curve", "start_goal_set", "evaluate", "evaluate_all", "tabl
 
 N_POSTURES = 27
 SEPARATION_OF_REACH = 0.23
-"""The hands' least distance apart in the 702-trial protocol of an arm in 3-D, as a fraction
-of its reach: 0.4 of the default planar arm's 1.74, the planar protocol's separation."""
+"""The hands' least distance apart in the 702-trial protocol of an arm that scales its
+defaults (Arm.scaled_defaults), as a fraction of its reach: 0.4 of the default planar arm's
+1.74, the planar protocol's separation."""
+SEPARATION = 0.4
+"""The hands' least distance apart for the paper's planar arm (and any arm that takes the
+paper's numbers as they are)."""
 
 FIG3_START = (1.15, -1.93, -0.62)
 """Start posture of the Fig. 3 scene (one reaching movement without and with two obstacles)."""
@@ -64,7 +70,7 @@ def start_goal_set(arm, seed: int = 0, min_separation: float | None = None,
     """
     from .arms.kinematics import arm_hits
     if min_separation is None:
-        min_separation = 0.4 if arm.dim == 2 else SEPARATION_OF_REACH * arm.reach
+        min_separation = SEPARATION_OF_REACH * arm.reach if arm.scaled_defaults else SEPARATION
     rng = np.random.default_rng(seed)
     rects = arm.obstacles(obstacles)
     base = arm.base
@@ -87,8 +93,7 @@ def start_goal_set(arm, seed: int = 0, min_separation: float | None = None,
                 continue
             if skip:
                 continue
-            apart = (np.hypot(*(hands[: len(chosen)] - pts[-1]).T) if arm.dim == 2
-                     else np.linalg.norm(hands[: len(chosen)] - pts[-1], axis=1))
+            apart = distances(hands[: len(chosen)], pts[-1])
             if np.all(apart >= min_separation):
                 hands[len(chosen)] = pts[-1]
                 chosen.append(q)
@@ -382,7 +387,7 @@ def sequences(model, seed: int = 0, n: int = 100, mode: str = "STD", params: Rea
     return out
 
 
-def sequence_ceiling(arm, seed: int = 0, n: int = 100, tolerance: float = 0.2, samples: int = 60_000) -> dict:
+def sequence_ceiling(arm, seed: int = 0, n: int = 100, tolerance: float = TOLERANCE, samples: int = 60_000) -> dict:
     """The most any anticipation could save on :func:`sequence_triples`, with the true arm: of
     about `samples` uniform random postures, those whose hand is within `tolerance` of each
     target stand for its goal manifold, and the fewest steps between two postures is

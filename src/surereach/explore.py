@@ -143,9 +143,9 @@ class Explorer:
     """
 
     def __init__(self, model: BodyModel | None = None, learn_to: int = 100_000, save_dir=".") -> None:
-        if model is not None and model.arm.dim != 2:
-            raise SurereachError(f"the explorer draws planar arms only, and this model's arm moves in "
-                                 f"{model.arm.dim}-D: use surereach reach and surereach figure for it")
+        if model is not None and not model.arm.planar_chain:
+            raise SurereachError(f"the explorer draws planar chains (PlanarArm) only, and this model's arm is of "
+                                 f"kind {model.arm.kind!r}: use surereach reach and surereach figure for it")
         self.lock = _RWLock()
         self.model = model if model is not None else BodyModel()
         self.learn_to = check_int("learn_to", learn_to, 0)

@@ -33,6 +33,7 @@ import numba as nb
 import numpy as np
 
 from .errors import SurereachError
+from .geometry import planar, wrap_angles
 from .validation import Options
 
 __all__ = ["ForwardModel", "LocalModels", "forward_update", "local_predict", "hinge_jacobians", "pooled_moments",
@@ -150,7 +151,7 @@ def pooled_moments(count, mean_q, c_qq, mean_x, c_xq, pairs, continuous=None):
     w = count[dst]
     dq = mean_q[dst] - mean_q[src]                         # the neighbour's mean about the node's
     if continuous is not None and np.any(continuous):
-        dq[:, continuous] = (dq[:, continuous] + np.pi) % (2.0 * np.pi) - np.pi
+        dq[:, continuous] = wrap_angles(dq[:, continuous])
     dx = mean_x[dst] - mean_x[src]
     tot = np.zeros(n)
     np.add.at(tot, src, w)
@@ -249,7 +250,7 @@ class ForwardModel:
         n, nj = self.n_nodes, self.n_joints
         count = self.count[:n]
         if slopes == "hinge":
-            if self.dim != 2:
+            if not planar(self.dim):
                 raise SurereachError("hinge slopes read the learned points as a planar chain; for an arm in 3-D "
                                      "use slopes='fit'")
             if self.n_points != nj:

@@ -26,9 +26,10 @@ from typing import Callable, NamedTuple
 import numpy as np
 from tqdm.auto import tqdm
 
-from .arms.observed import ObservedArm, wrap_angles
+from .arms.observed import ObservedArm
 from .body import BodyModel
 from .errors import SurereachError
+from .geometry import wrap_angles
 from .params import MODES, LearningParams, Params, ReachParams, _sig3, param
 from .policy import ReachPolicy
 from .validation import Interval, Options
@@ -96,9 +97,10 @@ class AgentParams(Params):
     weight, the quadratic with the distance's own slope at d; the PD's gains follow)."""
     distance_floor: float = param(0.01, Interval(0.0, 1.0, "neither"))
     """d is taken as at least this share of the reach (the gains stop growing there)."""
-    tolerance: float = param(0.02, Interval(0.0, 1.0, "neither"))
-    """The straight controller's plan ends with the predicted hand this close to the target (a share of the reach)."""
-    graph_tolerance: float = param(0.1, Interval(0.0, 1.0, "neither"))
+    tolerance_share: float = param(0.02, Interval(0.0, 1.0, "neither"))
+    """The straight controller's plan ends with the predicted hand this close to the target, as a
+    share of the reach (ReachParams.tolerance, in metres, is this times the reach)."""
+    graph_tolerance_share: float = param(0.1, Interval(0.0, 1.0, "neither"))
     """The graph controller's plan ends so (coarser: its goals are nodes of the location space)."""
     correct_within: float = param(0.3, Interval(0.0, math.inf, "left"))
     """The sensed hand corrects the goal posture once the posture is this close to it (rad; 0: never)."""
@@ -241,11 +243,10 @@ class Agent:
         self._action_box = action_box
         self._lo, self._hi = (np.asarray(b, dtype=np.float64) for b in action_box)
         arm = model.arm
-        tol = params.tolerance if params.mode == "straight" else params.graph_tolerance
-        reach = ReachParams.for_arm(arm, tolerance=_sig3(tol * arm.reach), step_cap=params.plan_cap,
-                                    **({"controller": "straight", "slopes": "pooled",
-                                        "clearance": _sig3(0.03 * arm.reach), "node_clearance": _sig3(0.06 * arm.reach)}
-                                       if params.mode == "straight" else {}))
+        share = params.tolerance_share if params.mode == "straight" else params.graph_tolerance_share
+        # the straight controller's slopes and clearances are for_arm's for a body not a planar chain
+        reach = ReachParams.for_arm(arm, tolerance=_sig3(share * arm.reach), step_cap=params.plan_cap,
+                                    **({"controller": "straight"} if params.mode == "straight" else {}))
         self._policy = ReachPolicy(model, "STD" if params.mode == "straight" else params.mode, reach)
         self._cont = arm.continuous
         self.reset()

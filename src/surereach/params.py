@@ -399,6 +399,13 @@ class LearningParams(Composed):
         return int(math.ceil(steps)) + 2
 
 
+def recommended(cls, arm, **changes):
+    """The parameters (`cls`: LearningParams or ReachParams) a command uses for `arm` when the
+    user gives `changes` only: ``cls.for_arm`` where the arm scales its defaults
+    (Arm.scaled_defaults), else the paper's defaults as they are."""
+    return cls.for_arm(arm, **changes) if arm.scaled_defaults else cls(**changes)
+
+
 def arm_scale(arm) -> tuple[float, float]:
     """How an arm's spaces compare with the default planar arm's, for the ``for_arm``
     parameters: (sqrt(n_joints / 3), the diagonal of posture space grows so; reach / the
@@ -409,6 +416,12 @@ def arm_scale(arm) -> tuple[float, float]:
 
 def _sig3(v: float) -> float:
     return float(f"{v:.3g}")
+
+
+TOLERANCE = 0.2
+"""The distance of the hand from a location target at which it counts as reached, by default
+(ReachParams.tolerance; the environment, the true arm's feasibility test and the sequence
+ceiling default to it too)."""
 
 
 @dataclass(frozen=True, init=False)
@@ -429,9 +442,9 @@ class ReachParams(Composed):
     """Weight factor of Eq. 1: a_ext = w * xi + 1."""
     gamma: float = param(0.7, Interval(0.0, 1.0, "neither"))
     """Discount factor of the propagation rule, Eq. 2."""
-    tolerance: float = param(0.2, _POSITIVE)
-    """A location goal is reached when the hand is this close to the target. Not in
-    the paper; 0.2 = theta_L by default (we report 0.1 too)."""
+    tolerance: float = param(TOLERANCE, _POSITIVE)
+    """A location goal is reached when the hand is this close to the target (in the units of
+    hand space, metres). Not in the paper; 0.2 = theta_L by default (we report 0.1 too)."""
     posture_tolerance: float = param(0.2, _POSITIVE)
     """A posture goal is reached when the arm's current node is a goal node or the
     posture is this close (rad, Euclidean) to the goal posture. Ours."""
@@ -452,10 +465,11 @@ class ReachParams(Composed):
     def for_arm(cls, arm, **changes) -> "ReachParams":
         """The recommended reaching parameters for `arm`: the tolerances carried over by scale as
         LearningParams.for_arm's thresholds (tolerance 0.2 reach / 1.74, posture_tolerance
-        0.2 sqrt(n_joints / 3)), for an arm in 3-D the straight controller's slopes "pooled" (its
-        hinge slopes read a planar chain) and its clearances scaled so, the rest the defaults. `changes` override any field."""
+        0.2 sqrt(n_joints / 3)), for a body that is not a planar chain (Arm.planar_chain) the
+        straight controller's slopes "pooled" (its hinge slopes read a planar chain) and its
+        clearances scaled so, the rest the defaults. `changes` override any field."""
         joints, workspace = arm_scale(arm)
-        if arm.dim != 2 and changes.get("controller") == "straight":
+        if not arm.planar_chain and changes.get("controller") == "straight":
             # hinge slopes read a planar chain; the clearances are lengths of the planar workspace
             changes = {"slopes": "pooled", "clearance": _sig3(0.05 * workspace),
                        "node_clearance": _sig3(0.1 * workspace), **changes}

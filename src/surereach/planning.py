@@ -36,7 +36,8 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from .arms.kinematics import arm_hits, point_distance
+from .arms.kinematics import arm_hits
+from .geometry import distance, distances
 from .nearest import NodeIndex, index_nearest
 
 __all__ = ["PlanningGraph", "PostureGraph", "MappingColumns", "Planner", "GoalKind", "Activation", "plan",
@@ -377,7 +378,7 @@ def distance_field(task, planner, node_hand, in_cost, seed_weight, nodes, in_ind
         for p in range(n):
             if a_ext[p] > 0.0 and not inhibited[p] and not dropped[p]:
                 seeded[p] = True
-                dist[p] = seed_weight * point_distance(node_hand[p], goal)
+                dist[p] = seed_weight * distance(node_hand[p], goal)
                 size = heap_push(keys, vals, size, -dist[p], p)
                 if best < 0 or dist[p] < dist[best]:
                     best = p
@@ -509,7 +510,7 @@ def obstacle_inhibition(model, graph: PlanningGraph, obstacles, tau: float, marg
         X = net.nodes
         # each node's distance from each box, per axis: how far it lies outside the box's range
         out = np.maximum(np.maximum(rects[None, :, :d] - X[:, None, :], X[:, None, :] - rects[None, :, d:]), 0.0)
-        dist = np.hypot(out[..., 0], out[..., 1]) if d == 2 else np.sqrt(np.sum(out ** 2, axis=-1))
+        dist = distances(out, 0.0)
         near = np.flatnonzero(np.any(dist <= margin, axis=1))
         indptr, p_idx, w = graph.cols[name]
         for l in near:

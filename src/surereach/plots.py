@@ -56,7 +56,10 @@ def save_figure(fig, out) -> Path:
 
 
 def _planar_only(arm, what: str) -> None:
-    if arm.dim != 2:
+    if not arm.has_kinematics:
+        raise SurereachError(f"the {what} figure draws the arm, and this one's kinematics are unknown (an observed "
+                             "body): its figure is the networks")
+    if not arm.in_plane:
         raise SurereachError(f"the {what} figure draws a planar arm, and this one moves in {arm.dim}-D: "
                              "figures of an arm in 3-D are the networks and the trajectories")
 
@@ -105,7 +108,7 @@ def plot_networks(model, out, max_arrows: int = 400, seed: int = 0) -> Path:
     fig = plt.figure(figsize=(13, 6))
     net = model.location_net
     nodes, edges = net.nodes, net.edges
-    if model.arm.dim == 3:
+    if not model.arm.in_plane:
         from mpl_toolkits.mplot3d.art3d import Line3DCollection
         ax = fig.add_subplot(1, 2, 1, projection="3d")
         _workspace_3d(ax, model.arm)
@@ -167,7 +170,7 @@ def draw_trajectory(ax, arm, traj, every: int | None = None, title: str | None =
     P = traj.postures
     chain = _chains(arm, P)
     every = every or max(1, len(P) // 25)
-    if arm.dim == 3:
+    if not arm.in_plane:
         return _draw_trajectory_3d(ax, arm, traj, chain, every, title)
     _workspace(ax, arm)
     for k in range(0, len(P) - 1, every):
@@ -211,7 +214,7 @@ def _draw_trajectory_3d(ax, arm, traj, chain, every, title) -> None:
 
 def _axes_kw(arm) -> dict:
     """subplot keywords for an arm's workspace: a 3-D projection in 3-D."""
-    return {"projection": "3d"} if arm.dim == 3 else {}
+    return {} if arm.in_plane else {"projection": "3d"}
 
 
 def plot_trajectory(model, traj, out) -> Path:

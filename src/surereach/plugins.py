@@ -1,12 +1,12 @@
-"""Controllers and exploration strategies from outside the package: plugins.
+"""Controllers, exploration strategies and kinds of body from outside the package: plugins.
 
 A plugin is a Python module that registers its components when imported
 (``surereach.controllers.register(Controller(...))``, ``surereach.exploration.register(
-Strategy(...))``). Two ways make one known everywhere (the CLI, the experiments' workers, the
-explorer):
+Strategy(...))``, ``surereach.arms.register(MyArm, named={"mine": MyArm})``). Two ways make
+one known everywhere (the CLI, model files, the experiments' workers, the explorer):
 
-- an installed package declares it in an entry point group, ``surereach.controllers`` or
-  ``surereach.strategies`` (``[project.entry-points."surereach.controllers"] mine =
+- an installed package declares it in an entry point group, ``surereach.controllers``,
+  ``surereach.strategies`` or ``surereach.arms`` (``[project.entry-points."surereach.controllers"] mine =
   "my_package.my_controller"``): :func:`load` imports every such module;
 - ``surereach --plugin MODULE ...`` (repeatable) or the environment variable
   ``SUREREACH_PLUGINS`` (module names separated by commas), which the CLI sets for the worker
@@ -24,7 +24,7 @@ from .errors import SurereachError
 
 __all__ = ["GROUPS", "ENV", "load", "announce"]
 
-GROUPS = ("surereach.controllers", "surereach.strategies")
+GROUPS = ("surereach.controllers", "surereach.strategies", "surereach.arms")
 """The entry point groups whose modules :func:`load` imports."""
 ENV = "SUREREACH_PLUGINS"
 """The environment variable naming plugin modules, separated by commas."""

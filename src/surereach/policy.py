@@ -7,6 +7,7 @@ import numpy as np
 from .constraints import PointRange, check_constraints, resolve, unconstrained
 from .control import constrain, prepare
 from .errors import SurereachError
+from .geometry import coordinates
 from .planning import GoalKind, plan
 from .simulator import CONTINUE, REASONS, Reason, Task
 
@@ -58,7 +59,7 @@ class ReachPolicy:
     def __call__(self, obs) -> np.ndarray:
         nj, dim = self.model.arm.n_joints, self.model.arm.dim
         obs = np.asarray(obs, dtype=np.float64).ravel()
-        xyz = "x y" if dim == 2 else "x y z"
+        xyz = " ".join(coordinates(dim))
         if obs.shape != (nj + 2 * dim,) or not np.all(np.isfinite(obs)):
             raise SurereachError(f"observation must be {nj + 2 * dim} finite numbers (joint angles, hand {xyz}, "
                                  f"target {xyz}), got shape {obs.shape}")

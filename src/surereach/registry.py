@@ -1,6 +1,7 @@
-"""The registries of the components chosen by name in the parameters: reaching controllers
-(ReachParams.controller; filled by surereach.controllers) and exploration strategies
-(LearningParams.exploration; filled by surereach.exploration). Plain dicts here, so the
+"""The registries of the components chosen by name: reaching controllers
+(ReachParams.controller; filled by surereach.controllers), exploration strategies
+(LearningParams.exploration; filled by surereach.exploration) and kinds of body (an arm's
+``kind`` in model files, ``--arm``; filled by surereach.arms). Plain dicts here, so the
 parameter classes read them without importing the components (which import the parameters'
 base classes)."""
 
@@ -11,7 +12,7 @@ from typing import Any
 from . import plugins
 from .errors import SurereachError
 
-__all__ = ["Registry", "CONTROLLERS", "STRATEGIES"]
+__all__ = ["Registry", "CONTROLLERS", "STRATEGIES", "ARMS"]
 
 
 class Registry(dict):
@@ -41,3 +42,5 @@ CONTROLLERS = Registry("controller")
 """name -> surereach.controllers.Controller."""
 STRATEGIES = Registry("exploration")
 """name -> surereach.exploration.Strategy."""
+ARMS = Registry("kind of arm")
+"""kind -> surereach.arms.kinds.ArmKind."""

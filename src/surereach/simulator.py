@@ -33,12 +33,13 @@ import numba as nb
 import numpy as np
 
 from ._inline import inlined
-from .arms.kinematics import ArmSpec, arm_hits, arm_points, arm_step, point_distance, standard_normal
+from .arms.kinematics import ArmSpec, arm_hits, arm_points, arm_step, standard_normal
 from .constraints import Bounds, satisfied
+from .geometry import distance
 from .planning import GoalKind, PostureGraph, plan
 from .nearest import NodeIndex
 
-__all__ = ["Reason", "REASONS", "CONTINUE", "Task", "Body", "Trials", "TrialResults", "no_recording", "Loops", "loops",
+__all__ = ["Reason", "REASONS", "CONTINUE", "Task", "Body", "Trials", "TrialResults", "TrialSettings", "no_recording", "Loops", "loops",
            "reach_trial", "run_trials", "trajectory_metrics", "plant_move", "start_kernel", "command_kernel",
            "moved_kernel"]
 
@@ -277,8 +278,8 @@ def trajectory_metrics(traj, hands, steps, goal, goal_kind):
     path = 0.0
     if goal_kind == GoalKind.LOCATION:
         for s in range(1, steps + 1):
-            path += point_distance(hands[s], hands[s - 1])
-        return path, point_distance(hands[0], goal), point_distance(hands[steps], goal)
+            path += distance(hands[s], hands[s - 1])
+        return path, distance(hands[0], goal), distance(hands[steps], goal)
     d2 = 0.0
     for j in range(nj):
         d2 += (traj[0, j] - goal[j]) ** 2
@@ -301,6 +302,26 @@ class Trials(NamedTuple):
     starts: np.ndarray
     goals: np.ndarray
     seeds: np.ndarray
+
+
+class TrialSettings(NamedTuple):
+    """What every trial of a run_trials batch shares, beside the body and the controller."""
+
+    goal_kind: int
+    """A planning.GoalKind."""
+    planner: object
+    """The plan's inputs (a planning.Planner)."""
+    spread: bool
+    """Whether a plan propagates activity over the posture graph (the controller reads it)."""
+    tol: float
+    """Distance to the goal at which it counts as reached: metres of hand space for a
+    location goal, radians of joint space for a posture goal."""
+    rects: np.ndarray
+    """The obstacles (n, 2 dim)."""
+    step_cap: int
+    """Most steps a trial takes."""
+    bounds: Bounds
+    """The kinematic constraints every trial keeps (constraints.unconstrained for none)."""
 
 
 def no_recording(n_joints: int) -> np.ndarray:
@@ -331,15 +352,15 @@ class TrialResults(NamedTuple):
 
 
 @nb.njit(cache=True, nogil=True)
-def run_trials(trials, order, goal_kind, planner, spread, tol, body, cfg, state, rects, step_cap, bounds, out,
-               record):
-    """A batch of Trials into TrialResults `out` (see trajectory_metrics). Trials run in
-    `order`; consecutive trials with the same goal share one plan (the plan depends on
-    the goal alone; `spread`: whether it propagates activity, see planning.plan). Every
-    trial has the constraints `bounds` (a constraints.Bounds). Trial t's postures go into
+def run_trials(trials, order, settings, body, cfg, state, out, record):
+    """A batch of Trials into TrialResults `out` (see trajectory_metrics), every trial with
+    the TrialSettings `settings`. Trials run in `order`; consecutive trials with the same
+    goal share one plan (the plan depends on the goal alone). Trial t's postures go into
     record[t, 0..steps] (record: (T, step_cap + 1, n_joints)), unless it has no rows
     (`no_recording`)."""
     starts, goals, seeds = trials.starts, trials.goals, trials.seeds
+    goal_kind, planner, spread, tol = settings.goal_kind, settings.planner, settings.spread, settings.tol
+    rects, step_cap, bounds = settings.rects, settings.step_cap, settings.bounds
     out_steps, out_reason, out_path, out_straight = out.steps, out.reason, out.path, out.straight
     out_fallback, out_final = out.fallback, out.final
     nj = starts.shape[1]

@@ -15,6 +15,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .errors import SurereachError
+from .geometry import coordinates, distances
 
 __all__ = ["check_int", "check_target", "check_targets", "Interval", "Options"]
 
@@ -30,7 +31,8 @@ def check_int(name: str, value, minimum: int = 0, kind: str | None = None) -> in
 
 
 def _coords(dim: int) -> str:
-    return "two numbers (x, y)" if dim == 2 else "three numbers (x, y, z)"
+    names = coordinates(dim)
+    return f"{('two', 'three')[len(names) - 2]} numbers ({', '.join(names)})"
 
 
 def check_targets(reach: float, targets, name: str = "target", inner: float = 0.0, base=None) -> np.ndarray:
@@ -51,8 +53,7 @@ def check_targets(reach: float, targets, name: str = "target", inner: float = 0.
     if not np.all(np.isfinite(x)):
         raise SurereachError(f"{name} must be finite, got {targets!r}")
     at = "(" + ", ".join(f"{v:g}" for v in base.tolist()) + ")"
-    dist = np.sqrt(np.sum((x - base) ** 2, axis=-1)) if dim != 2 else np.hypot(x[..., 0] - base[0],
-                                                                                x[..., 1] - base[1])
+    dist = distances(x, base)
     far = dist > reach + 1e-9
     if far.any():
         first = x[far][0].tolist()

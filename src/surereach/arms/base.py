@@ -17,11 +17,12 @@ import math
 import numpy as np
 
 from ..errors import SurereachError
+from ..geometry import planar
 from ..validation import check_target, check_targets
 from .kinematics import ArmSpec, arm_hits, arm_points_many, arm_step
 from .obstacle import obstacles_array
 
-__all__ = ["Arm", "as_float_array", "motor_limits"]
+__all__ = ["Arm", "as_float_array", "joint_table", "motor_limits"]
 
 
 def _has_non_number(value) -> bool:
@@ -63,6 +64,43 @@ def motor_limits(max_step, noise, n: int) -> tuple[np.ndarray, float]:
     return step, float(noise_a)
 
 
+def _is_free_row(row) -> bool:
+    """Whether a row of a joint table says "no limits": None or (None, None)."""
+    return row is None or (isinstance(row, (list, tuple)) and len(row) == 2 and all(v is None for v in row))
+
+
+def joint_table(joint_limits, n: int, *, continuous: bool = True) -> np.ndarray:
+    """The joint limits of n joints as an (n, 2) array of (low, high), checked the one way
+    every kind of arm shares: n (low, high) pairs, or one pair for every joint; where
+    `continuous` is allowed, None, (None, None) or (-inf, inf) for a joint without limits
+    (read as (-inf, inf)); otherwise finite, low < high."""
+    free = "; None (or (-inf, inf)) for a continuous joint" if continuous else ""
+    if isinstance(joint_limits, (str, bytes)) or not hasattr(joint_limits, "__len__"):
+        raise SurereachError(f"joint_limits must be numbers, {n} (low, high) pairs{free}, got {joint_limits!r}")
+    rows = list(joint_limits)
+    if continuous:
+        rows = [(-math.inf, math.inf) if _is_free_row(r) else r for r in rows]
+    if _has_non_number(rows) or any(r is None or (isinstance(r, (list, tuple)) and None in r) for r in rows):
+        raise SurereachError(f"joint_limits must be numbers, {n} (low, high) pairs{free}, got {joint_limits!r}")
+    try:
+        lim = np.array(rows, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise SurereachError(f"joint_limits must have shape ({n}, 2) (one (low, high) pair per joint) or (2,), "
+                             f"got {joint_limits!r}") from None
+    if lim.shape == (2,):
+        lim = np.tile(lim, (n, 1))
+    if lim.shape != (n, 2):
+        raise SurereachError(f"joint_limits must have shape ({n}, 2) (one (low, high) pair per joint) or (2,), "
+                             f"got shape {lim.shape}")
+    for j, (lo, hi) in enumerate(lim.tolist()):
+        unlimited = lo == -math.inf and hi == math.inf
+        if not (math.isfinite(lo) and math.isfinite(hi)) and not (continuous and unlimited):
+            raise SurereachError(f"joint_limits must be finite{free}: joint {j + 1}'s are {[lo, hi]}")
+        if not unlimited and not lo < hi:
+            raise SurereachError(f"joint_limits must be (low, high) with low < high: joint {j + 1}'s are {[lo, hi]}")
+    return lim
+
+
 class Arm:
     """A body: the interface every module reads (learning, reaching, evaluation, the
     environment, files). Subclasses set ``joint_limits`` (n_joints, 2), ``max_step``
@@ -70,9 +108,20 @@ class Arm:
     ``from_dict``, ``reach`` and ``kind``."""
 
     kind: str = ""
-    """The name ``to_dict`` records (surereach.arms.arm_from_dict reads it)."""
+    """The name ``to_dict`` records and the registry of kinds reads (surereach.arms.register)."""
+
+    # -- capabilities: what callers ask instead of the dimension of the points ----------
     has_kinematics: bool = True
     """Whether ``forward`` knows the body (an observed body's kinematics are only learned)."""
+    planar_chain: bool = False
+    """Whether the body is a planar chain of segments (``lengths``; each angle relative to the
+    previous segment, one sensed point per joint): what hinge slopes, the explorer's drawing
+    and the experiments whose scenes are the paper's plane read."""
+    scaled_defaults: bool = True
+    """Whether its recommended parameters are the paper's carried over by its scale
+    (LearningParams.for_arm, ReachParams.for_arm, the evaluation's separation as a share of
+    the reach); False for a body the paper's numbers were written for, which takes them as
+    they are (surereach.params.recommended reads it)."""
     joint_limits: np.ndarray
     max_step: np.ndarray
     noise: float
@@ -102,6 +151,16 @@ class Arm:
     def dim(self) -> int:
         """The dimension of the space the points live in (2 or 3)."""
         return int(self.spec().base.shape[0])
+
+    @property
+    def in_plane(self) -> bool:
+        """Whether the points live in the plane (figures draw it flat), else in 3-D."""
+        return planar(self.dim)
+
+    def describe(self) -> str:
+        """One line saying what the body is (surereach info prints it)."""
+        return (f"{self.kind or type(self).__name__}, {self.n_joints} joints, sensing {list(self.point_names)}, "
+                f"joint limits {self.joint_limits.tolist()}, max step {self.max_step.tolist()}, noise {self.noise}")
 
     @property
     def base(self) -> np.ndarray:

@@ -20,8 +20,11 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from ..errors import SurereachError
+from ..geometry import wrap_angle
+
 __all__ = ["ArmSpec", "make_spec", "PLANAR", "SERIAL", "OBSERVED", "arm_step", "arm_points", "arm_points_many", "arm_hits",
-           "segment_hits_box", "point_distance", "forward_one", "chain_points", "splitmix_next", "standard_normal"]
+           "segment_hits_box", "forward_one", "chain_points", "splitmix_next", "standard_normal"]
 
 PLANAR = 0
 """ArmSpec.kind of a planar chain (segment lengths, each angle relative to the previous segment)."""
@@ -62,16 +65,29 @@ class ArmSpec(NamedTuple):
     """(n_points, 3) of a serial arm: each point in its joint's frame."""
 
 
-def make_spec(kind: int, lengths, lo, hi, max_step, noise: float, base, frame_pos, frame_rot, axes, point_joint,
-              point_offset) -> ArmSpec:
+KINDS = (PLANAR, SERIAL, OBSERVED)
+"""The kinematics the kernels know (ArmSpec.kind)."""
+
+
+def make_spec(kind: int, *, lo, hi, max_step, base, point_joint, noise: float = 0.0, lengths=(), frame_pos=(),
+              frame_rot=(), axes=(), point_offset=()) -> ArmSpec:
     """An ArmSpec of contiguous, read-only arrays: every arm's spec has the same Numba type,
-    so a kernel compiles once for all of them."""
-    def ro(a, dtype=np.float64):
+    so a kernel compiles once for all of them. A kind gives the fields its kinematics read;
+    the others are left empty (a planar chain its lengths, a serial one its transforms, axes
+    and point offsets)."""
+    if kind not in KINDS:
+        raise SurereachError(f"an ArmSpec's kind must be one of the kernels' kinematics PLANAR, SERIAL, OBSERVED "
+                             f"({', '.join(map(str, KINDS))}), got {kind!r}")
+
+    def ro(a, shape_of_empty=(0,), dtype=np.float64):
         a = np.array(a, dtype=dtype, order="C")
+        if a.size == 0:
+            a = np.zeros(shape_of_empty, dtype)
         a.setflags(write=False)
         return a
-    return ArmSpec(int(kind), ro(lengths), ro(lo), ro(hi), ro(max_step), float(noise), ro(base), ro(frame_pos),
-                   ro(frame_rot), ro(axes), ro(point_joint, np.int64), ro(point_offset))
+    return ArmSpec(int(kind), ro(lengths), ro(lo), ro(hi), ro(max_step), float(noise), ro(base), ro(frame_pos, (0, 3)),
+                   ro(frame_rot, (0, 3, 3)), ro(axes, (0, 3)), ro(point_joint, dtype=np.int64),
+                   ro(point_offset, (0, 3)))
 
 
 # -- the plant -----------------------------------------------------------------------------
@@ -88,7 +104,7 @@ def arm_step(q, command, noise, lo, hi, max_step):
             d = -max_step[j]
         v = q[j] + d
         if lo[j] == -np.inf and hi[j] == np.inf:
-            v = (v + np.pi) % (2.0 * np.pi) - np.pi
+            v = wrap_angle(v)
         elif v < lo[j]:
             v = lo[j]
         elif v > hi[j]:
@@ -164,18 +180,6 @@ def arm_points_many(q, arm, out):
     """The sensed points of postures q (n, n_joints) into out (n, n_points, dim)."""
     for i in range(q.shape[0]):
         arm_points(q[i], arm, out[i])
-
-
-@nb.njit(cache=True, inline="always")
-def point_distance(a, b):
-    """The distance of points a and b (dim,): hypot in the plane (as every planar result was
-    measured), the root of the summed squares in 3-D."""
-    if a.shape[0] == 2:
-        return math.hypot(a[0] - b[0], a[1] - b[1])
-    d2 = 0.0
-    for r in range(a.shape[0]):
-        d2 += (a[r] - b[r]) ** 2
-    return math.sqrt(d2)
 
 
 # -- collision -----------------------------------------------------------------------------

@@ -79,166 +79,213 @@ def from_mujoco(path, joints=None, points=None, max_step=0.05, noise: float = 0.
     """
     mujoco = _mujoco()
     path = Path(path)
+    tree = _Tree(_compile(mujoco, path), path.name, int(mujoco.mjtJoint.mjJNT_HINGE))
+    chain = _Chain(tree, _chain_joints(tree, joints))
+    frame_pos, frame_rot, axes = _fixed_transforms(chain)
+    frames = (axes, frame_pos, frame_rot)
+    pts, names = _default_points(chain, frames) if points is None else _named_points(chain, points)
+    m = tree.m
+    lim = [tuple(m.jnt_range[i]) if m.jnt_limited[i] else None for i in chain.joints]
+    return SerialArm(frame_pos, frame_rot, axes, lim, pts, point_names=names, max_step=max_step, noise=noise,
+                     joint_names=[tree.jname[i] for i in chain.joints])
+
+
+def _compile(mujoco, path: Path):
+    """The compiled model of an MJCF or URDF file (MuJoCo parses it), or a one-line error."""
     if not path.is_file():
         raise SurereachError(f"MuJoCo model file {str(path)!r} does not exist")
     try:
-        m = mujoco.MjModel.from_xml_path(str(path))
+        return mujoco.MjModel.from_xml_path(str(path))
     except Exception as exc:   # MuJoCo raises ValueError with its compiler's message
         lines = [ln.strip() for ln in str(exc).strip().splitlines()] or [type(exc).__name__]
         # the first line, and the next when it only announces it ("XML parse error 15:")
         first = " ".join(lines[:2]) if lines[0].endswith(":") else lines[0]
         raise SurereachError(f"MuJoCo cannot read {str(path)!r}: {first}") from None
-    hinge = int(mujoco.mjtJoint.mjJNT_HINGE)
-    jname = [m.joint(i).name for i in range(m.njnt)]
-    bname = [m.body(i).name for i in range(m.nbody)]
-    hinges = [i for i in range(m.njnt) if int(m.jnt_type[i]) == hinge]
-    listed = ", ".join(jname[i] or f"#{i}" for i in hinges) or "none"
-    parent = m.body_parentid
 
-    def ancestry(b: int) -> list[int]:
+
+class _Tree:
+    """A compiled model's body tree and joints, by index and name (body 0 is the world)."""
+
+    def __init__(self, m, file: str, hinge: int) -> None:
+        self.m, self.file = m, file
+        self.jname = [m.joint(i).name for i in range(m.njnt)]
+        self.bname = [m.body(i).name for i in range(m.nbody)]
+        self.hinge = hinge
+        self.hinges = [i for i in range(m.njnt) if int(m.jnt_type[i]) == hinge]
+        self.listed = ", ".join(self.jname[i] or f"#{i}" for i in self.hinges) or "none"
+        """The hinge joints' names, for messages."""
+
+    def ancestry(self, b: int) -> list[int]:
         """Bodies from b's child of the world down to b."""
-        path_ = []
+        path = []
         while b != 0:
-            path_.append(b)
-            b = int(parent[b])
-        return path_[::-1]
+            path.append(b)
+            b = int(self.m.body_parentid[b])
+        return path[::-1]
 
-    # -- the chain's joints --------------------------------------------------------------
+    def children(self, b: int) -> list[int]:
+        return [c for c in range(1, self.m.nbody) if self.m.body_parentid[c] == b]
+
+
+def _chain_joints(tree: _Tree, joints) -> list[int]:
+    """The chain's joints base to hand: the named hinge joints, or every hinge joint (MuJoCo
+    numbers joints depth first, so ancestors come first); checked to form one chain."""
+    m, file = tree.m, tree.file
     if joints is None:
-        chain = hinges   # MuJoCo numbers joints depth first: ancestors come first
+        chain = list(tree.hinges)
         if not chain:
-            raise SurereachError(f"{path.name} has no hinge joints")
+            raise SurereachError(f"{file} has no hinge joints")
     else:
         if isinstance(joints, str) or not hasattr(joints, "__iter__"):
             raise SurereachError(f"joints must be a list of hinge joint names, got {joints!r}")
         chain = []
         for name in joints:
-            if not isinstance(name, str) or name not in jname:
-                raise SurereachError(f"{path.name} has no joint {name!r}; its hinge joints: {listed}")
-            i = jname.index(name)
-            if int(m.jnt_type[i]) != hinge:
-                raise SurereachError(f"joint {name!r} of {path.name} is not a hinge joint; its hinge joints: {listed}")
+            if not isinstance(name, str) or name not in tree.jname:
+                raise SurereachError(f"{file} has no joint {name!r}; its hinge joints: {tree.listed}")
+            i = tree.jname.index(name)
+            if int(m.jnt_type[i]) != tree.hinge:
+                raise SurereachError(f"joint {name!r} of {file} is not a hinge joint; its hinge joints: {tree.listed}")
             chain.append(i)
         if not chain:
-            raise SurereachError(f"joints must name at least one hinge joint of {path.name}: {listed}")
+            raise SurereachError(f"joints must name at least one hinge joint of {file}: {tree.listed}")
     if len(set(chain)) != len(chain):
-        raise SurereachError(f"joints must not repeat, got {[jname[i] for i in chain]!r}")
+        raise SurereachError(f"joints must not repeat, got {[tree.jname[i] for i in chain]!r}")
     bodies = [int(m.jnt_bodyid[i]) for i in chain]
     for a, b, ia, ib in zip(bodies, bodies[1:], chain, chain[1:]):
         if a == b:
-            raise SurereachError(f"joints {jname[ia]!r} and {jname[ib]!r} sit on one body ({bname[a]!r}): two "
-                                 f"joints on one body are not supported yet")
-        if a not in ancestry(b):
+            raise SurereachError(f"joints {tree.jname[ia]!r} and {tree.jname[ib]!r} sit on one body "
+                                 f"({tree.bname[a]!r}): two joints on one body are not supported yet")
+        if a not in tree.ancestry(b):
             hint = "pass joints= naming one chain" if joints is None else "name them base to hand, along one chain"
-            raise SurereachError(f"the joints do not form one chain: {jname[ib]!r} is not below {jname[ia]!r} "
-                                 f"({path.name}'s hinge joints: {listed}); {hint}")
-    depth = {b: j for j, b in enumerate(bodies)}
+            raise SurereachError(f"the joints do not form one chain: {tree.jname[ib]!r} is not below "
+                                 f"{tree.jname[ia]!r} ({file}'s hinge joints: {tree.listed}); {hint}")
+    return chain
 
-    def frame_of(b: int) -> int:
+
+class _Chain:
+    """The chain's joints in the tree: where a body sits in a joint's frame, and which
+    joints move it."""
+
+    def __init__(self, tree: _Tree, joints: list[int]) -> None:
+        self.tree, self.joints = tree, joints
+        self.bodies = [int(tree.m.jnt_bodyid[i]) for i in joints]
+        self.depth = {b: j for j, b in enumerate(self.bodies)}
+        for i, b in zip(joints, self.bodies):
+            self.check_moved_only_by_chain(b, f"the body of joint {tree.jname[i]!r}")
+
+    def frame_of(self, b: int) -> int:
         """The deepest chain joint at or above body b, -1 for none."""
-        for c in ancestry(b)[::-1]:
-            if c in depth:
-                return depth[c]
+        for c in self.tree.ancestry(b)[::-1]:
+            if c in self.depth:
+                return self.depth[c]
         return -1
 
-    def walk(top: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+    def walk(self, top: int, b: int) -> tuple[np.ndarray, np.ndarray]:
         """Body b's origin and orientation in chain joint `top`'s frame (the world's for -1),
         folding in the fixed bodies between: xpos = xpos_parent + xmat_parent body_pos,
         xmat = xmat_parent quat(body_quat); a joint's body sits at -jnt_pos of its anchor."""
-        below = ancestry(b)
+        m = self.tree.m
+        below = self.tree.ancestry(b)
         if top < 0:
             pos, rot = np.zeros(3), np.eye(3)
         else:
-            pos, rot = np.zeros(3) - m.jnt_pos[chain[top]], np.eye(3)
-            below = below[below.index(bodies[top]) + 1:]
+            pos, rot = np.zeros(3) - m.jnt_pos[self.joints[top]], np.eye(3)
+            below = below[below.index(self.bodies[top]) + 1:]
         for c in below:
             pos = pos + rot @ m.body_pos[c]
             rot = rot @ _quat_mat(m.body_quat[c])
         return pos, rot
 
-    # -- fixed transforms: the anchor of joint j in joint j - 1's frame, and its frame's turn
-    n = len(chain)
+    def check_moved_only_by_chain(self, b: int, what: str) -> None:
+        """Refuse a body another joint moves: the chain would not be what MuJoCo computes."""
+        m, tree = self.tree.m, self.tree
+        for c in tree.ancestry(b):
+            for i in range(m.body_jntadr[c], m.body_jntadr[c] + m.body_jntnum[c]):
+                if i not in self.joints:
+                    raise SurereachError(f"joint {tree.jname[i] or i!r} of {tree.file} moves {what} but is not in "
+                                         f"the chain: name it in joints= (hinges only) or choose another chain")
+
+    def locate(self, b: int, com: bool, what: str) -> tuple[int, np.ndarray]:
+        """Body b's origin (or centre of mass) as (chain joint, offset in its frame)."""
+        tree = self.tree
+        if self.bodies[0] not in tree.ancestry(b):
+            raise SurereachError(f"{what}: body {tree.bname[b] or b!r} is not below the first joint "
+                                 f"{tree.jname[self.joints[0]]!r}, so it never moves")
+        self.check_moved_only_by_chain(b, what)
+        j = self.frame_of(b)
+        pos, rot = self.walk(j, b)
+        return j, pos + rot @ tree.m.body_ipos[b] if com else pos
+
+
+def _fixed_transforms(chain: _Chain) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(frame_pos, frame_rot, axes): the anchor of joint j in joint j - 1's frame, its frame's
+    turn there, and its axis."""
+    m = chain.tree.m
+    n = len(chain.joints)
     frame_pos, frame_rot, axes = np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3))
-    for j, (i, b) in enumerate(zip(chain, bodies)):
-        pos, rot = walk(j - 1, b)
+    for j, (i, b) in enumerate(zip(chain.joints, chain.bodies)):
+        pos, rot = chain.walk(j - 1, b)
         frame_pos[j] = pos + rot @ m.jnt_pos[i]
         axes[j] = m.jnt_axis[i] / np.linalg.norm(m.jnt_axis[i])
         # MuJoCo turns the body by qpos - qpos0: fold the reference turn into the fixed one
         # so that our angle is MuJoCo's qpos
         frame_rot[j] = rot @ _axis_mat(axes[j], -float(m.qpos0[m.jnt_qposadr[i]]))
+    return frame_pos, frame_rot, axes
 
-    # every other joint must move no body of the chain, or the chain is not what MuJoCo computes
-    def check_moved_only_by_chain(b: int, what: str) -> None:
-        for c in ancestry(b):
-            for i in range(m.body_jntadr[c], m.body_jntadr[c] + m.body_jntnum[c]):
-                if i not in chain:
-                    raise SurereachError(f"joint {jname[i] or i!r} of {path.name} moves {what} but is not in the "
-                                         f"chain: name it in joints= (hinges only) or choose another chain")
 
-    for i, b in zip(chain, bodies):
-        check_moved_only_by_chain(b, f"the body of joint {jname[i]!r}")
+def _default_points(chain: _Chain, frames) -> tuple[list, list[str]]:
+    """The origins of the joints' bodies after the first's (those not on the previous point)
+    and the hand: the centre of mass of the last body below the last joint's along single
+    children."""
+    tree = chain.tree
+    pts, names = [], []
+    for j in range(1, len(chain.joints)):
+        p = (j, np.zeros(3) - tree.m.jnt_pos[chain.joints[j]])
+        if not _same(p, pts[-1] if pts else None, *frames):
+            pts.append(p)
+            names.append(tree.bname[chain.bodies[j]] or f"body{chain.bodies[j]}")
+    tip = chain.bodies[-1]
+    while len(tree.children(tip)) == 1:
+        tip = tree.children(tip)[0]
+    j, off = chain.locate(tip, True, "the hand")
+    if pts and _same((j, off), pts[-1], *frames):
+        pts.pop(), names.pop()   # the hand is the point there
+    pts.append((j, off))
+    names.append("hand")
+    return pts, names
 
-    # -- the sensed points -----------------------------------------------------------------
-    def locate(b: int, com: bool, what: str) -> tuple[int, np.ndarray]:
-        """Body b's origin (or centre of mass) as (chain joint, offset in its frame)."""
-        if bodies[0] not in ancestry(b):
-            raise SurereachError(f"{what}: body {bname[b] or b!r} is not below the first joint "
-                                 f"{jname[chain[0]]!r}, so it never moves")
-        check_moved_only_by_chain(b, what)
-        j = frame_of(b)
-        pos, rot = walk(j, b)
-        return j, pos + rot @ m.body_ipos[b] if com else pos
+
+def _named_points(chain: _Chain, points) -> tuple[list, list[str]]:
+    """The points `points` names (a list of body names, "body:com" for a centre of mass, the
+    last the hand; or a dict {name: body}), base to hand."""
+    tree = chain.tree
+    if isinstance(points, dict):
+        names, specs = list(points), list(points.values())
+        if not names or names[-1] != "hand":
+            raise SurereachError(f"the last name of points must be 'hand' (the hand is the last point), got "
+                                 f"{names!r}")
+    elif isinstance(points, str) or not hasattr(points, "__iter__"):
+        raise SurereachError(f"points must be a list of body names or a dict {{name: body}}, got {points!r}")
+    else:
+        specs = list(points)
+        if not specs:
+            raise SurereachError("points must name at least the hand")
+        names = [str(s) for s in specs[:-1]] + ["hand"]
 
     def point(spec) -> tuple[int, np.ndarray]:
         body, _, part = spec.partition(":") if isinstance(spec, str) else ("", "", "")
-        if part not in ("", "com") or body not in bname[1:]:
-            raise SurereachError(f"point {spec!r}: {path.name} has no body {body or spec!r} (a point is a body name "
-                                 f"or 'body:com'); its bodies: {', '.join(x for x in bname[1:] if x)}")
-        return locate(bname.index(body), part == "com", f"point {spec!r}")
+        if part not in ("", "com") or body not in tree.bname[1:]:
+            raise SurereachError(f"point {spec!r}: {tree.file} has no body {body or spec!r} (a point is a body "
+                                 f"name or 'body:com'); its bodies: {', '.join(x for x in tree.bname[1:] if x)}")
+        return chain.locate(tree.bname.index(body), part == "com", f"point {spec!r}")
 
-    if points is None:
-        pts, names = [], []
-        for j in range(1, n):
-            p = (j, np.zeros(3) - m.jnt_pos[chain[j]])
-            if not _same(p, pts[-1] if pts else None, axes, frame_pos, frame_rot):
-                pts.append(p)
-                names.append(bname[bodies[j]] or f"body{bodies[j]}")
-        tip = bodies[-1]
-        while True:
-            children = [c for c in range(1, m.nbody) if parent[c] == tip]
-            if len(children) != 1:
-                break
-            tip = children[0]
-        j, off = locate(tip, True, "the hand")
-        if pts and _same((j, off), pts[-1], axes, frame_pos, frame_rot):
-            pts.pop(), names.pop()   # the hand is the point there
-        pts.append((j, off))
-        names.append("hand")
-    else:
-        if isinstance(points, dict):
-            names, specs = list(points), list(points.values())
-            if not names or names[-1] != "hand":
-                raise SurereachError(f"the last name of points must be 'hand' (the hand is the last point), got "
-                                     f"{names!r}")
-        elif isinstance(points, str) or not hasattr(points, "__iter__"):
-            raise SurereachError(f"points must be a list of body names or a dict {{name: body}}, got {points!r}")
-        else:
-            specs = list(points)
-            if not specs:
-                raise SurereachError("points must name at least the hand")
-            names = [str(s) for s in specs[:-1]] + ["hand"]
-        found = [point(s) for s in specs]
-        # base to hand; the hand after any point moving with its joint
-        order = sorted(range(len(found)), key=lambda k: (found[k][0], k == len(found) - 1))
-        if order[-1] != len(found) - 1:
-            late = names[order[-1]]
-            raise SurereachError(f"point {late!r} moves with a joint beyond the hand's: the hand must be the last "
-                                 f"point")
-        pts, names = [found[k] for k in order], [names[k] for k in order]
-
-    lim = [tuple(m.jnt_range[i]) if m.jnt_limited[i] else None for i in chain]
-    return SerialArm(frame_pos, frame_rot, axes, lim, pts, point_names=names, max_step=max_step, noise=noise,
-                     joint_names=[jname[i] for i in chain])
+    found = [point(s) for s in specs]
+    # base to hand; the hand after any point moving with its joint
+    order = sorted(range(len(found)), key=lambda k: (found[k][0], k == len(found) - 1))
+    if order[-1] != len(found) - 1:
+        raise SurereachError(f"point {names[order[-1]]!r} moves with a joint beyond the hand's: the hand must be the "
+                             f"last point")
+    return [found[k] for k in order], [names[k] for k in order]
 
 
 def _canonical(p, axes, frame_pos, frame_rot):

@@ -15,16 +15,11 @@ import math
 import numpy as np
 
 from ..errors import SurereachError
-from .base import Arm, as_float_array, motor_limits
+from ..geometry import wrap_angles
+from .base import Arm, as_float_array, joint_table, motor_limits
 from .kinematics import OBSERVED, ArmSpec, make_spec
-from .serial import _limits
 
-__all__ = ["ObservedArm", "wrap_angles"]
-
-
-def wrap_angles(a: np.ndarray) -> np.ndarray:
-    """Angles wrapped into [-pi, pi)."""
-    return (np.asarray(a, dtype=np.float64) + math.pi) % (2.0 * math.pi) - math.pi
+__all__ = ["ObservedArm"]
 
 
 class ObservedArm(Arm):
@@ -50,7 +45,7 @@ class ObservedArm(Arm):
         n = len(joint_limits) if hasattr(joint_limits, "__len__") else 0
         if not 1 <= n <= 64:
             raise SurereachError(f"joint_limits must be 1 to 64 (low, high) pairs, got {joint_limits!r}")
-        self.joint_limits = _limits(joint_limits, n)
+        self.joint_limits = joint_table(joint_limits, n)
         self.joint_limits.setflags(write=False)
         self.max_step, self.noise = motor_limits(max_step, 0.0, n)
         c = as_float_array("centre", centre)
@@ -119,9 +114,9 @@ class ObservedArm(Arm):
 
     def _build_spec(self) -> ArmSpec:
         n, k = self.n_joints, len(self._names)
-        return make_spec(OBSERVED, np.zeros(0), self.joint_limits[:, 0], self.joint_limits[:, 1], self.max_step,
-                         0.0, self._centre, np.zeros((n, 3)), np.tile(np.eye(3), (n, 1, 1)), np.zeros((n, 3)),
-                         np.full(k, n - 1, np.int64), np.zeros((k, 3)))
+        return make_spec(OBSERVED, lo=self.joint_limits[:, 0], hi=self.joint_limits[:, 1], max_step=self.max_step,
+                         base=self._centre, frame_pos=np.zeros((n, 3)), frame_rot=np.tile(np.eye(3), (n, 1, 1)),
+                         axes=np.zeros((n, 3)), point_joint=np.full(k, n - 1, np.int64), point_offset=np.zeros((k, 3)))
 
     def forward(self, postures) -> np.ndarray:
         raise SurereachError("an observed body's kinematics are unknown: a body model learns them "
@@ -132,6 +127,12 @@ class ObservedArm(Arm):
         """The posture a planned command leads to (no noise: the plant's own is unknown), clipped
         to the step and the limits, continuous joints wrapped into [-pi, pi)."""
         return super().step(posture, command, None)
+
+    def describe(self) -> str:
+        lim = [None if c else row for c, row in zip(self.continuous, self.joint_limits.tolist())]
+        return (f"observed (kinematics learned only), {self.n_joints} joints, sensing {list(self._names)}, "
+                f"joint limits {lim} (None: continuous), max step {self.max_step.tolist()}, "
+                f"workspace centre {self._centre.tolist()} radius {self._radius}")
 
     def to_dict(self) -> dict:
         return {"kind": self.kind,

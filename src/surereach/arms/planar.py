@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import SurereachError
 from .base import Arm, as_float_array as _as_float_array
-from .base import motor_limits
+from .base import joint_table, motor_limits
 from .kinematics import PLANAR, ArmSpec, make_spec
 
 __all__ = ["PlanarArm"]
@@ -51,6 +51,8 @@ class PlanarArm(Arm):
     """
 
     kind = "planar"
+    planar_chain = True
+    scaled_defaults = False     # the paper's parameters were written for the planar chain
 
     def __init__(self, lengths: Sequence[float] = DEFAULT_LENGTHS,
                  joint_limits=None, max_step=DEFAULT_MAX_STEP, noise: float = DEFAULT_NOISE) -> None:
@@ -62,14 +64,7 @@ class PlanarArm(Arm):
         n = lengths_a.size
         if joint_limits is None:
             joint_limits = [(-DEFAULT_JOINT_LIMIT, DEFAULT_JOINT_LIMIT)] * n
-        lim = _as_float_array("joint_limits", joint_limits)
-        if lim.shape == (2,):
-            lim = np.tile(lim, (n, 1))
-        if lim.shape != (n, 2):
-            raise SurereachError(f"joint_limits must have shape ({n}, 2) (one (low, high) pair per "
-                                 f"joint) or (2,), got shape {lim.shape}")
-        if np.any(lim[:, 0] >= lim[:, 1]):
-            raise SurereachError(f"each joint limit must be (low, high) with low < high, got {lim.tolist()}")
+        lim = joint_table(joint_limits, n, continuous=False)
         self.lengths = lengths_a
         self.joint_limits = lim
         self.max_step, self.noise = motor_limits(max_step, noise, n)
@@ -119,6 +114,10 @@ class PlanarArm(Arm):
         var_a = np.maximum(np.diagonal(cov.cumsum(axis=1).cumsum(axis=2), axis1=1, axis2=2), 0.0)
         return 0.5 * np.cumsum(self.lengths * var_a, axis=1)
 
+    def describe(self) -> str:
+        return (f"{self.n_joints} segments {self.lengths.tolist()}, joint limits {self.joint_limits.tolist()}, "
+                f"max step {self.max_step.tolist()}, noise {self.noise}")
+
     def to_dict(self) -> dict:
         return {"lengths": self.lengths.tolist(), "joint_limits": self.joint_limits.tolist(),
                 "max_step": self.max_step.tolist(), "noise": self.noise}
@@ -133,5 +132,5 @@ class PlanarArm(Arm):
 
     def _build_spec(self) -> ArmSpec:
         lim, n = self.joint_limits, self.n_joints
-        return make_spec(PLANAR, self.lengths, lim[:, 0], lim[:, 1], self.max_step, self.noise, np.zeros(2),
-                         np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros((0, 3)), np.arange(n), np.zeros((0, 3)))
+        return make_spec(PLANAR, lengths=self.lengths, lo=lim[:, 0], hi=lim[:, 1], max_step=self.max_step,
+                         noise=self.noise, base=np.zeros(2), point_joint=np.arange(n))

@@ -8,12 +8,10 @@ is such a chain (:func:`surereach.arms.mujoco.from_mujoco` reads one).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..errors import SurereachError
-from .base import Arm, as_float_array as _as_float_array, motor_limits
+from .base import Arm, as_float_array as _as_float_array, joint_table, motor_limits
 from .kinematics import SERIAL, ArmSpec, make_spec
 
 __all__ = ["SerialArm"]
@@ -25,38 +23,6 @@ def _unit_rows(axes: np.ndarray) -> np.ndarray:
     norms = np.linalg.norm(axes, axis=1)
     keep = np.abs(norms - 1.0) <= 4 * np.finfo(np.float64).eps
     return np.where(keep[:, None], axes, axes / norms[:, None])
-
-
-def _limits(joint_limits, n: int) -> np.ndarray:
-    """(n, 2) limits; a continuous joint (None or (-inf, inf)) as (-inf, inf)."""
-    if joint_limits is None or isinstance(joint_limits, (str, bytes)) or not hasattr(joint_limits, "__len__") \
-            or len(joint_limits) != n:
-        raise SurereachError(f"joint_limits must be {n} (low, high) pairs (None for a continuous joint), "
-                             f"got {joint_limits!r}")
-    lim = np.empty((n, 2))
-    for j, row in enumerate(joint_limits):
-        if row is None or (hasattr(row, "__len__") and len(row) == 2 and all(v is None for v in row)):
-            lim[j] = (-math.inf, math.inf)
-            continue
-        if _has_bad(row):
-            raise SurereachError(f"joint {j + 1}'s limits must be two numbers (low, high), got {row!r}")
-        r = np.array(row, dtype=np.float64)
-        if r.shape != (2,) or np.isnan(r).any():
-            raise SurereachError(f"joint {j + 1}'s limits must be two numbers (low, high), got {row!r}")
-        if np.isinf(r).any() and not (r[0] == -math.inf and r[1] == math.inf):
-            raise SurereachError(f"joint {j + 1}'s limits must be finite (low, high), or None (or (-inf, inf)) "
-                                 f"for a continuous joint, got {row!r}")
-        if not r[0] < r[1]:
-            raise SurereachError(f"joint {j + 1}'s limits must be (low, high) with low < high, got {row!r}")
-        lim[j] = r
-    return lim
-
-
-def _has_bad(row) -> bool:
-    """Whether a limits row holds something other than numbers (a bool, a string, None)."""
-    if isinstance(row, (str, bytes, bool, np.bool_)) or not hasattr(row, "__iter__"):
-        return True
-    return any(isinstance(v, (str, bytes, bool, np.bool_)) or v is None for v in row)
 
 
 class SerialArm(Arm):
@@ -109,7 +75,7 @@ class SerialArm(Arm):
         zero = np.flatnonzero(np.linalg.norm(ax, axis=1) < 1e-12)
         if zero.size:
             raise SurereachError(f"axes[{int(zero[0])}] must be a nonzero vector, got {ax[zero[0]].tolist()}")
-        lim = _limits(joint_limits, n)
+        lim = joint_table(joint_limits, n)
         pj, po = self._points(points, n)
         names = self._names("point_names", point_names, len(pj),
                             tuple(f"point{k + 1}" for k in range(len(pj) - 1)) + ("hand",))
@@ -183,6 +149,11 @@ class SerialArm(Arm):
         return float(np.linalg.norm(self.frame_pos[1:h + 1], axis=1).sum() + np.linalg.norm(self.point_offset[-1])
                      + np.linalg.norm(self._base - self.frame_pos[0]))
 
+    def describe(self) -> str:
+        lim = [None if c else row for c, row in zip(self.continuous, self.joint_limits.tolist())]
+        return (f"{self.kind}, {self.n_joints} joints {list(self.joint_names)}, sensing {list(self.point_names)}, "
+                f"joint limits {lim}, max step {self.max_step.tolist()}, noise {self.noise}")
+
     def to_dict(self) -> dict:
         """Plain JSON data: every field, lists; a continuous joint's limits as None."""
         return {"kind": self.kind, "frame_pos": self.frame_pos.tolist(), "frame_rot": self.frame_rot.tolist(),
@@ -212,5 +183,6 @@ class SerialArm(Arm):
 
     def _build_spec(self) -> ArmSpec:
         lim = self.joint_limits
-        return make_spec(SERIAL, np.zeros(0), lim[:, 0], lim[:, 1], self.max_step, self.noise, self._base,
-                         self.frame_pos, self.frame_rot, self.axes, self.point_joint, self.point_offset)
+        return make_spec(SERIAL, lo=lim[:, 0], hi=lim[:, 1], max_step=self.max_step, noise=self.noise, base=self._base,
+                         frame_pos=self.frame_pos, frame_rot=self.frame_rot, axes=self.axes,
+                         point_joint=self.point_joint, point_offset=self.point_offset)

@@ -21,6 +21,7 @@ import numba as nb
 import numpy as np
 
 from ..dls import damped_solve
+from ..geometry import scale_to_step
 from ..planning import GoalKind
 from ..simulator import CONTINUE, Reason, at_goal
 from ..nearest import index_nearest
@@ -141,16 +142,12 @@ def approach_command(q, hand, goal, c, g, nodes, max_step, cmd, held):
         e[r] = goal[r] - hand[r]
     y = np.empty(dim)
     damped_solve(J, e, 0.01, y, np.ones(nj))
-    s = 0.0
     for j in range(nj):
         v = J[0, j] * y[0]
         for r in range(1, dim):
             v += J[r, j] * y[r]
         cmd[j] = v
-        s = max(s, abs(cmd[j]) / max_step[j])
-    if s > 1.0:
-        for j in range(nj):
-            cmd[j] /= s
+    scale_to_step(cmd, max_step)
     return True
 
 

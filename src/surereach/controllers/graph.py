@@ -23,6 +23,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from ..geometry import scale_to_step
 from ..params import Params, param
 from ..planning import obstacle_inhibition
 from ..simulator import CONTINUE, Reason, at_goal
@@ -259,13 +260,9 @@ def command(q, pts, task, body, cfg, state, cmd):
         s[Slot.IN_EDGE] = 1
     best = s[Slot.BEST]
     if cfg.motor_node:
-        r = 0.0
         for j in range(nj):
             cmd[j] = nodes[best, j] - q[j]
-            r = max(r, abs(cmd[j]) / max_step[j])
-        if r > 1.0:
-            for j in range(nj):
-                cmd[j] /= r
+        scale_to_step(cmd, max_step)
     else:
         for j in range(nj):
             cmd[j] = out_code[s[Slot.EDGE], j]

@@ -78,9 +78,10 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ..arms.kinematics import arm_hits, point_distance
+from ..arms.kinematics import arm_hits
 from ..dls import damped_solve
 from ..forward import SLOPES, LocalModels, local_predict
+from ..geometry import distance
 from ..nearest import WALK_SKIN, Walk, index_nearest, index_nearest_from, index_nearest_walk, new_walk
 from ..planning import (MODE_CODES, GoalKind, Planner, distance_field, in_edge_costs, predicted_hits, route_node,
                         unweighted)
@@ -298,7 +299,7 @@ def inhibit(model, graph, rects, params) -> np.ndarray:
 def _goal_distance(q, pts, task):
     goal = task.goal
     if task.goal_kind == GoalKind.LOCATION:
-        return point_distance(pts[pts.shape[0] - 1], goal)
+        return distance(pts[pts.shape[0] - 1], goal)
     d2 = 0.0
     for j in range(q.shape[0]):
         d2 += (q[j] - goal[j]) ** 2
@@ -354,7 +355,7 @@ def _line_location(q, hand, goal, r, jh, lo, hi, step, J, free, nodes, cmd, held
     e = np.empty(dim)
     for k in range(dim):
         e[k] = goal[k] - hand[k]
-    d = point_distance(hand, goal)
+    d = distance(hand, goal)
     if d > HAND_STEP:
         for k in range(dim):
             e[k] *= HAND_STEP / d
@@ -561,7 +562,7 @@ def line_is_free(q, task, cfg, state, body):
         for k in range(dim):
             hand[k] = local_predict(models, c, qs, hr + k)
         if location:
-            d = point_distance(hand, task.goal)
+            d = distance(hand, task.goal)
         else:
             d2 = 0.0
             for j in range(nj):

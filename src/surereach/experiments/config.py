@@ -117,9 +117,10 @@ class _Experiment:
     def __post_init__(self) -> None:
         for name, minimum in (("runs", 1), ("sets", 1), ("steps", 1), ("seed", 0)):
             object.__setattr__(self, name, check_int(name, getattr(self, name), minimum))
-        if self.planar_only and self.arm.dim != 2:
-            raise SurereachError(f"the {self.name} experiment needs a planar arm ({self.planar_only}); "
-                                 f"this one moves in {self.arm.dim}-D: table1, sweep and large run on any arm")
+        if self.planar_only and not self.arm.planar_chain:
+            raise SurereachError(f"the {self.name} experiment needs a planar chain ({self.planar_only}); "
+                                 f"this arm is of kind {self.arm.kind!r}: table1, sweep and large run on "
+                                 "any arm")
 
     def _base(self, learning: LearningParams | None = None) -> dict:
         return {"kind": self.name, "steps": self.steps, "sets": self.sets, "eval_seed": self.seed,

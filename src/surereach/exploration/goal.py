@@ -331,7 +331,8 @@ class GoalBabbler(Babbler):
         net, f = model.posture_net, model.forward
         if net.n_nodes == 0 or f.empty:
             return
-        h = f.hand_models() if self.arm.dim == 2 else _hand_rows(model.local_models("pooled"), self.arm.dim)
+        # hinge slopes read a planar chain; any other body pools its nodes' slopes
+        h = f.hand_models() if self.arm.planar_chain else _hand_rows(model.local_models("pooled"), self.arm.dim)
         self._set_snapshot(Snapshot(net.nodes, h.mean_q, h.mean_x, h.jac, h.known, np.stack([h.q_lo, h.q_hi], axis=1),
                                     h.step, model.location_net.nodes), net.copy())
         self.hint[0] = int(self._net.nearest(self.posture)[0])

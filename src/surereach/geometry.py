@@ -1,0 +1,75 @@
+"""The geometric rules every module shares, kept once: distances between points, angle
+wrapping, a command scaled to the arm's bounded step, and which space points live in.
+
+Distances in the plane are ``hypot`` (every planar result was measured with it, and the
+pinned results depend on its last bit), the root of the summed squares in 3-D. Angles of
+continuous joints wrap into [-pi, pi). A command longer than the arm's step in some joint
+is shrunk as a whole, so its direction in joint space is kept. The kernels are inlined into
+their callers (no call overhead per step); the NumPy functions are their array twins.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+__all__ = ["PLANE", "planar", "coordinates", "distance", "distances", "wrap_angle", "wrap_angles", "scale_to_step"]
+
+PLANE = 2
+"""The dimension of a planar arm's points (the paper's arm)."""
+
+
+def planar(dim: int) -> bool:
+    """Whether points of dimension `dim` lie in the plane (else they are in 3-D space)."""
+    return int(dim) == PLANE
+
+
+def coordinates(dim: int) -> tuple[str, ...]:
+    """The names of the coordinates of a point in `dim` dimensions: ("x", "y") or ("x", "y", "z")."""
+    return ("x", "y") if planar(dim) else ("x", "y", "z")
+
+
+@nb.njit(cache=True, inline="always")
+def distance(a, b):
+    """The distance of points a and b (dim,): hypot in the plane, the root of the summed
+    squares in 3-D."""
+    if a.shape[0] == PLANE:
+        return math.hypot(a[0] - b[0], a[1] - b[1])
+    d2 = 0.0
+    for r in range(a.shape[0]):
+        d2 += (a[r] - b[r]) ** 2
+    return math.sqrt(d2)
+
+
+def distances(x, y) -> np.ndarray:
+    """The distances of points x and y along their last axis (broadcast): the rule of
+    :func:`distance`, vectorised."""
+    d = np.asarray(x, dtype=np.float64) - np.asarray(y, dtype=np.float64)
+    if planar(d.shape[-1]):
+        return np.hypot(d[..., 0], d[..., 1])
+    return np.sqrt(np.sum(d ** 2, axis=-1))
+
+
+@nb.njit(cache=True, inline="always")
+def wrap_angle(v):
+    """An angle wrapped into [-pi, pi)."""
+    return (v + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def wrap_angles(a) -> np.ndarray:
+    """Angles wrapped into [-pi, pi) (a new array): :func:`wrap_angle`, vectorised."""
+    return (np.asarray(a, dtype=np.float64) + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@nb.njit(cache=True, inline="always")
+def scale_to_step(cmd, max_step):
+    """Shrink the command `cmd` (n_joints,) in place, as a whole, until no joint's change
+    exceeds its `max_step`; a command within the step is left as it is."""
+    r = 0.0
+    for j in range(cmd.shape[0]):
+        r = max(r, abs(cmd[j]) / max_step[j])
+    if r > 1.0:
+        for j in range(cmd.shape[0]):
+            cmd[j] /= r
