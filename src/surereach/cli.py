@@ -442,25 +442,21 @@ def cmd_experiment(args) -> int:
     from .experiments import report, run_experiment
     out = _check_dir(args.out)
     t0 = time.perf_counter()
+    run_options = {"workers": args.workers, "scheduler": args.scheduler, "serial": args.serial,
+                   "progress": not args.quiet}
     if args.name == "calibrate":
         from .experiments.calibrate import run_calibration
         from .experiments.readings import run_readings
-        calibration = _calibration_from_args(args)
-        run = run_readings if args.readings else run_calibration
-        ran = run(calibration, args.db, workers=args.workers, scheduler=args.scheduler,
-                  serial=args.serial, progress=not args.quiet)
-        print(f"{calibration.name}: {', '.join(f'{v} {k}' for k, v in ran.items())} setting(s)/run(s) done in "
+        experiment = _calibration_from_args(args)
+        ran = (run_readings if args.readings else run_calibration)(experiment, args.db, **run_options)
+        print(f"{experiment.name}: {', '.join(f'{v} {k}' for k, v in ran.items())} setting(s)/run(s) done in "
               f"{time.perf_counter() - t0:.1f} s")
-        md, files = report(args.db, out, calibration.name)
-        print(md)
-        print("wrote " + ", ".join(str(f) for f in files))
-        return 0
-    _calibration_only(args)
-    experiment = _experiment_from_args(args)
-    n = run_experiment(experiment, args.db, workers=args.workers, scheduler=args.scheduler,
-                       progress=not args.quiet, serial=args.serial)
-    print(f"{experiment.name}: {n} run(s) done in {time.perf_counter() - t0:.1f} s "
-          f"({len(experiment.tasks()) - n} already in {args.db})")
+    else:
+        _calibration_only(args)
+        experiment = _experiment_from_args(args)
+        n = run_experiment(experiment, args.db, **run_options)
+        print(f"{experiment.name}: {n} run(s) done in {time.perf_counter() - t0:.1f} s "
+              f"({len(experiment.tasks()) - n} already in {args.db})")
     md, files = report(args.db, out, experiment.name)
     print(md)
     print("wrote " + ", ".join(str(f) for f in files))

@@ -14,7 +14,24 @@ import math
 import numba as nb
 import numpy as np
 
-__all__ = ["damped_solve"]
+__all__ = ["damped_solve", "cholesky_solve"]
+
+
+@nb.njit(cache=True, inline="always")
+def cholesky_solve(L, b, y, x):
+    """x <- A^-1 b for A = L L^T, L (n, n) lower triangular: L y = b forward, then L^T x = y
+    backward (x may be y itself), in a fixed order of operations."""
+    n = L.shape[0]
+    for i in range(n):
+        v = b[i]
+        for r in range(i):
+            v -= L[i, r] * y[r]
+        y[i] = v / L[i, i]
+    for i in range(n - 1, -1, -1):
+        v = y[i]
+        for r in range(i + 1, n):
+            v -= L[r, i] * x[r]
+        x[i] = v / L[i, i]
 
 
 @nb.njit(cache=True)
@@ -45,13 +62,4 @@ def damped_solve(J, e, mu2, y, w):
             for r in range(k):
                 v -= L[i, r] * L[k, r]
             L[i, k] = math.sqrt(v) if i == k else v / L[k, k]
-    for i in range(m):
-        v = e[i]
-        for r in range(i):
-            v -= L[i, r] * y[r]
-        y[i] = v / L[i, i]
-    for i in range(m - 1, -1, -1):
-        v = y[i]
-        for r in range(i + 1, m):
-            v -= L[r, i] * y[r]
-        y[i] = v / L[i, i]
+    cholesky_solve(L, e, y, y)

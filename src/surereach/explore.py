@@ -269,7 +269,8 @@ class Explorer:
             out.append(JointRange(r[0], r[1], r[2]))
         return out
 
-    def _params(self, body: dict) -> tuple[str, ReachParams, np.ndarray]:
+    def _params(self, body: dict) -> tuple[str, ReachParams, np.ndarray, list]:
+        """A request's mode, reaching parameters, obstacles and constraints, checked."""
         mode = check_mode(_field(body, "mode", "STD"))
         raw = _field(body, "params", {})
         if not isinstance(raw, dict):
@@ -281,7 +282,7 @@ class Explorer:
         if not isinstance(obstacles, list):
             raise BadRequest("obstacles must be a list of rectangles [x0, y0, x1, y1]")
         rects = _array("obstacles", obstacles, (4,), 50).reshape(-1, 4) if obstacles else np.zeros((0, 4))
-        return mode, params, rects
+        return mode, params, rects, self._constraints(body)
 
     def _plan_view(self, target, mode, params, rects, constraints=(), start=None) -> dict:
         """The goal manifold (ghost arms with their activation), the propagated activity
@@ -301,8 +302,7 @@ class Explorer:
                 "inhibited": np.flatnonzero(g.inhibited[drawn]).tolist()}
 
     def plan(self, body: dict) -> dict:
-        mode, params, rects = self._params(body)
-        constraints = self._constraints(body)
+        mode, params, rects, constraints = self._params(body)
         with self.lock.read():
             arm = self.model.arm
             target = check_target(arm.reach, _array("target", _field(body, "target", required=True), (2,)),
@@ -317,8 +317,7 @@ class Explorer:
         return self.model
 
     def reach(self, body: dict) -> dict:
-        mode, params, rects = self._params(body)
-        constraints = self._constraints(body)
+        mode, params, rects, constraints = self._params(body)
         seed = check_int("seed", _field(body, "seed", 0))
         with self.lock.read():
             m = self._learned()
@@ -335,8 +334,7 @@ class Explorer:
             return out
 
     def reach_batch(self, body: dict) -> dict:
-        mode, params, rects = self._params(body)
-        constraints = self._constraints(body)
+        mode, params, rects, constraints = self._params(body)
         seed = check_int("seed", _field(body, "seed", 0))
         with self.lock.read():
             m = self._learned()

@@ -32,6 +32,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from .dls import cholesky_solve
 from .errors import SurereachError
 from .geometry import planar, wrap_angles
 from .validation import Options
@@ -125,16 +126,7 @@ def ridge_slopes(c_qq, c_xq, ridge):
                     v -= L[i, k] * L[j, k]
                 L[i, j] = math.sqrt(v) if i == j else v / L[j, j]
         for r in range(m):                      # A x = C_xq[r] (A symmetric: row r of J is x)
-            for i in range(nj):
-                v = c_xq[c, r, i]
-                for k in range(i):
-                    v -= L[i, k] * y[k]
-                y[i] = v / L[i, i]
-            for i in range(nj - 1, -1, -1):
-                v = y[i]
-                for k in range(i + 1, nj):
-                    v -= L[k, i] * jac[c, r, k]
-                jac[c, r, i] = v / L[i, i]
+            cholesky_solve(L, c_xq[c, r], y, jac[c, r])
     return jac
 
 

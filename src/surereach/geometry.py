@@ -15,7 +15,8 @@ import math
 import numba as nb
 import numpy as np
 
-__all__ = ["PLANE", "planar", "coordinates", "distance", "distances", "wrap_angle", "wrap_angles", "scale_to_step"]
+__all__ = ["PLANE", "planar", "coordinates", "distance", "distances", "wrap_angle", "wrap_angles", "scale_to_step",
+           "in_ball"]
 
 PLANE = 2
 """The dimension of a planar arm's points (the paper's arm)."""
@@ -73,3 +74,23 @@ def scale_to_step(cmd, max_step):
     if r > 1.0:
         for j in range(cmd.shape[0]):
             cmd[j] /= r
+
+
+@nb.njit(cache=True, inline="always")
+def in_ball(centre, radius, u, out):
+    """The point of the disc (the ball, in 3-D) of `radius` about `centre` that uniform
+    numbers u in [0, 1) (two in the plane, three in 3-D) stand for, into out (dim,): the
+    point is uniform over the disc (ball) when u is."""
+    if out.shape[0] == PLANE:
+        r = radius * math.sqrt(u[0])
+        a = 2.0 * math.pi * u[1]
+        out[0] = centre[0] + r * math.cos(a)
+        out[1] = centre[1] + r * math.sin(a)
+        return
+    r = radius * u[0] ** (1.0 / 3.0)
+    z = 1.0 - 2.0 * u[1]                    # uniform on the sphere: z uniform, the azimuth uniform
+    a = 2.0 * math.pi * u[2]
+    s = math.sqrt(max(0.0, 1.0 - z * z))
+    out[0] = centre[0] + r * s * math.cos(a)
+    out[1] = centre[1] + r * s * math.sin(a)
+    out[2] = centre[2] + r * z

@@ -81,7 +81,7 @@ import numpy as np
 from ..arms.kinematics import arm_hits
 from ..dls import damped_solve
 from ..forward import SLOPES, LocalModels, local_predict
-from ..geometry import distance
+from ..geometry import distance, scale_to_step
 from ..nearest import WALK_SKIN, Walk, index_nearest, index_nearest_from, index_nearest_walk, new_walk
 from ..planning import (MODE_CODES, GoalKind, Planner, distance_field, in_edge_costs, predicted_hits, route_node,
                         unweighted)
@@ -451,13 +451,8 @@ def _blocked(q, cmd, c, routed, rects, base, models, nxt, pts, inhibited, index)
 @nb.njit(cache=True, inline="always")
 def _limit(q, cmd, models):
     """cmd within the learned largest step (scaled as a whole) and the learned range."""
-    step, lo, hi = models.step, models.q_lo, models.q_hi
-    m = 0.0
-    for j in range(q.shape[0]):
-        m = max(m, abs(cmd[j]) / step[j])
-    if m > 1.0:
-        for j in range(q.shape[0]):
-            cmd[j] /= m
+    lo, hi = models.q_lo, models.q_hi
+    scale_to_step(cmd, models.step)
     for j in range(q.shape[0]):
         cmd[j] = min(max(q[j] + cmd[j], lo[j]), hi[j]) - q[j]
 

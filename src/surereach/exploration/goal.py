@@ -24,6 +24,7 @@ from ..arms import Arm
 from ..arms.kinematics import arm_points, arm_step
 from ..dls import damped_solve
 from ..errors import SurereachError
+from ..geometry import in_ball
 from ..nearest import NodeIndex, index_nearest_from
 from ..params import Params, param
 from ..tgng import TGNG
@@ -134,19 +135,7 @@ def _pick_target(u, targets, cum, expand, out):
             lo = mid + 1
         else:
             hi = mid
-    if out.shape[0] == 2:
-        r = expand * math.sqrt(u[1])
-        a = 2.0 * math.pi * u[2]
-        out[0] = targets[lo, 0] + r * math.cos(a)
-        out[1] = targets[lo, 1] + r * math.sin(a)
-        return
-    r = expand * u[1] ** (1.0 / 3.0)
-    z = 1.0 - 2.0 * u[2]                    # uniform on the sphere: z uniform, the azimuth uniform
-    a = 2.0 * math.pi * u[3]
-    s = math.sqrt(max(0.0, 1.0 - z * z))
-    out[0] = targets[lo, 0] + r * s * math.cos(a)
-    out[1] = targets[lo, 1] + r * s * math.sin(a)
-    out[2] = targets[lo, 2] + r * z
+    in_ball(targets[lo], expand, u[1:], out)
 
 
 @nb.njit(cache=True, inline="always")
