@@ -668,3 +668,14 @@ def test_approach_phase_reaches_at_least_as_many_goals():
         b += t.success
         check_trajectory(model, t, starts[i], targets[i], "location", with_approach)
     assert b >= a and b > 0.9 * 54
+
+
+def test_run_trials_takes_a_trial_settings_fields_by_name():
+    """Callers pass ``**settings._asdict()``: every field of the bundle must be a parameter of
+    the loop, and the loop's other parameters are the trials, the body and controller, the
+    results."""
+    import inspect
+    from surereach import simulator
+    names = set(inspect.signature(simulator.run_trials.py_func).parameters)
+    fields = set(simulator.TrialSettings._fields)
+    assert fields <= names and names - fields == {"trials", "order", "body", "cfg", "state", "out", "record"}

@@ -38,7 +38,8 @@ def _ball(centre, radius, u):
 @given(st.sampled_from([2, 3]), st.lists(finite, min_size=6, max_size=6))
 def test_distance_is_hypot_in_the_plane_and_the_root_of_squares_in_3d(dim, v):
     a, b = np.array(v[:dim]), np.array(v[3:3 + dim])
-    expected = math.hypot(*(a - b)) if dim == 2 else math.sqrt(float(np.sum((a - b) ** 2)))
+    # the C library's hypot (NumPy's and Numba's; Python's own math.hypot rounds otherwise)
+    expected = np.hypot(*(a - b)) if dim == 2 else math.sqrt(float(np.sum((a - b) ** 2)))
     assert distance(a, b) == expected            # to the bit: the pinned results depend on it
     assert distances(a[None], b)[0] == expected
 

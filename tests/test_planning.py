@@ -495,3 +495,13 @@ def test_check_target():
                      ([0.0, np.inf], "finite"), ([1.0, 0.0, 0.0], "two numbers"), ("ab", "two numbers")]:
         with pytest.raises(sr.SurereachError, match=msg):
             check_target(arm.reach, bad)
+
+
+def test_the_planners_mode_is_a_plain_int_so_the_loops_dispatch_fast():
+    """An enum member among a kernel's arguments sends Numba's dispatcher down its slow path
+    (measured: run_trials' dispatch 98 us a call with the enum, 13 us without)."""
+    from surereach.control import prepare
+    m = sr.learn(steps=3000, seed=0, progress=False)
+    for mode in sr.MODES:
+        assert type(prepare(m, mode).planner.activation) is int
+    assert all(type(v) is int for v in MODE_CODES.values())

@@ -340,8 +340,8 @@ def _reach(model, start, goal, goal_kind, mode, obstacles, params, seed, constra
     out = TrialResults.zeros(1)
     su.controller.loops.run_trials(Trials(np.ascontiguousarray(q0[None], np.float64),
                                           np.ascontiguousarray(goal[None], np.float64), seeds),
-                                   np.zeros(1, np.int64), su.settings(goal_kind, bounds), su.body, su.cfg, su.state,
-                                   out, record)
+                                   np.zeros(1, np.int64), **su.settings(goal_kind, bounds)._asdict(), body=su.body,
+                                   cfg=su.cfg, state=su.state, out=out, record=record)
     steps, reason, path, straight = int(out.steps[0]), int(out.reason[0]), float(out.path[0]), float(out.straight[0])
     postures = record[0, : steps + 1].copy()
     return Trajectory(postures, arm.hand(postures), reason == Reason.REACHED, REASONS[reason], steps,
@@ -469,11 +469,12 @@ def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode
     n = min(n, len(pieces))
 
     trials = Trials(starts, goals, seeds)
-    settings = su.settings(kind, unconstrained(arm.n_joints, arm.n_points, arm.dim))
+    settings = su.settings(kind, unconstrained(arm.n_joints, arm.n_points, arm.dim))._asdict()
     unrecorded = no_recording(arm.n_joints)
 
     def run(part, state):
-        su.controller.loops.run_trials(trials, part, settings, su.body, su.cfg, state, results, unrecorded)
+        su.controller.loops.run_trials(trials, part, **settings, body=su.body, cfg=su.cfg, state=state, out=results,
+                                       record=unrecorded)
 
     if n == 1:
         run(order, su.state)
@@ -535,5 +536,5 @@ def _run_constrained(model, su: Setup, starts, goals, kind, seeds, per_trial, re
             results.straight[t] = results.final[t] = d
             continue
         s = c.setup
-        s.controller.loops.run_trials(trials, np.array([t], np.int64), s.settings(kind, bounds), s.body, s.cfg,
-                                      s.state, results, unrecorded)
+        s.controller.loops.run_trials(trials, np.array([t], np.int64), **s.settings(kind, bounds)._asdict(), body=s.body,
+                                      cfg=s.cfg, state=s.state, out=results, record=unrecorded)

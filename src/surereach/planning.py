@@ -67,9 +67,13 @@ class Activation(IntEnum):
     """ALLACT: every weight kept."""
 
 
-MODE_CODES = {"STD": Activation.THRESHOLD, "1ACT": Activation.STRONGEST, "ALLACT": Activation.CONNECTED,
-              "NNEM": Activation.THRESHOLD}
-"""The goal activation of each Table 1 configuration (NNEM differs in its transitions)."""
+MODE_CODES = {"STD": int(Activation.THRESHOLD), "1ACT": int(Activation.STRONGEST),
+              "ALLACT": int(Activation.CONNECTED), "NNEM": int(Activation.THRESHOLD)}
+"""The goal activation of each Table 1 configuration (NNEM differs in its transitions), as
+plain ints: an enum member in a kernel's arguments (Planner.activation) sends Numba's
+dispatcher down its slow path (measured: run_trials' dispatch 98 us a call with it, 13 us
+without)."""
+_CONNECTED = MODE_CODES["ALLACT"]
 
 
 class PostureGraph(NamedTuple):
@@ -163,7 +167,7 @@ def weigh_goal(col_p, col_w, goal_weight, xi, a_ext):
             left = True
     if left:
         return False
-    activate_location(col_p, col_w, Activation.CONNECTED, 0.0, xi, a_ext)
+    activate_location(col_p, col_w, _CONNECTED, 0.0, xi, a_ext)
     for k in range(col_p.shape[0]):
         a_ext[col_p[k]] *= goal_weight[col_p[k]]
     return True

@@ -352,15 +352,17 @@ class TrialResults(NamedTuple):
 
 
 @nb.njit(cache=True, nogil=True)
-def run_trials(trials, order, settings, body, cfg, state, out, record):
+def run_trials(trials, order, goal_kind, planner, spread, tol, body, cfg, state, rects, step_cap, bounds, out,
+               record):
     """A batch of Trials into TrialResults `out` (see trajectory_metrics), every trial with
-    the TrialSettings `settings`. Trials run in `order`; consecutive trials with the same
-    goal share one plan (the plan depends on the goal alone). Trial t's postures go into
-    record[t, 0..steps] (record: (T, step_cap + 1, n_joints)), unless it has no rows
-    (`no_recording`)."""
+    the settings of a TrialSettings, passed as its fields by name
+    (``run_trials(trials, order, **settings._asdict(), body=..., ...)``; the loop ran 8%
+    slower with the bundle itself as one argument, and as slow with the fields in another
+    order: measured, the machine code's layout). Trials run in `order`; consecutive trials
+    with the same goal share one plan (the plan depends on the goal alone). Trial t's
+    postures go into record[t, 0..steps] (record: (T, step_cap + 1, n_joints)), unless it has
+    no rows (`no_recording`)."""
     starts, goals, seeds = trials.starts, trials.goals, trials.seeds
-    goal_kind, planner, spread, tol = settings.goal_kind, settings.planner, settings.spread, settings.tol
-    rects, step_cap, bounds = settings.rects, settings.step_cap, settings.bounds
     out_steps, out_reason, out_path, out_straight = out.steps, out.reason, out.path, out.straight
     out_fallback, out_final = out.fallback, out.final
     nj = starts.shape[1]
