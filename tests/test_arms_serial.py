@@ -430,7 +430,7 @@ def test_unknown_joint_lists_hinges():
 
 
 def test_slide_joint_refused():
-    with pytest.raises(SurereachError, match="'obj_slidex' .* is not a hinge joint") as e:
+    with pytest.raises(SurereachError, match=r"'obj_slidex' .* is a prismatic \(slide\) joint, not a hinge: .*locked=") as e:
         from_mujoco(pusher_path(), joints=["obj_slidex"])
     one_line(e)
 
@@ -439,7 +439,7 @@ def test_unknown_body_in_points():
     with pytest.raises(SurereachError, match="no body 'tip'") as e:
         from_mujoco(pusher_path(), PUSHER_JOINTS, ["r_elbow_flex_link", "tip"])
     assert "tips_arm" in one_line(e)
-    with pytest.raises(SurereachError, match="a point is a body name or 'body:com'") as e:
+    with pytest.raises(SurereachError, match=r"a point is a body name, 'body:com' or \(body, \(x, y, z\)\)") as e:
         from_mujoco(pusher_path(), PUSHER_JOINTS, ["tips_arm:centre"])
     one_line(e)
 

@@ -65,10 +65,14 @@ def _composed_given(cls, args) -> dict:
             if getattr(args, f"{cls.__name__}.{name}", None) is not None}
 
 
-ARM_OPTIONS = ("arm", "lengths", "joint_limit", "max_step", "noise")
+ARM_OPTIONS = ("arm", "lengths", "joint_limit", "max_step", "noise", "joints", "points", "tool", "locked",
+               "package_dir")
+FILE_OPTIONS = ("joints", "points", "tool", "locked", "package_dir")
+"""The options that shape an arm read from a file (--arm FILE)."""
 
 
-def _add_arm_options(p: argparse.ArgumentParser) -> None:
+def _add_arm_options(p: argparse.ArgumentParser, chain: bool = True) -> None:
+    """The arm's options; chain=False leaves --joints to the command (the experiments')."""
     from .arms.kinds import body_names, file_suffixes
     from .arms.planar import DEFAULT_JOINT_LIMIT, DEFAULT_LENGTHS, DEFAULT_MAX_STEP, DEFAULT_NOISE
     g = p.add_argument_group("arm")
@@ -87,15 +91,75 @@ def _add_arm_options(p: argparse.ArgumentParser) -> None:
                    help=f"maximum joint change per step (default {DEFAULT_MAX_STEP})")
     g.add_argument("--noise", type=float, default=None,
                    help=f"motor noise standard deviation (default {DEFAULT_NOISE})")
+    if chain:
+        g.add_argument("--joints", nargs="+", default=None, metavar="JOINT",
+                       help="--arm FILE: the chain's hinge joints, base to hand (default every hinge joint not "
+                            "locked)")
+    g.add_argument("--points", nargs="+", default=None, metavar="POINT",
+                   help="--arm FILE: the sensed points, base to hand, the last the hand: BODY (its origin; a "
+                        "URDF's fixed links are bodies), BODY:com (its centre of mass), or NAME=BODY to name one")
+    g.add_argument("--tool", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+                   help="--arm FILE: the hand moved by this offset in its body's frame (a tool centre point)")
+    g.add_argument("--locked", nargs="+", default=None, metavar="JOINT=POSITION",
+                   help="--arm FILE: joints outside the chain (hinge or prismatic) held at a position")
+    g.add_argument("--package-dir", action="append", default=None, metavar="DIR",
+                   help="--arm FILE: where a URDF's package:// files are looked for first (repeatable; then "
+                        "ROS_PACKAGE_PATH and the file's own folders)")
 
 
-def _arm_from_args(args):
+def _file_options(args, chain: bool = True) -> dict:
+    """--arm FILE's options as from_mujoco's arguments (those given; chain=False: --joints
+    is the command's own)."""
+    out = {}
+    if chain and args.joints is not None:
+        out["joints"] = list(args.joints)
+    if args.points is not None:
+        pairs = [p.split("=", 1) if "=" in p else [None, p] for p in args.points]
+        if any(not body for _, body in pairs) or any(n == "" for n, _ in pairs):
+            raise SurereachError(f"--points takes BODY, BODY:com or NAME=BODY, got {' '.join(args.points)}")
+        if all(n is None for n, _ in pairs):
+            out["points"] = [body for _, body in pairs]
+        else:
+            names = [n if n is not None else (body if k < len(pairs) - 1 else "hand")
+                     for k, (n, body) in enumerate(pairs)]
+            if names[-1] != "hand" or "hand" in names[:-1]:
+                raise SurereachError(f"--points: the last point is the hand, and only it is named 'hand', got {names}")
+            if len(set(names)) != len(names):
+                raise SurereachError(f"--points: names must be unique, got {names}")
+            out["points"] = {n: body for n, (_, body) in zip(names, pairs)}
+    if args.tool is not None:
+        out["tool"] = list(args.tool)
+    if args.locked is not None:
+        locked = {}
+        for item in args.locked:
+            name, _, value = item.partition("=")
+            try:
+                locked[name] = float(value)
+            except ValueError:
+                raise SurereachError(f"--locked takes JOINT=POSITION (a number), got {item!r}") from None
+            if not name:
+                raise SurereachError(f"--locked takes JOINT=POSITION, got {item!r}")
+        out["locked"] = locked
+    if args.package_dir is not None:
+        out["package_dirs"] = list(args.package_dir)
+    return out
+
+
+def _arm_from_args(args, chain: bool = True):
+    """The arm the options describe; chain=False: --joints is the command's own (the
+    exploration experiment's numbers of joints), not a file's chain."""
     from .arms import PlanarArm, named_arm
+    from .arms.kinds import body_names
+    given = [f"--{a.replace('_', '-')}" for a in FILE_OPTIONS
+             if getattr(args, a, None) is not None and (chain or a != "joints")]
+    if given and (args.arm is None or args.arm in body_names()):
+        raise SurereachError(f"{' and '.join(given)} shape an arm read from a file (--arm FILE), not "
+                             f"{'the planar arm' if args.arm in (None, 'planar') else '--arm ' + args.arm}")
     if args.arm not in (None, "planar"):
         planar = [f"--{a.replace('_', '-')}" for a in ("lengths", "joint_limit") if getattr(args, a) is not None]
         if planar:
             raise SurereachError(f"{' and '.join(planar)} shape the planar arm, not --arm {args.arm}")
-        return named_arm(args.arm, args.max_step, args.noise)
+        return named_arm(args.arm, args.max_step, args.noise, **_file_options(args, chain))
     kw = {}
     if args.lengths is not None:
         kw["lengths"] = args.lengths
@@ -361,7 +425,9 @@ def _experiment_from_args(args):
         raise SurereachError("--param and --values belong to `surereach experiment sweep`")
     if args.name == "large" and args.checkpoints is not None:
         kw["checkpoints"] = args.checkpoints
-    own = {"exploration": ("strategies", "joints"), "body-change": ("changes", "recovery"),
+    from .arms.kinds import body_names
+    file_arm = args.arm is not None and args.arm not in body_names()     # --joints names its chain
+    own = {"exploration": ("strategies",) + (() if file_arm else ("joints",)), "body-change": ("changes", "recovery"),
            "flexibility": ("controllers",)}
     for name, options in own.items():
         for o in options:
@@ -370,11 +436,17 @@ def _experiment_from_args(args):
                 continue
             if args.name != name:
                 raise SurereachError(f"--{o} belongs to `surereach experiment {name}`")
+            if o == "joints":
+                try:
+                    value = [int(v) for v in value]
+                except ValueError:
+                    raise SurereachError(f"--joints of the exploration experiment takes numbers of joints, got "
+                                         f"{' '.join(value)}") from None
             kw[o] = tuple(value)
     if _composed_given(ReachParams, args):
         kw["reach"] = _reach_params(args)
-    if any(getattr(args, a) is not None for a in ARM_OPTIONS):
-        kw["arm"] = _arm_from_args(args)
+    if any(getattr(args, a) is not None for a in ARM_OPTIONS if file_arm or a != "joints"):
+        kw["arm"] = _arm_from_args(args, chain=file_arm)
     learning = _composed_given(LearningParams, args)
     if kw.get("arm") is not None and kw["arm"].scaled_defaults:      # the parameters of its scale
         kw["learning"] = LearningParams.for_arm(kw["arm"], **learning)
@@ -668,7 +740,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "inhibition of visited nodes, the edge guard) instead of the physical unknowns")
     p.add_argument("--strategies", nargs="+", choices=strategy_names(),
                    help="exploration: the strategies compared (default all)")
-    p.add_argument("--joints", type=int, nargs="+", help="exploration: the arms' numbers of joints (default 3 7)")
+    p.add_argument("--joints", nargs="+", metavar="N",
+                   help="exploration: the arms' numbers of joints (default 3 7); with --arm FILE: the chain's hinge "
+                        "joints, base to hand")
     p.add_argument("--changes", nargs="+", choices=CHANGES,
                    help="body-change: the changes (default all)")
     p.add_argument("--recovery", type=float, nargs="+",
@@ -677,7 +751,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="flexibility: the controllers compared (default graph approach straight)")
     p.add_argument("--db", default="surereach-results.db", help="SQLite results database (default surereach-results.db)")
     p.add_argument("--out", default="surereach-results", help="directory for tables and figures")
-    _add_arm_options(p)
+    _add_arm_options(p, chain=False)
     _add_composed_options(p, LearningParams, "learning parameters of every run (over the "
                            "experiment's own; not for calibrate)")
     _add_composed_options(p, ReachParams, "reaching parameters of every evaluation (not for calibrate)")

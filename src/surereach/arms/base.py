@@ -22,7 +22,14 @@ from ..validation import check_target, check_targets
 from .kinematics import ArmSpec, arm_hits, arm_points_many, arm_step
 from .obstacle import obstacles_array
 
-__all__ = ["Arm", "as_float_array", "joint_table", "motor_limits"]
+__all__ = ["Arm", "as_float_array", "joint_table", "motor_limits", "DEFAULT_MAX_STEP", "DEFAULT_NOISE"]
+
+DEFAULT_MAX_STEP = 0.089
+"""Every arm's largest change of a joint per step by default (radians): the calibrated planar
+arm's (README "The arm and how it was calibrated"); PlanarArm, SerialArm, from_mujoco and
+pusher share it."""
+DEFAULT_NOISE = 0.008
+"""Every arm's motor noise by default (standard deviation, radians), the calibrated planar arm's."""
 
 
 def _has_non_number(value) -> bool:

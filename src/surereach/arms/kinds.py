@@ -128,20 +128,24 @@ def file_suffixes() -> tuple[str, ...]:
     return tuple(_readers())
 
 
-def named_arm(name: str, max_step: float | None = None, noise: float | None = None) -> Arm:
+def named_arm(name: str, max_step: float | None = None, noise: float | None = None, **options) -> Arm:
     """The body a command line names: a registered name ("planar", the default planar arm;
     "pusher", Gymnasium's Pusher arm; a plugin's) or the path of a file a registered kind
     reads by its suffix (MJCF or URDF: surereach.arms.from_mujoco, the file's whole chain of
-    hinge joints); max_step and noise override the body's own."""
+    hinge joints); max_step and noise override the body's own; `options` (those not None)
+    go to a file's reader (from_mujoco's joints, points, locked, tool, package_dirs)."""
     kw = {k: v for k, v in (("max_step", max_step), ("noise", noise)) if v is not None}
+    options = {k: v for k, v in options.items() if v is not None}
     if name not in _named():
         plugins.load()
     named, readers = _named(), _readers()
     if name in named:
+        if options:
+            raise SurereachError(f"{', '.join(options)} apply to an arm read from a file, not to {name!r}")
         return named[name](**kw)
     suffix = Path(name).suffix.lower()
     if suffix in readers:
-        return readers[suffix](name, **kw)
+        return readers[suffix](name, **kw, **options)
     if Path(name).exists():
         raise SurereachError(f"no kind of arm reads {name!r}: its suffix {suffix or '(none)'!r} is none of "
                              f"{', '.join(readers)}")

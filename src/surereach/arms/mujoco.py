@@ -2,19 +2,23 @@
 
 The chain is read once from the compiled model's constants (body_pos, body_quat, jnt_pos,
 jnt_axis, jnt_range, qpos0, body_ipos) and then runs on surereach's own kernels: MuJoCo is
-needed to read a model, never to move the arm. Our joint angles are MuJoCo's qpos.
+needed to read a model, never to move the arm. Our joint angles are MuJoCo's qpos. A URDF is
+read as it is shipped (surereach.arms.robot_files): ``package://`` names resolved, geometry
+MuJoCo cannot read dropped, fixed links kept as bodies.
 """
 
 from __future__ import annotations
 
 import importlib.util
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import SurereachError
-from .planar import DEFAULT_MAX_STEP, DEFAULT_NOISE
+from .base import DEFAULT_MAX_STEP, DEFAULT_NOISE, as_float_array
+from .robot_files import prepare_urdf
 from .serial import SerialArm
 
 __all__ = ["from_mujoco", "pusher", "PUSHER_JOINTS", "PUSHER_POINTS"]
@@ -51,25 +55,41 @@ def _axis_mat(a: np.ndarray, angle: float) -> np.ndarray:
     return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
 
 
-def from_mujoco(path, joints=None, points=None, max_step=0.05, noise: float = 0.0) -> SerialArm:
+def from_mujoco(path, joints=None, points=None, max_step=DEFAULT_MAX_STEP, noise: float = DEFAULT_NOISE, *,
+                locked=None, tool=None, package_dirs=(), meshes: bool = True) -> SerialArm:
     """The serial arm of a MuJoCo model's chain of hinge joints.
 
     Parameters
     ----------
     path : str or Path
-        An MJCF or URDF file (MuJoCo compiles both).
+        An MJCF or URDF file (MuJoCo compiles both; a URDF as it is shipped, see
+        surereach.arms.robot_files).
     joints : sequence of str, optional
         Names of the hinge joints of the chain, base to hand (each joint's body above the
-        next one's). Default: every hinge joint of the model, which must form one chain.
-    points : sequence of str or dict {name: str}, optional
-        The sensed points, base to hand: a body name (its origin, MuJoCo's xpos) or
-        "body:com" (its centre of mass, xipos). A list names them by these strings, the last
-        "hand"; a dict's last name must be "hand". Default: the origins of the joints'
-        bodies after the first joint's (those that do not coincide with the previous point)
-        and, as the hand, the centre of mass of the last body below the last joint's along
-        single children.
+        next one's). Default: every hinge joint of the model not `locked`, which must form
+        one chain.
+    points : sequence or dict {name: point}, optional
+        The sensed points, base to hand. A point is a body name (its origin, MuJoCo's xpos;
+        a URDF's fixed links are bodies too), "body:com" (its centre of mass, xipos) or a
+        pair (body, (x, y, z)): the point fixed at that offset in the body's frame. A list
+        names them by their bodies, the last "hand"; a dict's last name must be "hand".
+        Default: the origins of the joints' bodies after the first joint's (those that do
+        not coincide with the previous point) and, as the hand, the centre of mass of the
+        last body below the last joint's along single children.
     max_step, noise : float
-        As :class:`~surereach.arms.serial.SerialArm`'s (radians).
+        As :class:`~surereach.arms.serial.SerialArm`'s (radians; the same defaults as every
+        arm's, surereach.arms.base.DEFAULT_MAX_STEP and DEFAULT_NOISE).
+    locked : dict {joint name: value}, optional
+        Joints outside the chain (hinge or slide, e.g. a mobile base's or a torso's) held at
+        these positions (their qpos: radians or metres); any other joint that moves the
+        chain is refused.
+    tool : (x, y, z), optional
+        A tool offset: the hand is moved by it in its body's frame (a tool centre point).
+    package_dirs : sequence of folders, optional
+        Where a URDF's ``package://NAME/...`` files are looked for first.
+    meshes : bool
+        Whether a URDF's collision meshes are kept where found and readable (True) or every
+        mesh is dropped (False); the kinematics read the same either way.
 
     Returns
     -------
@@ -79,41 +99,70 @@ def from_mujoco(path, joints=None, points=None, max_step=0.05, noise: float = 0.
     """
     mujoco = _mujoco()
     path = Path(path)
-    tree = _Tree(_compile(mujoco, path), path.name, int(mujoco.mjtJoint.mjJNT_HINGE))
-    chain = _Chain(tree, _chain_joints(tree, joints))
+    tree = _Tree(_compile(mujoco, path, package_dirs, meshes), path.name, mujoco.mjtJoint)
+    held = _locked_joints(tree, locked)
+    chain = _Chain(tree, _chain_joints(tree, joints, held), held)
     frame_pos, frame_rot, axes = _fixed_transforms(chain)
     frames = (axes, frame_pos, frame_rot)
-    pts, names = _default_points(chain, frames) if points is None else _named_points(chain, points)
+    tool = None if tool is None else _offset("tool", tool)
+    pts, names = _default_points(chain, frames, tool) if points is None else _named_points(chain, points, tool)
     m = tree.m
     lim = [tuple(m.jnt_range[i]) if m.jnt_limited[i] else None for i in chain.joints]
     return SerialArm(frame_pos, frame_rot, axes, lim, pts, point_names=names, max_step=max_step, noise=noise,
                      joint_names=[tree.jname[i] for i in chain.joints])
 
 
-def _compile(mujoco, path: Path):
-    """The compiled model of an MJCF or URDF file (MuJoCo parses it), or a one-line error."""
+def _compile(mujoco, path: Path, package_dirs=(), meshes: bool = True):
+    """The compiled model of an MJCF or URDF file (MuJoCo parses it; a URDF prepared by
+    robot_files.prepare_urdf), or a one-line error."""
     if not path.is_file():
         raise SurereachError(f"MuJoCo model file {str(path)!r} does not exist")
+    if isinstance(package_dirs, (str, Path)):
+        package_dirs = [package_dirs]
+    urdf = prepare_urdf(path, package_dirs, meshes) if path.suffix.lower() == ".urdf" else None
     try:
-        return mujoco.MjModel.from_xml_path(str(path))
+        try:
+            return mujoco.MjModel.from_xml_path(str(path)) if urdf is None else mujoco.MjModel.from_xml_string(urdf)
+        except Exception as exc:
+            if urdf is None or not meshes:
+                raise
+            # a mesh MuJoCo reads but cannot use (too thin for its inertia): the kinematics
+            # are the same without the file's meshes
+            model = mujoco.MjModel.from_xml_string(prepare_urdf(path, package_dirs, False))
+            warnings.warn(f"{path.name}: read without its meshes, which MuJoCo could not use ({_first_line(exc)})",
+                          stacklevel=3)
+            return model
     except Exception as exc:   # MuJoCo raises ValueError with its compiler's message
-        lines = [ln.strip() for ln in str(exc).strip().splitlines()] or [type(exc).__name__]
-        # the first line, and the next when it only announces it ("XML parse error 15:")
-        first = " ".join(lines[:2]) if lines[0].endswith(":") else lines[0]
-        raise SurereachError(f"MuJoCo cannot read {str(path)!r}: {first}") from None
+        raise SurereachError(f"MuJoCo cannot read {str(path)!r}: {_first_line(exc)}") from None
+
+
+def _first_line(exc: Exception) -> str:
+    """MuJoCo's message in one line: the first, and the next when the first only announces it
+    ("XML parse error 15:")."""
+    lines = [ln.strip() for ln in str(exc).strip().splitlines()] or [type(exc).__name__]
+    return " ".join(lines[:2]) if lines[0].endswith(":") else lines[0]
 
 
 class _Tree:
     """A compiled model's body tree and joints, by index and name (body 0 is the world)."""
 
-    def __init__(self, m, file: str, hinge: int) -> None:
+    def __init__(self, m, file: str, joint_types) -> None:
         self.m, self.file = m, file
         self.jname = [m.joint(i).name for i in range(m.njnt)]
         self.bname = [m.body(i).name for i in range(m.nbody)]
-        self.hinge = hinge
-        self.hinges = [i for i in range(m.njnt) if int(m.jnt_type[i]) == hinge]
+        self.hinge, self.slide = int(joint_types.mjJNT_HINGE), int(joint_types.mjJNT_SLIDE)
+        self.hinges = [i for i in range(m.njnt) if int(m.jnt_type[i]) == self.hinge]
         self.listed = ", ".join(self.jname[i] or f"#{i}" for i in self.hinges) or "none"
         """The hinge joints' names, for messages."""
+
+    def kind_of(self, i: int) -> str:
+        """A joint's kind, in words."""
+        t = int(self.m.jnt_type[i])
+        return {self.hinge: "hinge", self.slide: "prismatic (slide)"}.get(t, "free or ball")
+
+    def body_named(self, name: str) -> int:
+        """The body of that name (names may hold colons: "robot0:elbow_flex_link"), or -1."""
+        return self.bname.index(name) if name and name in self.bname[1:] else -1
 
     def ancestry(self, b: int) -> list[int]:
         """Bodies from b's child of the world down to b."""
@@ -127,14 +176,35 @@ class _Tree:
         return [c for c in range(1, self.m.nbody) if self.m.body_parentid[c] == b]
 
 
-def _chain_joints(tree: _Tree, joints) -> list[int]:
-    """The chain's joints base to hand: the named hinge joints, or every hinge joint (MuJoCo
-    numbers joints depth first, so ancestors come first); checked to form one chain."""
+def _locked_joints(tree: _Tree, locked) -> dict[int, float]:
+    """`locked` as {joint index: position}, checked: named joints, hinge or slide, finite."""
+    if locked is None:
+        return {}
+    if not isinstance(locked, dict):
+        raise SurereachError(f"locked must be a dict {{joint name: position}}, got {locked!r}")
+    out = {}
+    for name, value in locked.items():
+        if not isinstance(name, str) or name not in tree.jname:
+            raise SurereachError(f"locked: {tree.file} has no joint {name!r}")
+        i = tree.jname.index(name)
+        if int(tree.m.jnt_type[i]) not in (tree.hinge, tree.slide):
+            raise SurereachError(f"locked: joint {name!r} of {tree.file} is a {tree.kind_of(i)} joint; hinge and "
+                                 "prismatic (slide) joints can be locked")
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(float(value)):
+            raise SurereachError(f"locked: joint {name!r} must be held at a finite number, got {value!r}")
+        out[i] = float(value)
+    return out
+
+
+def _chain_joints(tree: _Tree, joints, held: dict[int, float]) -> list[int]:
+    """The chain's joints base to hand: the named hinge joints, or every hinge joint not held
+    (MuJoCo numbers joints depth first, so ancestors come first); checked to form one chain."""
     m, file = tree.m, tree.file
     if joints is None:
-        chain = list(tree.hinges)
+        chain = [i for i in tree.hinges if i not in held]
         if not chain:
-            raise SurereachError(f"{file} has no hinge joints")
+            raise SurereachError(f"{file} has no hinge joints" + (" not locked" if held else ""))
     else:
         if isinstance(joints, str) or not hasattr(joints, "__iter__"):
             raise SurereachError(f"joints must be a list of hinge joint names, got {joints!r}")
@@ -144,7 +214,11 @@ def _chain_joints(tree: _Tree, joints) -> list[int]:
                 raise SurereachError(f"{file} has no joint {name!r}; its hinge joints: {tree.listed}")
             i = tree.jname.index(name)
             if int(m.jnt_type[i]) != tree.hinge:
-                raise SurereachError(f"joint {name!r} of {file} is not a hinge joint; its hinge joints: {tree.listed}")
+                raise SurereachError(f"joint {name!r} of {file} is a {tree.kind_of(i)} joint, not a hinge: a chain is "
+                                     f"of hinge joints (lock others with locked={{{name!r}: position}}); its hinge "
+                                     f"joints: {tree.listed}")
+            if i in held:
+                raise SurereachError(f"joint {name!r} is both in the chain and locked")
             chain.append(i)
         if not chain:
             raise SurereachError(f"joints must name at least one hinge joint of {file}: {tree.listed}")
@@ -166,10 +240,16 @@ class _Chain:
     """The chain's joints in the tree: where a body sits in a joint's frame, and which
     joints move it."""
 
-    def __init__(self, tree: _Tree, joints: list[int]) -> None:
-        self.tree, self.joints = tree, joints
+    def __init__(self, tree: _Tree, joints: list[int], held: dict[int, float] | None = None) -> None:
+        self.tree, self.joints, self.held = tree, joints, dict(held or {})
         self.bodies = [int(tree.m.jnt_bodyid[i]) for i in joints]
         self.depth = {b: j for j, b in enumerate(self.bodies)}
+        for i in self.held:
+            b = int(tree.m.jnt_bodyid[i])
+            if b in self.depth:
+                raise SurereachError(f"locked joint {tree.jname[i]!r} sits on the body of chain joint "
+                                     f"{tree.jname[self.joints[self.depth[b]]]!r}: two joints on one body are not "
+                                     "supported yet")
         for i, b in zip(joints, self.bodies):
             self.check_moved_only_by_chain(b, f"the body of joint {tree.jname[i]!r}")
 
@@ -194,19 +274,39 @@ class _Chain:
         for c in below:
             pos = pos + rot @ m.body_pos[c]
             rot = rot @ _quat_mat(m.body_quat[c])
+            for i in range(m.body_jntadr[c], m.body_jntadr[c] + m.body_jntnum[c]):
+                if i in self.held:      # a locked joint: its turn or shift, at its position
+                    pos, rot = self._held_at(i, pos, rot)
         return pos, rot
+
+    def _held_at(self, i: int, pos: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A body's frame (pos, rot) moved by its locked joint i, as MuJoCo moves it by qpos
+        - qpos0: a hinge turns it about the joint's anchor, a slide shifts it along the axis."""
+        m = self.tree.m
+        axis = m.jnt_axis[i] / np.linalg.norm(m.jnt_axis[i])
+        d = self.held[i] - float(m.qpos0[m.jnt_qposadr[i]])
+        if int(m.jnt_type[i]) == self.tree.slide:
+            return pos + rot @ (axis * d), rot
+        turn, anchor = _axis_mat(axis, d), m.jnt_pos[i]
+        return pos + rot @ (anchor - turn @ anchor), rot @ turn
 
     def check_moved_only_by_chain(self, b: int, what: str) -> None:
         """Refuse a body another joint moves: the chain would not be what MuJoCo computes."""
         m, tree = self.tree.m, self.tree
         for c in tree.ancestry(b):
             for i in range(m.body_jntadr[c], m.body_jntadr[c] + m.body_jntnum[c]):
-                if i not in self.joints:
-                    raise SurereachError(f"joint {tree.jname[i] or i!r} of {tree.file} moves {what} but is not in "
-                                         f"the chain: name it in joints= (hinges only) or choose another chain")
+                if i not in self.joints and i not in self.held:
+                    name = tree.jname[i] or f"#{i}"
+                    hint = (f"name it in joints= or lock it (locked={{{name!r}: position}})"
+                            if int(m.jnt_type[i]) == tree.hinge else
+                            f"lock it (locked={{{name!r}: position}})" if int(m.jnt_type[i]) == tree.slide else
+                            "choose another chain")
+                    raise SurereachError(f"{tree.kind_of(i)} joint {name!r} of {tree.file} moves {what} but is not in "
+                                         f"the chain: {hint}")
 
-    def locate(self, b: int, com: bool, what: str) -> tuple[int, np.ndarray]:
-        """Body b's origin (or centre of mass) as (chain joint, offset in its frame)."""
+    def locate(self, b: int, com: bool, what: str, offset=None) -> tuple[int, np.ndarray]:
+        """Body b's origin (or centre of mass), moved by `offset` in its frame, as (chain
+        joint, offset in the joint's frame)."""
         tree = self.tree
         if self.bodies[0] not in tree.ancestry(b):
             raise SurereachError(f"{what}: body {tree.bname[b] or b!r} is not below the first joint "
@@ -214,7 +314,8 @@ class _Chain:
         self.check_moved_only_by_chain(b, what)
         j = self.frame_of(b)
         pos, rot = self.walk(j, b)
-        return j, pos + rot @ tree.m.body_ipos[b] if com else pos
+        point = pos + rot @ tree.m.body_ipos[b] if com else pos
+        return (j, point if offset is None else point + rot @ offset)
 
 
 def _fixed_transforms(chain: _Chain) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -233,10 +334,14 @@ def _fixed_transforms(chain: _Chain) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return frame_pos, frame_rot, axes
 
 
-def _default_points(chain: _Chain, frames) -> tuple[list, list[str]]:
+def _offset(what: str, value) -> np.ndarray:
+    return as_float_array(what, value, (3,))
+
+
+def _default_points(chain: _Chain, frames, tool=None) -> tuple[list, list[str]]:
     """The origins of the joints' bodies after the first's (those not on the previous point)
     and the hand: the centre of mass of the last body below the last joint's along single
-    children."""
+    children (moved by `tool` in its frame)."""
     tree = chain.tree
     pts, names = [], []
     for j in range(1, len(chain.joints)):
@@ -247,7 +352,7 @@ def _default_points(chain: _Chain, frames) -> tuple[list, list[str]]:
     tip = chain.bodies[-1]
     while len(tree.children(tip)) == 1:
         tip = tree.children(tip)[0]
-    j, off = chain.locate(tip, True, "the hand")
+    j, off = chain.locate(tip, True, "the hand", tool)
     if pts and _same((j, off), pts[-1], *frames):
         pts.pop(), names.pop()   # the hand is the point there
     pts.append((j, off))
@@ -255,9 +360,11 @@ def _default_points(chain: _Chain, frames) -> tuple[list, list[str]]:
     return pts, names
 
 
-def _named_points(chain: _Chain, points) -> tuple[list, list[str]]:
-    """The points `points` names (a list of body names, "body:com" for a centre of mass, the
-    last the hand; or a dict {name: body}), base to hand."""
+def _named_points(chain: _Chain, points, tool=None) -> tuple[list, list[str]]:
+    """The points `points` names (a list of points, the last the hand; or a dict {name:
+    point}), base to hand; a point is a body name, "body:com" for its centre of mass, or
+    (body, (x, y, z)) for an offset in its frame. The hand is moved by `tool` in its body's
+    frame."""
     tree = chain.tree
     if isinstance(points, dict):
         names, specs = list(points), list(points.values())
@@ -270,16 +377,25 @@ def _named_points(chain: _Chain, points) -> tuple[list, list[str]]:
         specs = list(points)
         if not specs:
             raise SurereachError("points must name at least the hand")
-        names = [str(s) for s in specs[:-1]] + ["hand"]
+        names = [s[0] if isinstance(s, (tuple, list)) and s and isinstance(s[0], str) else str(s)
+                 for s in specs[:-1]] + ["hand"]
 
-    def point(spec) -> tuple[int, np.ndarray]:
-        body, _, part = spec.partition(":") if isinstance(spec, str) else ("", "", "")
-        if part not in ("", "com") or body not in tree.bname[1:]:
-            raise SurereachError(f"point {spec!r}: {tree.file} has no body {body or spec!r} (a point is a body "
-                                 f"name or 'body:com'); its bodies: {', '.join(x for x in tree.bname[1:] if x)}")
-        return chain.locate(tree.bname.index(body), part == "com", f"point {spec!r}")
+    def point(spec, extra=None) -> tuple[int, np.ndarray]:
+        offset = None
+        if isinstance(spec, (tuple, list)) and len(spec) == 2 and isinstance(spec[0], str):
+            spec, offset = spec[0], _offset(f"point {spec[0]!r}'s offset", spec[1])
+        b, com = (tree.body_named(spec), False) if isinstance(spec, str) else (-1, False)
+        if b < 0 and isinstance(spec, str) and spec.endswith(":com"):
+            b, com = tree.body_named(spec[:-4]), True
+        if b < 0:
+            raise SurereachError(f"point {spec!r}: {tree.file} has no body {spec!r} (a point is a body name, "
+                                 f"'body:com' or (body, (x, y, z))); its bodies: "
+                                 f"{', '.join(x for x in tree.bname[1:] if x)}")
+        if extra is not None:
+            offset = extra if offset is None else offset + extra
+        return chain.locate(b, com, f"point {spec!r}", offset)
 
-    found = [point(s) for s in specs]
+    found = [point(s, tool if k == len(specs) - 1 else None) for k, s in enumerate(specs)]
     # base to hand; the hand after any point moving with its joint
     order = sorted(range(len(found)), key=lambda k: (found[k][0], k == len(found) - 1))
     if order[-1] != len(found) - 1:

@@ -22,17 +22,16 @@ import numpy as np
 
 from ..errors import SurereachError
 from .base import Arm, as_float_array as _as_float_array
-from .base import joint_table, motor_limits
+from .base import DEFAULT_MAX_STEP, DEFAULT_NOISE, joint_table, motor_limits
 from .kinematics import PLANAR, ArmSpec, make_spec
 
 __all__ = ["PlanarArm"]
 
-# The calibrated default arm (module docstring). surereach 0.1 had 1.0/0.8/0.6, +-3.0 rad,
-# 0.1 rad and 0.005 rad; its model files carry their arm and still load as they were.
+# The calibrated default arm (module docstring; its step and noise are every arm's defaults,
+# arms.base). surereach 0.1 had 1.0/0.8/0.6, +-3.0 rad, 0.1 rad and 0.005 rad; its model
+# files carry their arm and still load as they were.
 DEFAULT_LENGTHS = (1.01, 0.42, 0.31)
 DEFAULT_JOINT_LIMIT = 2.9
-DEFAULT_MAX_STEP = 0.089
-DEFAULT_NOISE = 0.008
 
 
 class PlanarArm(Arm):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import SurereachError
-from .base import Arm, as_float_array as _as_float_array, joint_table, motor_limits
+from .base import DEFAULT_MAX_STEP, DEFAULT_NOISE, Arm, as_float_array as _as_float_array, joint_table, motor_limits
 from .kinematics import SERIAL, ArmSpec, make_spec
 
 __all__ = ["SerialArm"]
@@ -45,9 +45,10 @@ class SerialArm(Arm):
     point_names : sequence of str, optional
         Unique names of the points, the last "hand" (default "point1", ..., "hand").
     max_step : float or sequence of float
-        Largest change of each joint angle per step, radians.
+        Largest change of each joint angle per step, radians (default every arm's,
+        DEFAULT_MAX_STEP = 0.089).
     noise : float
-        Standard deviation of the Gaussian motor noise, radians.
+        Standard deviation of the Gaussian motor noise, radians (default DEFAULT_NOISE = 0.008).
     joint_names : sequence of str, optional
         Unique names of the joints (default "joint1", ...).
     base : array (3,), optional
@@ -57,8 +58,8 @@ class SerialArm(Arm):
 
     kind = "serial"
 
-    def __init__(self, frame_pos, frame_rot, axes, joint_limits, points, point_names=None, max_step=0.05,
-                 noise: float = 0.0, joint_names=None, base=None) -> None:
+    def __init__(self, frame_pos, frame_rot, axes, joint_limits, points, point_names=None,
+                 max_step=DEFAULT_MAX_STEP, noise: float = DEFAULT_NOISE, joint_names=None, base=None) -> None:
         fp = _as_float_array("frame_pos", frame_pos)
         if fp.ndim != 2 or fp.shape[1] != 3 or not 1 <= fp.shape[0] <= 64:
             raise SurereachError(f"frame_pos must have shape (n_joints, 3) with 1 to 64 joints, got shape {fp.shape}")
