@@ -67,6 +67,7 @@ URDF = """<?xml version="1.0"?>
 # An MJCF arm under a mobile base (two slides and a turn) and a torso lift, names with colons,
 # a head beside the arm (as Gymnasium-robotics' Fetch).
 MJCF = """<mujoco>
+  <compiler angle="radian"/>
   <worldbody>
     <body name="robot0:base" pos="0.5 0 0" euler="0 0.3 0.4">
       <joint name="robot0:slide0" type="slide" axis="1 0 0" ref="0.1"/>
@@ -254,3 +255,83 @@ def test_meshes_mujoco_cannot_use_are_left_out_with_a_warning(tmp_path):
     with pytest.warns(UserWarning, match="read without its meshes, which MuJoCo could not use"):
         arm = from_mujoco(path, points=["fore", "robot0:tool"])
     assert arm == from_mujoco(path, points=["fore", "robot0:tool"], meshes=False)
+
+
+TIP = """<mujoco>{compiler}
+  <worldbody>
+    <body name="a">
+      <joint name="j1" type="hinge" axis="0 0 1" range="{lo} {hi}"/>
+      <geom type="capsule" fromto="0 0 0 {l} 0 0" size="0.03"/>
+      <body name="b" pos="{l} 0 0">
+        <joint name="j2" type="hinge" axis="0 1 0" range="{lo} {hi}"/>
+        <geom type="capsule" fromto="0 0 0 {l} 0 0" size="0.03"/>
+        <body name="tip" pos="{l} 0 0">{tip}</body>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def _tip_file(tmp_path, tip="", compiler='<compiler angle="radian"/>', lo=-2.5, hi=2.5, length=0.3):
+    path = tmp_path / "tip.xml"
+    path.write_text(TIP.format(compiler=compiler, tip=tip, lo=lo, hi=hi, l=length))
+    return path
+
+
+@pytest.mark.parametrize("tip, where", [
+    ('<site name="tcp" pos="0.05 0 0.01"/><geom type="sphere" size="0.02"/>', "site"),   # a site: the tip's
+    ('<geom type="sphere" size="0.02" pos="0.04 0 0"/>', "com"),                          # a mass: its centre
+    ("", "origin"),                                                                        # a frame: its origin
+])
+def test_the_default_hand_is_the_tips_site_else_its_centre_of_mass_else_its_origin(tmp_path, tip, where):
+    path = _tip_file(tmp_path, tip)
+    arm = from_mujoco(path)
+    m = mujoco.MjModel.from_xml_path(str(path))
+    d = mujoco.MjData(m)
+    for q in arm.random_postures(10, np.random.default_rng(3)):
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        expected = {"site": d.site_xpos[0] if m.nsite else None, "com": d.xipos[m.body("tip").id],
+                    "origin": d.xpos[m.body("tip").id]}[where]
+        np.testing.assert_allclose(arm.hand(q), expected, atol=1e-12)
+
+
+def test_the_default_hand_of_a_urdf_is_its_last_fixed_frame_past_the_moving_fingers(tmp_path):
+    path = _shipped(tmp_path)
+    arm = from_mujoco(path)
+    m = mujoco.MjModel.from_xml_string(prepare_urdf(path))
+    expected = _mujoco_points(m, arm, arm.joint_names, ["robot0:tool"], np.array([0.3, -0.4, 0.5]))
+    np.testing.assert_allclose(arm.hand([0.3, -0.4, 0.5]), expected[0], atol=1e-12)
+
+
+def test_ranges_read_as_degrees_and_an_implausible_reach_are_warned_of(tmp_path):
+    with pytest.warns(UserWarning, match="written in radians but read as degrees"):
+        arm = from_mujoco(_tip_file(tmp_path, compiler=""))
+    assert np.abs(arm.joint_limits).max() < 0.05                # what MuJoCo made of "-2.5 2.5"
+    with pytest.warns(UserWarning, match="reach comes out at 600 m"):
+        from_mujoco(_tip_file(tmp_path, length=300.0))
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        from_mujoco(_tip_file(tmp_path))                         # radians said, metres: no warning
+        from_mujoco(_tip_file(tmp_path, compiler="", lo=-150, hi=150))   # degrees meant
+
+
+def test_info_describes_a_file_arm_before_learning_and_errors_name_the_options(tmp_path, capsys):
+    from surereach.cli import main
+    path = _shipped(tmp_path)
+    assert main(["info", "--arm", str(path), "--points", "elbow=fore", "flange", "--json"]) == 0
+    info = __import__("json").loads(capsys.readouterr().out)
+    arm = from_mujoco(path, points={"elbow": "fore", "hand": "flange"})
+    assert info["joints"] == list(arm.joint_names) and info["points"] == ["elbow", "hand"]
+    assert info["reach"] == arm.reach and info["points_at"]["hand"] == np.round(arm.hand(np.zeros(3)), 6).tolist()
+    assert main(["info", "--arm", str(path)]) == 0
+    assert "reach: " in capsys.readouterr().out
+    assert main(["info"]) == 2
+    assert "one of them" in capsys.readouterr().err
+    fetch = tmp_path / "fetch.xml"
+    fetch.write_text(MJCF)
+    assert main(["info", "--arm", str(fetch), "--joints", "robot0:shoulder_pan", "robot0:elbow_flex"]) == 2
+    err = capsys.readouterr().err
+    assert "lock it (--locked robot0:slide0=POSITION)" in err and "locked=" not in err

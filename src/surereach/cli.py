@@ -11,6 +11,7 @@ import argparse
 import dataclasses
 import json
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -107,6 +108,16 @@ def _add_arm_options(p: argparse.ArgumentParser, chain: bool = True) -> None:
                         "ROS_PACKAGE_PATH and the file's own folders)")
 
 
+def _cli_wording(message: str) -> str:
+    """A file reader's message in the command line's words (--joints, --locked, ...)."""
+    message = re.sub(r"locked=\{'([^']*)': position\}", r"--locked \1=POSITION", message)
+    for python, cli in (("joints=", "--joints"), ("locked: ", "--locked: "), ("points must", "--points must"),
+                        ("point_names", "--points"), ("tool must", "--tool must"), ("max_step", "--max-step"),
+                        ("noise must", "--noise must")):
+        message = message.replace(python, cli)
+    return message
+
+
 def _file_options(args, chain: bool = True) -> dict:
     """--arm FILE's options as from_mujoco's arguments (those given; chain=False: --joints
     is the command's own)."""
@@ -159,7 +170,10 @@ def _arm_from_args(args, chain: bool = True):
         planar = [f"--{a.replace('_', '-')}" for a in ("lengths", "joint_limit") if getattr(args, a) is not None]
         if planar:
             raise SurereachError(f"{' and '.join(planar)} shape the planar arm, not --arm {args.arm}")
-        return named_arm(args.arm, args.max_step, args.noise, **_file_options(args, chain))
+        try:
+            return named_arm(args.arm, args.max_step, args.noise, **_file_options(args, chain))
+        except SurereachError as exc:
+            raise SurereachError(_cli_wording(str(exc))) from None
     kw = {}
     if args.lengths is not None:
         kw["lengths"] = args.lengths
@@ -229,7 +243,35 @@ def cmd_learn(args) -> int:
     return 0
 
 
+def _arm_info(arm) -> dict:
+    """A body before anything is learned: its chain, its points at the zero posture, its reach."""
+    import numpy as np
+    out = {"arm": arm.describe(), "kind": arm.kind, "joints": list(getattr(arm, "joint_names", ())) or arm.n_joints,
+           "joint_limits": [None if c else row for c, row in zip(arm.continuous, arm.joint_limits.tolist())],
+           "points": list(arm.point_names), "reach": arm.reach}
+    if arm.has_kinematics:
+        q0 = np.clip(np.zeros(arm.n_joints), arm.joint_limits[:, 0], arm.joint_limits[:, 1])
+        out["points_at"] = {"posture": q0.tolist(),
+                            **{n: p for n, p in zip(arm.point_names, np.round(arm.forward(q0), 6).tolist())}}
+    return out
+
+
 def cmd_info(args) -> int:
+    if (args.model is None) == (args.arm is None):
+        raise SurereachError("info describes a model file (surereach info MODEL) or a body before learning "
+                             "(surereach info --arm ARM), one of them")
+    if args.model is None:
+        a = _arm_info(_arm_from_args(args))
+        if args.json:
+            print(json.dumps(a, indent=2))
+            return 0
+        print(f"arm: {a['arm']}")
+        print(f"reach: {a['reach']:.4g} (the hand's largest distance from the base)")
+        for name, p in a.get("points_at", {}).items():
+            print(f"{name:>16}: {p}" if name != "posture" else f"{'at posture':>16}: {p}")
+        return 0
+    if any(getattr(args, a, None) is not None for a in ARM_OPTIONS):
+        raise SurereachError("a model file carries its arm: the arm's options go with surereach info --arm")
     model = _load(args.model)
     s = model.summary()
     if args.json:
@@ -655,9 +697,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_arm_options(p)
     _add_composed_options(p, LearningParams, "learning parameters")
 
-    p = _command(sub, "info", cmd_info, help="describe a model file")
-    p.add_argument("model")
+    p = _command(sub, "info", cmd_info, help="describe a model file, or a body before learning (--arm)")
+    p.add_argument("model", nargs="?", default=None)
     p.add_argument("--json", action="store_true", help="print JSON")
+    _add_arm_options(p)
 
     p = _command(sub, "plot", cmd_plot, help="draw the learned networks")
     p.add_argument("model")

@@ -74,8 +74,11 @@ def from_mujoco(path, joints=None, points=None, max_step=DEFAULT_MAX_STEP, noise
         pair (body, (x, y, z)): the point fixed at that offset in the body's frame. A list
         names them by their bodies, the last "hand"; a dict's last name must be "hand".
         Default: the origins of the joints' bodies after the first joint's (those that do
-        not coincide with the previous point) and, as the hand, the centre of mass of the
-        last body below the last joint's along single children.
+        not coincide with the previous point) and the hand. The hand's body: from the last
+        joint's body down through the bodies no joint moves, as long as those below a body
+        sit at one point (a flange, then a tool frame; moving fingers are passed by); on it
+        the hand is its site if it has one (the last), else its centre of mass if it has
+        mass, else its origin (a frame).
     max_step, noise : float
         As :class:`~surereach.arms.serial.SerialArm`'s (radians; the same defaults as every
         arm's, surereach.arms.base.DEFAULT_MAX_STEP and DEFAULT_NOISE).
@@ -95,7 +98,9 @@ def from_mujoco(path, joints=None, points=None, max_step=DEFAULT_MAX_STEP, noise
     -------
     SerialArm
         In the model's world coordinates; its joint angles are MuJoCo's qpos of the joints,
-        its limits their ranges (continuous where a joint is not limited).
+        its limits their ranges (continuous where a joint is not limited). A warning says
+        when the file was likely read otherwise than meant: an MJCF file's ranges all within
+        2 pi degrees (radians written, degrees read), or a reach outside 1 mm to 100 m.
     """
     mujoco = _mujoco()
     path = Path(path)
@@ -108,8 +113,37 @@ def from_mujoco(path, joints=None, points=None, max_step=DEFAULT_MAX_STEP, noise
     pts, names = _default_points(chain, frames, tool) if points is None else _named_points(chain, points, tool)
     m = tree.m
     lim = [tuple(m.jnt_range[i]) if m.jnt_limited[i] else None for i in chain.joints]
-    return SerialArm(frame_pos, frame_rot, axes, lim, pts, point_names=names, max_step=max_step, noise=noise,
-                     joint_names=[tree.jname[i] for i in chain.joints])
+    arm = SerialArm(frame_pos, frame_rot, axes, lim, pts, point_names=names, max_step=max_step, noise=noise,
+                    joint_names=[tree.jname[i] for i in chain.joints])
+    _warn_if_implausible(path, chain, arm)
+    return arm
+
+
+def _mjcf_angle(path: Path) -> str:
+    """The angle unit an MJCF file declares (its last <compiler angle=...>; MuJoCo's default
+    for MJCF is degree)."""
+    import xml.etree.ElementTree as ET
+    try:
+        units = [c.get("angle") for c in ET.parse(path).getroot().iter("compiler") if c.get("angle")]
+    except ET.ParseError:
+        return "degree"
+    return units[-1] if units else "degree"
+
+
+def _warn_if_implausible(path: Path, chain: _Chain, arm: SerialArm) -> None:
+    """Warn where a file was likely read otherwise than meant: joint ranges written in radians
+    in an MJCF file that reads degrees (every range within 2 pi degrees), or a reach far from
+    any arm's (lengths not in metres)."""
+    m = chain.tree.m
+    ranges = [abs(float(v)) for i in chain.joints if m.jnt_limited[i] for v in m.jnt_range[i]]
+    if path.suffix.lower() != ".urdf" and ranges and max(ranges) <= math.radians(2 * math.pi) + 1e-12 \
+            and _mjcf_angle(path) == "degree":
+        warnings.warn(f"{path.name}: every joint range of the chain is within +-{max(ranges):.3g} rad: written in "
+                      "radians but read as degrees? An MJCF file's angles are degrees unless it says <compiler "
+                      "angle=\"radian\"/>", stacklevel=3)
+    if not 1e-3 <= arm.reach <= 100.0:
+        warnings.warn(f"{path.name}: the arm's reach comes out at {arm.reach:.3g} m (the hand's largest distance from "
+                      "the base): are its lengths in metres?", stacklevel=3)
 
 
 def _compile(mujoco, path: Path, package_dirs=(), meshes: bool = True):
@@ -338,10 +372,27 @@ def _offset(what: str, value) -> np.ndarray:
     return as_float_array(what, value, (3,))
 
 
+MASSLESS = 1e-6
+"""A body lighter than this (kg) has no centre of mass that means anything (a frame)."""
+
+
+def _tip(chain: _Chain) -> int:
+    """The body the default hand is on: from the last joint's body down through the bodies no
+    joint moves, as long as those below a body sit at one point (a flange, then a tool frame;
+    a gripper's moving fingers are passed by)."""
+    tree, m = chain.tree, chain.tree.m
+    tip = chain.bodies[-1]
+    while True:
+        fixed = [c for c in tree.children(tip) if m.body_jntnum[c] == 0]
+        if not fixed or any(np.abs(m.body_pos[c] - m.body_pos[fixed[0]]).max() > 1e-12 for c in fixed):
+            return tip
+        tip = fixed[0]
+
+
 def _default_points(chain: _Chain, frames, tool=None) -> tuple[list, list[str]]:
     """The origins of the joints' bodies after the first's (those not on the previous point)
-    and the hand: the centre of mass of the last body below the last joint's along single
-    children (moved by `tool` in its frame)."""
+    and the hand (moved by `tool` in its body's frame), on the body `_tip` finds: its site if
+    it has one (the last), else its centre of mass if it has mass, else its origin."""
     tree = chain.tree
     pts, names = [], []
     for j in range(1, len(chain.joints)):
@@ -349,10 +400,13 @@ def _default_points(chain: _Chain, frames, tool=None) -> tuple[list, list[str]]:
         if not _same(p, pts[-1] if pts else None, *frames):
             pts.append(p)
             names.append(tree.bname[chain.bodies[j]] or f"body{chain.bodies[j]}")
-    tip = chain.bodies[-1]
-    while len(tree.children(tip)) == 1:
-        tip = tree.children(tip)[0]
-    j, off = chain.locate(tip, True, "the hand", tool)
+    m, tip = tree.m, _tip(chain)
+    sites = [s for s in range(m.nsite) if m.site_bodyid[s] == tip]
+    if sites:
+        site = np.array(m.site_pos[sites[-1]], dtype=np.float64)
+        j, off = chain.locate(tip, False, "the hand", site if tool is None else site + tool)
+    else:
+        j, off = chain.locate(tip, bool(m.body_mass[tip] > MASSLESS), "the hand", tool)
     if pts and _same((j, off), pts[-1], *frames):
         pts.pop(), names.pop()   # the hand is the point there
     pts.append((j, off))
