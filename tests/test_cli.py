@@ -132,6 +132,20 @@ def test_learn_and_reach_with_an_arm_in_3d(tmp_path, capsys):
     target = m.arm.hand(m.posture_net.nodes[5])
     code, stdout, err = run(capsys, "reach", out, "--start", *start, "--target", *target, "--tolerance", 0.106)
     assert code == 0, err
+    hand = stdout.rsplit("final hand (", 1)[1].split(")")[0].split(", ")
+    assert len(hand) == 3                                      # every coordinate of the final hand
+    gif = tmp_path / "reach.gif"
+    code, _, err = run(capsys, "reach", out, "--start", *start, "--target", *target, "--plot", tmp_path / "r.png",
+                       "--animate", gif)
+    assert_one_line_error(code, err, "animated trajectory figure draws a planar arm")
+    assert not (tmp_path / "r.png").exists() and not gif.exists()   # refused before anything is written
+    code, stdout, err = run(capsys, "evaluate", out, "--controller", "straight")
+    assert code == 0, err
+    assert "paper" not in stdout.lower().split("\n")[0]         # the paper's columns are its arm's
+    code, _, err = run(capsys, "figure", "manifold", out, "--target", *target)
+    assert_one_line_error(code, err, "goal manifold figure draws a planar arm")   # parsed, then refused
+    q = m.arm.random_postures(5, np.random.default_rng(0))
+    assert m.predict(q).shape == (5, m.arm.n_points, 3)          # pooled slopes by default in 3-D
     code, _, err = run(capsys, "reach", out, "--start", *start, "--target", 0.3, 0.1)
     assert_one_line_error(code, err, "three numbers (x, y, z)")
     code, _, err = run(capsys, "learn", "--arm", "pusher", "--lengths", 1, 1, "--steps", 10, "--out", out)

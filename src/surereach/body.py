@@ -234,9 +234,16 @@ class BodyModel:
             self._planning = PlanningGraph(self)
         return self._planning
 
-    def local_models(self, slopes: str = "hinge"):
+    def default_slopes(self) -> str:
+        """The forward model's slopes when none are named: "hinge" for a planar chain (as every
+        planar result was measured), "pooled" for any other body."""
+        return "hinge" if self.arm.planar_chain else "pooled"
+
+    def local_models(self, slopes: str | None = None):
         """The forward model as kernels read it (a :class:`surereach.forward.LocalModels`),
-        solved once per learning state and kind of slopes (surereach.forward.SLOPES)."""
+        solved once per learning state and kind of slopes (surereach.forward.SLOPES; None:
+        :meth:`default_slopes`)."""
+        slopes = self.default_slopes() if slopes is None else slopes
         if self._local is None:
             self._local = {}
         if slopes not in self._local:
@@ -247,11 +254,12 @@ class BodyModel:
             self._local[slopes] = self.forward.local_models(slopes, pairs, self.arm.continuous)
         return self._local[slopes]
 
-    def predict(self, postures, slopes: str = "hinge") -> np.ndarray:
+    def predict(self, postures, slopes: str | None = None) -> np.ndarray:
         """The arm's points (..., n_points, dim), base to hand, as the learned forward model
         predicts them for postures (..., n_joints): by the local model of each posture's
-        nearest posture node (slopes: surereach.forward.SLOPES). Learned data only; NaN
-        where that node has no samples."""
+        nearest posture node (slopes: surereach.forward.SLOPES; None: :meth:`default_slopes`,
+        so a 3-D model predicts with pooled slopes). Learned data only; NaN where that node
+        has no samples."""
         q = self.arm.check_postures(postures, "postures")
         if self.posture_net.n_nodes == 0 or self.forward.empty:
             raise SurereachError("the model has no forward model yet: call learn_more(steps) first")

@@ -322,11 +322,12 @@ def cmd_reach(args) -> int:
     model = _load(args.model)
     params = _reach_params(args, model.arm)
     obstacles = _obstacles(args)
-    from .plots import output_path
+    from .plots import output_path, planar_only
     if args.plot:
         output_path(args.plot)
     if args.animate:
         output_path(args.animate, ".gif", (".gif",))
+        planar_only(model.arm, "animated trajectory")      # refused before anything is reached or written
     from .constraints import Frozen, JointRange
     bad = [j for j, _, _ in args.joint_range or () if not float(j).is_integer()]
     if bad:
@@ -348,7 +349,7 @@ def cmd_reach(args) -> int:
         status = "reached" if traj.success else f"failed ({traj.reason})"
         print(f"{traj.mode}, {traj.goal_kind} goal: {status} after {traj.steps} steps, "
               f"path length {traj.path_length:.3f}, QoP {traj.qop:.2f}; final hand "
-              f"({traj.hands[-1, 0]:.3f}, {traj.hands[-1, 1]:.3f})")
+              f"({', '.join(f'{v:.3f}' for v in traj.hands[-1])})")
     if args.plot:
         from .plots import plot_trajectory
         print(f"wrote {plot_trajectory(model, traj, args.plot)}", file=sys.stderr if args.json else sys.stdout)
@@ -377,7 +378,9 @@ def cmd_evaluate(args) -> int:
         print(json.dumps(results, indent=2))
         return 0
     from .evaluation import markdown_table1
-    print(markdown_table1(results, PAPER_TABLE1 if args.goal == "location" else None))
+    # the paper's columns belong to its arm: a planar chain of three joints, location goals
+    paper = args.goal == "location" and model.arm.planar_chain and model.arm.n_joints == 3
+    print(markdown_table1(results, PAPER_TABLE1 if paper else None))
     for m, r in results.items():
         reasons = ", ".join(f"{k} {v:g}" for k, v in r["reasons"].items())
         print(f"{m}: {reasons}; empty goal sets (fallbacks) {r['fallbacks']:g}")
@@ -823,9 +826,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("kind", choices=("manifold", "activity", "learning-curve"))
     p.add_argument("model", nargs="?", help="model file (learning-curve: its learning is rerun; or give --steps)")
     p.add_argument("--out", metavar="PNG", help="image to write (default KIND.png)")
-    p.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"),
-                   help="manifold, activity: the location target (default: the Fig. 3 scene's, "
-                        "evaluation.FIG3_TARGET)")
+    p.add_argument("--target", type=float, nargs="+", metavar="X", action=_Coordinates,
+                   help="manifold, activity: the location target, X Y (X Y Z in 3-D; default: the Fig. 3 "
+                        "scene's, evaluation.FIG3_TARGET)")
     p.add_argument("--mode", default="STD", type=str.upper, choices=_FIGURE_MODES,
                    help="goal activation (default STD)")
     p.add_argument("--start", type=float, nargs="+", metavar="ANGLE", help="activity: mark this start posture")

@@ -55,7 +55,8 @@ def save_figure(fig, out) -> Path:
     return out
 
 
-def _planar_only(arm, what: str) -> None:
+def planar_only(arm, what: str) -> None:
+    """Refuse, in one line, a figure that draws the arm in the plane for an arm it cannot draw."""
     if not arm.has_kinematics:
         raise SurereachError(f"the {what} figure draws the arm, and this one's kinematics are unknown (an observed "
                              "body): its figure is the networks")
@@ -245,7 +246,7 @@ def animate_trajectory(model, traj, out, fps: int = 20) -> Path:
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     arm = model.arm
-    _planar_only(arm, "animated trajectory")
+    planar_only(arm, "animated trajectory")
     chain = _chains(arm, traj.postures)
     fig, ax = plt.subplots(figsize=(5, 5))
     draw_trajectory(ax, arm, traj)
@@ -324,7 +325,7 @@ def plot_goal_manifold(model, target, out, mode: str = "STD", params=None, max_g
     from matplotlib.patches import Circle
 
     from .control import goal_set
-    _planar_only(model.arm, "goal manifold")
+    planar_only(model.arm, "goal manifold")
     g = goal_set(model, target, mode, params)
     arm, net, pn = model.arm, model.location_net, model.posture_net
     nodes, w = g.nodes, g.weights
@@ -386,7 +387,7 @@ def plot_activity(model, target, out, mode: str = "STD", params=None, obstacles=
     position (arm.forward of its posture) in the workspace, with the target, the obstacles
     and, if `start` is given, the start posture and the node the arm would start from.
     """
-    _planar_only(model.arm, "activity")
+    planar_only(model.arm, "activity")
     plt = pyplot()
     from matplotlib.colors import LogNorm
     from matplotlib.patches import Circle, Rectangle
