@@ -679,3 +679,48 @@ def test_run_trials_takes_a_trial_settings_fields_by_name():
     names = set(inspect.signature(simulator.run_trials.py_func).parameters)
     fields = set(simulator.TrialSettings._fields)
     assert fields <= names and names - fields == {"trials", "order", "body", "cfg", "state", "out", "record"}
+
+
+def _turntable():
+    """A 2-joint arm in 3-D whose first joint is continuous (it turns without limits)."""
+    return sr.arms.SerialArm([[0, 0, 0], [0.5, 0, 0]], np.tile(np.eye(3), (2, 1, 1)), [[0, 0, 1], [0, 0, 1]],
+                             [None, (-2.5, 2.5)], [(0, [0.5, 0, 0]), (1, [0.4, 0, 0])], ("elbow", "hand"))
+
+
+@pytest.fixture(scope="module")
+def turntable_model():
+    arm = _turntable()
+    return sr.BodyModel(arm, sr.LearningParams.for_arm(arm), seed=0).learn_more(30_000)
+
+
+@pytest.mark.parametrize("controller", ["straight", "graph"])
+def test_a_continuous_joint_is_measured_the_short_way_round(turntable_model, controller):
+    """A posture goal across +-pi: the path length, the straight distance and the final
+    distance count each step the short way (the plant wraps the angle)."""
+    m = turntable_model
+    params = sr.ReachParams.for_arm(m.arm, controller=controller)
+    t = m.reach_posture([3.0, 0.2], [-3.0, 0.2], params=params, seed=1)
+    q = t.postures
+    steps = np.abs((np.diff(q, axis=0) + np.pi) % (2 * np.pi) - np.pi)
+    steps[:, 1] = np.diff(q[:, 1])
+    expected = float(np.sum(np.sqrt(np.sum(steps ** 2, axis=1))))
+    assert t.path_length == pytest.approx(expected, rel=1e-12, abs=1e-12)
+    straight = np.hypot((2 * np.pi - 6.0), 0.0)                   # 0.283 rad the short way, not 6
+    if t.steps:
+        assert t.qop == pytest.approx(t.path_length / straight, rel=1e-9)
+
+
+def test_the_straight_controller_turns_a_continuous_joint_the_short_way(turntable_model):
+    m = turntable_model
+    params = sr.ReachParams.for_arm(m.arm, controller="straight")
+    t = m.reach_posture([3.0, 0.2], [-3.0, 0.2], params=params, seed=1)
+    assert t.success and t.path_length < 1.0, (t.reason, t.path_length)   # the long way is 6 rad
+
+
+def test_a_one_sided_range_on_a_continuous_joint_is_searched_within_its_turn():
+    from surereach.constraints import reachable
+    arm = _turntable()
+    target = arm.hand([2.0, 0.5])
+    assert reachable(arm, [0.0, 0.0], target, [sr.JointRange(0, lo=1.0)])
+    assert not reachable(arm, [0.0, 0.0], target, [sr.JointRange(0, hi=-1.0), sr.JointRange(1, lo=0.9)])
+    assert not reachable(arm, [0.0, 0.0], target, [sr.JointRange(0, lo=3.5)])    # beyond the angles it takes

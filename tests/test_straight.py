@@ -114,7 +114,7 @@ def started(kind=GoalKind.LOCATION, obstacles=(), trial=5):
     act = np.zeros(m.posture_net.n_nodes)
     goal_node, _ = plan(goal, int(kind), su.planner, su.body.graph, su.body.index, act)
     task = Task(goal, int(kind), goal_node, 0.2, act, act.max(initial=0.0), su.planner.inhibited,
-                free(m))
+                free(m), m.arm.continuous.copy())
     q = starts[trial].copy()
     su.controller.loops.start(q, m.arm.forward(q), task, su.body, su.cfg, su.state)
     return m, su, task, goal
@@ -190,7 +190,7 @@ def drive(m, su, body, q0, goal, seed=0, cap=400):
     act = np.zeros(m.posture_net.n_nodes)
     goal_node, _ = plan(goal, 0, su.planner, su.body.graph, su.body.index, act)
     task = Task(goal, 0, goal_node, 0.1, act, act.max(initial=0.0), su.planner.inhibited,
-                free(m))
+                free(m), m.arm.continuous.copy())
     rng = np.random.default_rng(seed)
     q = q0.copy()
     pts = np.zeros((m.arm.n_joints, 2))
@@ -326,7 +326,7 @@ def test_the_line_is_taken_against_anticipation_only_where_the_route_is_a_long_d
         act = np.zeros(m.posture_net.n_nodes)
         goal_node, _ = plan(goal, int(GoalKind.LOCATION), su.planner, su.body.graph, su.body.index, act)
         task = Task(goal, int(GoalKind.LOCATION), goal_node, 0.2, act, act.max(initial=0.0),
-                    su.planner.inhibited, free(m))
+                    su.planner.inhibited, free(m), m.arm.continuous.copy())
         q = starts[i].copy()
         pts = m.arm.forward(q)
         su.controller.loops.start(q, pts, task, su.body, su.cfg, st)

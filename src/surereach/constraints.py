@@ -314,8 +314,10 @@ def reachable(arm, start, target, constraints=(), tolerance: float = TOLERANCE, 
     axes = []
     for j in free:
         lo, hi = max(lim[j, 0], bounds.joint_lo[j]), min(lim[j, 1], bounds.joint_hi[j])
-        if not np.isfinite(lo):
-            lo, hi = -np.pi, np.pi
+        # a continuous joint's angle lies in [-pi, pi): an open side of its range ends there
+        lo, hi = (lo if np.isfinite(lo) else -np.pi), (hi if np.isfinite(hi) else np.pi)
+        if not lo < hi:
+            return False            # the range lies outside the angles the joint takes
         axes.append(np.linspace(lo, hi, per))
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, free.size)
     target = np.asarray(target, np.float64)

@@ -16,7 +16,7 @@ import numba as nb
 import numpy as np
 
 __all__ = ["PLANE", "planar", "coordinates", "distance", "distances", "wrap_angle", "wrap_angles", "scale_to_step",
-           "in_ball"]
+           "in_ball", "wraps", "joint_change", "posture_distance"]
 
 PLANE = 2
 """The dimension of a planar arm's points (the paper's arm)."""
@@ -94,3 +94,25 @@ def in_ball(centre, radius, u, out):
     out[0] = centre[0] + r * s * math.cos(a)
     out[1] = centre[1] + r * s * math.sin(a)
     out[2] = centre[2] + r * z
+
+
+def wraps(lo, hi) -> np.ndarray:
+    """(n_joints,) bool: the joints whose angle wraps (continuous: limits -inf, inf)."""
+    return np.isneginf(np.asarray(lo, dtype=np.float64)) & np.isposinf(np.asarray(hi, dtype=np.float64))
+
+
+@nb.njit(cache=True, inline="always")
+def joint_change(to, frm, wrap):
+    """The change of one joint from angle `frm` to `to`: the short way round where it wraps."""
+    d = to - frm
+    return wrap_angle(d) if wrap else d
+
+
+@nb.njit(cache=True, inline="always")
+def posture_distance(a, b, wrap):
+    """The Euclidean distance of postures a and b (n_joints,), each wrapping joint (wrap[j])
+    the short way round."""
+    d2 = 0.0
+    for j in range(a.shape[0]):
+        d2 += joint_change(a[j], b[j], wrap[j]) ** 2
+    return math.sqrt(d2)

@@ -81,7 +81,8 @@ class ReachPolicy:
             self._su = su
             plan(target, kind, su.planner, su.body.graph, su.body.index, self._act, su.controller.reads_activity)
             self._task = Task(target.copy(), kind, -1, su.params.tolerance, self._act,
-                              float(self._act.max(initial=0.0)), su.planner.inhibited, bounds)
+                              float(self._act.max(initial=0.0)), su.planner.inhibited, bounds,
+                              np.ascontiguousarray(self.model.arm.continuous))
             if self.status is None:
                 su.controller.loops.start(q, self._pts, self._task, su.body, su.cfg, su.state)
         elif self._prev_q is not None:

@@ -23,7 +23,6 @@ index, arm), a controller's config and state.
 from __future__ import annotations
 
 import inspect
-import math
 import types
 from enum import IntEnum
 from pathlib import Path
@@ -35,7 +34,7 @@ import numpy as np
 from ._inline import inlined
 from .arms.kinematics import ArmSpec, arm_hits, arm_points, arm_step, standard_normal
 from .constraints import Bounds, satisfied
-from .geometry import distance
+from .geometry import distance, posture_distance
 from .planning import GoalKind, PostureGraph, plan
 from .nearest import NodeIndex
 
@@ -89,6 +88,9 @@ class Task(NamedTuple):
     bounds: Bounds
     """The constraints beside the goal (surereach.constraints): ranges the final posture must
     satisfy, joints that must not move."""
+    wrap: np.ndarray
+    """(n_joints,) bool: the continuous joints, whose differences go the short way round
+    (geometry.wraps of the arm's limits)."""
 
 
 class Body(NamedTuple):
@@ -117,10 +119,7 @@ def at_goal(q, pts, task, c):
         return False
     if c == task.goal_node:
         return True
-    d2 = 0.0
-    for j in range(q.shape[0]):
-        d2 += (q[j] - goal[j]) ** 2
-    return d2 <= tol * tol
+    return posture_distance(q, goal, task.wrap) <= tol
 
 
 # -- the controller seam -------------------------------------------------------------------
@@ -269,30 +268,19 @@ def reach_trial(q0, task, body, cfg, state, rng_state, rects, step_cap, traj, ha
 
 
 @nb.njit(cache=True)
-def trajectory_metrics(traj, hands, steps, goal, goal_kind):
+def trajectory_metrics(traj, hands, steps, goal, goal_kind, wrap):
     """(path length, straight-line distance from start to goal, final distance to the
     goal) of a trial's postures traj[0..steps] and hand positions hands[0..steps]: in hand
-    space for a location goal, joint space for a posture goal. Quality of path is path /
-    straight."""
-    nj = traj.shape[1]
+    space for a location goal, joint space for a posture goal (a wrapping joint, wrap[j],
+    the short way round). Quality of path is path / straight."""
     path = 0.0
     if goal_kind == GoalKind.LOCATION:
         for s in range(1, steps + 1):
             path += distance(hands[s], hands[s - 1])
         return path, distance(hands[0], goal), distance(hands[steps], goal)
-    d2 = 0.0
-    for j in range(nj):
-        d2 += (traj[0, j] - goal[j]) ** 2
-    straight = math.sqrt(d2)
     for s in range(1, steps + 1):
-        d2 = 0.0
-        for j in range(nj):
-            d2 += (traj[s, j] - traj[s - 1, j]) ** 2
-        path += math.sqrt(d2)
-    d2 = 0.0
-    for j in range(nj):
-        d2 += (traj[steps, j] - goal[j]) ** 2
-    return path, straight, math.sqrt(d2)
+        path += posture_distance(traj[s], traj[s - 1], wrap)
+    return path, posture_distance(traj[0], goal, wrap), posture_distance(traj[steps], goal, wrap)
 
 
 class Trials(NamedTuple):
@@ -370,6 +358,9 @@ def run_trials(trials, order, goal_kind, planner, spread, tol, body, cfg, state,
     traj = np.empty((step_cap + 1, nj))
     hands = np.empty((step_cap + 1, body.arm.base.shape[0]))
     rng = np.zeros(1, np.uint64)
+    wrap = np.empty(nj, np.bool_)
+    for j in range(nj):
+        wrap[j] = body.arm.lo[j] == -np.inf and body.arm.hi[j] == np.inf
     goal_node, fb, act_max = -1, False, 0.0
     for k in range(order.shape[0]):
         t = order[k]
@@ -385,9 +376,10 @@ def run_trials(trials, order, goal_kind, planner, spread, tol, body, cfg, state,
             for p in range(act.shape[0]):
                 act_max = max(act_max, act[p])
         rng[0] = seeds[t]
-        task = Task(goals[t], goal_kind, goal_node, tol, act, act_max, planner.inhibited, bounds)
+        task = Task(goals[t], goal_kind, goal_node, tol, act, act_max, planner.inhibited, bounds, wrap)
         steps, reason = reach_trial(starts[t], task, body, cfg, state, rng, rects, step_cap, traj, hands)
-        out_path[t], out_straight[t], out_final[t] = trajectory_metrics(traj, hands, steps, goals[t], goal_kind)
+        out_path[t], out_straight[t], out_final[t] = trajectory_metrics(traj, hands, steps, goals[t], goal_kind,
+                                                                        wrap)
         if record.shape[0] > 0:
             for s in range(steps + 1):
                 for j in range(nj):

@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ..geometry import scale_to_step
+from ..geometry import joint_change, scale_to_step
 from ..params import Params, param
 from ..planning import obstacle_inhibition
 from ..simulator import CONTINUE, Reason, at_goal
@@ -261,7 +261,7 @@ def command(q, pts, task, body, cfg, state, cmd):
     best = s[Slot.BEST]
     if cfg.motor_node:
         for j in range(nj):
-            cmd[j] = nodes[best, j] - q[j]
+            cmd[j] = joint_change(nodes[best, j], q[j], task.wrap[j])     # a wrapping joint the short way
         scale_to_step(cmd, max_step)
     else:
         for j in range(nj):

@@ -81,7 +81,7 @@ import numpy as np
 from ..arms.kinematics import arm_hits
 from ..dls import damped_solve
 from ..forward import SLOPES, LocalModels, local_predict
-from ..geometry import distance, scale_to_step
+from ..geometry import distance, joint_change, posture_distance, scale_to_step
 from ..nearest import WALK_SKIN, Walk, index_nearest, index_nearest_from, index_nearest_walk, new_walk
 from ..planning import (MODE_CODES, GoalKind, Planner, distance_field, in_edge_costs, predicted_hits, route_node,
                         unweighted)
@@ -300,10 +300,7 @@ def _goal_distance(q, pts, task):
     goal = task.goal
     if task.goal_kind == GoalKind.LOCATION:
         return distance(pts[pts.shape[0] - 1], goal)
-    d2 = 0.0
-    for j in range(q.shape[0]):
-        d2 += (q[j] - goal[j]) ** 2
-    return math.sqrt(d2)
+    return posture_distance(q, goal, task.wrap)
 
 
 @nb.njit(cache=True, inline="always")
@@ -415,9 +412,10 @@ def _row_dot(J, j, y):
 
 
 @nb.njit(cache=True, inline="always")
-def _toward(q, target, cmd):
+def _toward(q, target, cmd, wrap):
+    """The step from q to target, a wrapping joint the short way round."""
     for j in range(q.shape[0]):
-        cmd[j] = target[j] - q[j]
+        cmd[j] = joint_change(target[j], q[j], wrap[j])
 
 
 @nb.njit(cache=True, inline="always")
@@ -449,12 +447,14 @@ def _blocked(q, cmd, c, routed, rects, base, models, nxt, pts, inhibited, index)
 
 
 @nb.njit(cache=True, inline="always")
-def _limit(q, cmd, models):
-    """cmd within the learned largest step (scaled as a whole) and the learned range."""
+def _limit(q, cmd, models, wrap):
+    """cmd within the learned largest step (scaled as a whole) and the learned range (but
+    for a wrapping joint, which has none: across +-pi is the short way)."""
     lo, hi = models.q_lo, models.q_hi
     scale_to_step(cmd, models.step)
     for j in range(q.shape[0]):
-        cmd[j] = min(max(q[j] + cmd[j], lo[j]), hi[j]) - q[j]
+        if not wrap[j]:
+            cmd[j] = min(max(q[j] + cmd[j], lo[j]), hi[j]) - q[j]
 
 
 @nb.njit(cache=True)
@@ -496,7 +496,7 @@ def _line(q, sensed, task, c, r, cfg, state, nodes, cmd):
         _line_location(q, hand, task.goal, r, jh, m.q_lo, m.q_hi, m.step, state.jac, state.free, nodes, cmd,
                        task.bounds.held)
     else:
-        _toward(q, task.goal, cmd)
+        _toward(q, task.goal, cmd, task.wrap)
         _hold(cmd, task.bounds.held)
 
 
@@ -556,13 +556,7 @@ def line_is_free(q, task, cfg, state, body):
             last_c = c
         for k in range(dim):
             hand[k] = local_predict(models, c, qs, hr + k)
-        if location:
-            d = distance(hand, task.goal)
-        else:
-            d2 = 0.0
-            for j in range(nj):
-                d2 += (qs[j] - task.goal[j]) ** 2
-            d = math.sqrt(d2)
+        d = distance(hand, task.goal) if location else posture_distance(qs, task.goal, task.wrap)
         if d <= task.tol + ROLLOUT_SLACK:
             return True
         if t % STALL_WINDOW == 0:
@@ -573,7 +567,7 @@ def line_is_free(q, task, cfg, state, body):
         if _blocked(qs, cmd, c, np.isfinite(state.dist[c]), cfg.rects, cfg.base, models, state.nxt, state.pts,
                     cfg.planner.inhibited, body.index):
             return False
-        _limit(qs, cmd, models)
+        _limit(qs, cmd, models, task.wrap)
         for j in range(nj):
             qs[j] += cmd[j]
     return False
@@ -614,7 +608,7 @@ def command(q, pts, task, body, cfg, state, cmd):
             t = r
             s[StraightSlot.TARGET] = r
         if t != c:
-            _toward(q, nodes[t], cmd)
+            _toward(q, nodes[t], cmd, task.wrap)
             _hold(cmd, task.bounds.held)
         elif not np.isfinite(dist[c]):
             return Reason.DEAD_END
@@ -631,7 +625,7 @@ def command(q, pts, task, body, cfg, state, cmd):
             if _blocked(q, cmd, c, False, cfg.rects, cfg.base, cfg.models, state.nxt, state.pts, cfg.planner.inhibited,
                         body.index):
                 return Reason.DEAD_END
-    _limit(q, cmd, cfg.models)
+    _limit(q, cmd, cfg.models, task.wrap)
     return CONTINUE
 
 
