@@ -445,6 +445,43 @@ def test_the_first_compile_is_announced_once_and_a_cached_run_says_nothing():
     assert quiet.returncode == 0 and quiet.stdout == ""
 
 
+LONG_COMPILE = """
+import sys
+import numba
+import numpy as np
+import surereach._cache as cache
+cache.LONG, cache.HEARTBEAT = 0.0, 0.005
+cache.announce_compiling(sys.stdout)
+
+
+@numba.njit
+def helper(a):
+    return np.sort(a)[::-1].cumsum()
+
+
+@numba.njit
+def slow_to_compile(a):
+    out = 0.0
+    for v in helper(a):
+        out += np.sqrt(abs(v)) * np.sin(v)
+    return out
+
+
+slow_to_compile(np.arange(5.0))
+"""
+
+
+def test_a_long_compile_says_which_kernel_and_how_long_while_it_runs():
+    r = subprocess.run([sys.executable, "-c", LONG_COMPILE], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[0].startswith("compiling kernels (first run only")
+    assert any(ln.startswith("  still compiling __main__.slow_to_compile (") for ln in lines[1:]), lines
+    # the callee compiles inside its caller: one kernel named when done, the outermost
+    done = [ln for ln in lines if ln.startswith("  compiled ")]
+    assert len(done) == 1 and done[0].startswith("  compiled __main__.slow_to_compile in "), lines
+
+
 def test_every_command_announces_compiling(monkeypatch, capsys, model_file):
     import surereach._cache as cache
     calls = []

@@ -125,30 +125,66 @@ def code_key(functions, config: type) -> tuple[str, str]:
 
 
 _ANNOUNCING: list = []
+LONG = 3.0
+"""A kernel whose compile (its callees' included) takes at least this many seconds is named
+when it is done."""
+HEARTBEAT = 10.0
+"""While one compile goes on, say every this many seconds which kernel it is and how long it
+has taken."""
+
+
+def _kernel_name(ev) -> str:
+    """The kernel a compile event is for: module and function (the loops' copies by their own name)."""
+    d = ev.data.get("dispatcher") if isinstance(ev.data, dict) else None
+    f = getattr(d, "py_func", None)
+    if f is None:
+        return "a kernel"
+    return f"{f.__module__.rsplit('.', 1)[-1]}.{f.__qualname__}"
 
 
 def announce_compiling(stream=None) -> None:
-    """From now on, say once, on `stream` (default stderr), that Numba is compiling: the
-    first run of an installation compiles for a minute or more, silently otherwise; later
-    runs load the kernels from the disk cache and say nothing. Idempotent."""
+    """From now on, say on `stream` (default stderr) that Numba is compiling: once at the
+    first compile, then, for each compile that takes long (its callees' included), every
+    HEARTBEAT seconds which kernel it is and how long it has taken, and the kernel and its
+    time when one took LONG seconds or more. The first run of an installation compiles for a
+    minute or more; later runs load the kernels from the disk cache and say nothing.
+    Idempotent."""
     import sys
+    import threading
+    import time
     from numba.core import event
 
     if _ANNOUNCING:
         return
 
+    def write(text: str) -> None:
+        from tqdm import tqdm
+        tqdm.write(text, file=stream if stream is not None else sys.stderr)
+
     class Announcer(event.Listener):
         said = False
+        depth = 0       # compiles nest (a kernel's callees); Numba's compiler lock serialises them
 
         def on_start(self, ev):
             if not self.said:
                 self.said = True
-                from tqdm import tqdm
-                tqdm.write("compiling kernels (first run only; later runs load them from the cache) ...",
-                           file=stream if stream is not None else sys.stderr)
+                write("compiling kernels (first run only; later runs load them from the cache) ...")
+            if self.depth == 0:
+                self.name, self.t0, self.done = _kernel_name(ev), time.perf_counter(), threading.Event()
+                threading.Thread(target=self._beat, args=(self.name, self.t0, self.done), daemon=True).start()
+            self.depth += 1
+
+        def _beat(self, name, t0, done):
+            while not done.wait(HEARTBEAT):
+                write(f"  still compiling {name} ({time.perf_counter() - t0:.0f} s) ...")
 
         def on_end(self, ev):
-            pass
+            self.depth -= 1
+            if self.depth == 0:
+                self.done.set()
+                took = time.perf_counter() - self.t0
+                if took >= LONG:
+                    write(f"  compiled {self.name} in {took:.0f} s")
 
     _ANNOUNCING.append(Announcer())
     event.register("numba:compile", _ANNOUNCING[0])
