@@ -10,8 +10,8 @@ import numpy as np
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from surereach.geometry import (coordinates, distance, distances, in_ball, planar, scale_to_step, wrap_angle,
-                                wrap_angles)
+from surereach.geometry import (coordinates, distance, distances, in_ball, planar, posture_distance,
+                                posture_distance2, scale_to_step, wrap_angle, wrap_angles)
 
 finite = st.floats(-1e3, 1e3, allow_nan=False)
 
@@ -84,3 +84,14 @@ def test_points_in_a_disc_or_ball_lie_inside_it_and_spread_uniformly():
 def test_the_plane_and_its_coordinates():
     assert planar(2) and not planar(3)
     assert coordinates(2) == ("x", "y") and coordinates(3) == ("x", "y", "z")
+
+
+@given(st.lists(st.floats(-3.14, 3.14), min_size=6, max_size=6), st.lists(st.booleans(), min_size=3, max_size=3))
+def test_posture_distance_takes_each_wrapping_joint_the_short_way(v, wrap):
+    a, b, w = np.array(v[:3]), np.array(v[3:]), np.array(wrap)
+    d = a - b
+    d[w] = wrap_angles(d[w])
+    assert math.isclose(posture_distance2(a, b, w), float(np.sum(d ** 2)), rel_tol=1e-15, abs_tol=1e-300)
+    assert posture_distance(a, b, w) == math.sqrt(posture_distance2(a, b, w))
+    if w.all():                                   # no wrapped change exceeds pi
+        assert posture_distance(a, b, w) <= math.pi * math.sqrt(3) + 1e-9

@@ -16,7 +16,7 @@ import numba as nb
 import numpy as np
 
 __all__ = ["PLANE", "planar", "coordinates", "distance", "distances", "wrap_angle", "wrap_angles", "scale_to_step",
-           "in_ball", "wraps", "joint_change", "posture_distance"]
+           "in_ball", "joint_change", "posture_distance2", "posture_distance"]
 
 PLANE = 2
 """The dimension of a planar arm's points (the paper's arm)."""
@@ -96,11 +96,6 @@ def in_ball(centre, radius, u, out):
     out[2] = centre[2] + r * z
 
 
-def wraps(lo, hi) -> np.ndarray:
-    """(n_joints,) bool: the joints whose angle wraps (continuous: limits -inf, inf)."""
-    return np.isneginf(np.asarray(lo, dtype=np.float64)) & np.isposinf(np.asarray(hi, dtype=np.float64))
-
-
 @nb.njit(cache=True, inline="always")
 def joint_change(to, frm, wrap):
     """The change of one joint from angle `frm` to `to`: the short way round where it wraps."""
@@ -109,10 +104,16 @@ def joint_change(to, frm, wrap):
 
 
 @nb.njit(cache=True, inline="always")
-def posture_distance(a, b, wrap):
-    """The Euclidean distance of postures a and b (n_joints,), each wrapping joint (wrap[j])
-    the short way round."""
+def posture_distance2(a, b, wrap):
+    """The squared Euclidean distance of postures a and b (n_joints,), each wrapping joint
+    (wrap[j]) the short way round."""
     d2 = 0.0
     for j in range(a.shape[0]):
         d2 += joint_change(a[j], b[j], wrap[j]) ** 2
-    return math.sqrt(d2)
+    return d2
+
+
+@nb.njit(cache=True, inline="always")
+def posture_distance(a, b, wrap):
+    """The Euclidean distance of postures a and b: the root of :func:`posture_distance2`."""
+    return math.sqrt(posture_distance2(a, b, wrap))

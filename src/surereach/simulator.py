@@ -34,7 +34,7 @@ import numpy as np
 from ._inline import inlined
 from .arms.kinematics import ArmSpec, arm_hits, arm_points, arm_step, standard_normal
 from .constraints import Bounds, satisfied
-from .geometry import distance, posture_distance
+from .geometry import distance, posture_distance, posture_distance2
 from .planning import GoalKind, PostureGraph, plan
 from .nearest import NodeIndex
 
@@ -89,8 +89,8 @@ class Task(NamedTuple):
     """The constraints beside the goal (surereach.constraints): ranges the final posture must
     satisfy, joints that must not move."""
     wrap: np.ndarray
-    """(n_joints,) bool: the continuous joints, whose differences go the short way round
-    (geometry.wraps of the arm's limits)."""
+    """(n_joints,) bool: the continuous joints (limits -inf, inf), whose differences go the
+    short way round."""
 
 
 class Body(NamedTuple):
@@ -119,7 +119,7 @@ def at_goal(q, pts, task, c):
         return False
     if c == task.goal_node:
         return True
-    return posture_distance(q, goal, task.wrap) <= tol
+    return posture_distance2(q, goal, task.wrap) <= tol * tol
 
 
 # -- the controller seam -------------------------------------------------------------------
