@@ -14,17 +14,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
+import os
+import sys
+from pathlib import Path
+
+sys.path.insert(0, os.path.dirname(__file__))
+from bench_core import best_of as _best_of  # noqa: E402  (benchmarks/ is the script's directory)
 
 
 def best_of(fn, repeats: int) -> float:
-    fn()                                   # compiles, fills caches
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+    """The best of `repeats` timed calls after one that compiles and fills caches."""
+    fn()
+    return _best_of(fn, repeats)
 
 
 def main() -> None:
@@ -54,8 +55,7 @@ def main() -> None:
     for k, v in out.items():
         print(f"{k}: {v if isinstance(v, str) else f'{v:.3f} s'}")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=2)
+        Path(args.json).write_text(json.dumps(out, indent=2))
 
 
 if __name__ == "__main__":

@@ -28,13 +28,18 @@ ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
 
 
-@pytest.fixture(scope="module")
-def greedy():
+def _example(name: str):
+    """An example module of examples/, imported as a reader would (examples/ on the path)."""
     sys.path.insert(0, str(EXAMPLES))
     try:
-        yield importlib.import_module("greedy_controller")
+        return importlib.import_module(name)
     finally:
         sys.path.remove(str(EXAMPLES))
+
+
+@pytest.fixture(scope="module")
+def greedy():
+    return _example("greedy_controller")
 
 
 @pytest.fixture(scope="module")
@@ -299,11 +304,7 @@ def test_a_plugins_loops_compile_once_and_again_when_its_sources_change(model_pa
 
 @pytest.fixture(scope="module")
 def elbow():
-    sys.path.insert(0, str(EXAMPLES))
-    try:
-        yield importlib.import_module("elbow_arm")
-    finally:
-        sys.path.remove(str(EXAMPLES))
+    return _example("elbow_arm")
 
 
 def test_a_kind_of_body_from_a_plugin_learns_reaches_and_evaluates_on_the_command_line(elbow, tmp_path):
