@@ -768,3 +768,28 @@ def ref_reach(body, q0, goal, goal_kind, inhibited, params, mode, rects, seed):
                 cur = c_new
                 visits[cur] += 1
                 new_node = True
+
+
+def exact_segment_hits_box(p0, p1, lo, hi) -> bool:
+    """Exact (Fractions): the parameters t in [0, 1] with lo <= p0 + t (p1 - p0) <= hi on
+    every axis form an interval; the segment meets the box iff it is not empty."""
+    t0, t1 = Fraction(0), Fraction(1)
+    for a, b, l, h in zip(map(Fraction, p0), map(Fraction, p1), map(Fraction, lo), map(Fraction, hi)):
+        d = b - a
+        if d == 0:
+            if not l <= a <= h:
+                return False
+            continue
+        u, v = (l - a) / d, (h - a) / d
+        t0, t1 = max(t0, min(u, v)), min(t1, max(u, v))
+    return t0 <= t1
+
+
+def arm_meets_boxes(points, base, boxes) -> bool:
+    """Whether the arm's segments (base to point 0, then point to point) meet any box (lo,
+    hi) of boxes (n, 2 dim), decided exactly (exact_segment_hits_box): a judge apart from
+    the simulator's own kinematics.arm_hits."""
+    dim = len(base)
+    chain = [tuple(base)] + [tuple(p) for p in points]
+    return any(exact_segment_hits_box(a, b, box[:dim], box[dim:])
+               for box in np.asarray(boxes).tolist() for a, b in zip(chain, chain[1:]))

@@ -7,9 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import reference as ref
 import surereach as sr
 from surereach.arms import SerialArm, arm_from_dict, named_arm, pusher
-from surereach.arms.kinematics import arm_hits
 
 pytest.importorskip("mujoco")
 
@@ -77,7 +77,8 @@ def test_a_box_is_never_entered(model):
     entered = 0
     for i in free[:40]:
         t = model.reach(starts[i], hands[i], obstacles=[box], params=TOL, seed=i)
-        entered += sum(bool(arm_hits(p, spec.base, boxes)) for p in model.arm.forward(t.postures))
+        # judged exactly, apart from the simulator's own collision test (arm_hits)
+        entered += sum(ref.arm_meets_boxes(p, spec.base, boxes) for p in model.arm.forward(t.postures))
     assert entered == 0
     # the box is where the arm goes: without the refusal some movement would enter it
     t_all = [model.reach(starts[i], hands[i], params=TOL, seed=i) for i in free[:40]]
@@ -209,3 +210,30 @@ def test_the_explorer_s_inverse_step_follows_the_goal_in_3d():
         near[share] = _distance_to_the_moving_goal(sr.learn(arm, steps=20_000, params=lp, seed=2,
                                                             progress=False)._babbler, arm)
     assert near[0.0] < 0.3 < near[1.0], near
+
+
+def test_the_plant_never_lets_the_arm_into_a_box_judged_exactly():
+    """Whatever the commands, the plant refuses a move whose arm would meet a box (the
+    episode ends there): every posture it reaches is judged by an exact segment test, apart
+    from the simulator's own collision test."""
+    from surereach.env import ReachEnv
+    arm = pusher(noise=0.0)
+    rng = np.random.default_rng(5)
+    env = ReachEnv(arm, max_steps=400)
+    stopped = 0
+    for _ in range(40):
+        q0, q1 = arm.random_postures(2, rng)
+        mid = arm.forward(0.5 * (q0 + q1))                   # a box on the joint-space line's way
+        box = sr.Obstacle.box(mid[-2] - 0.05, mid[-2] + 0.05)
+        if arm.collides(q0, [box]):
+            continue
+        env.reset(seed=0, options={"start": q0, "target": arm.hand(q1), "obstacles": [box]})
+        boxes = arm.obstacles([box])
+        done = False
+        while not done:
+            q = env.posture
+            _, _, terminated, truncated, info = env.step(np.clip((q1 - q) / arm.max_step, -1.0, 1.0))
+            assert not ref.arm_meets_boxes(arm.forward(env.posture), arm.base, boxes)
+            done = terminated or truncated or np.abs(q1 - env.posture).max() < 1e-9
+        stopped += bool(info.get("collision"))
+    assert stopped >= 10                                     # the boxes were in the way

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-from fractions import Fraction
-
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+import reference as ref
 from surereach import Obstacle, PlanarArm, SurereachError
 from surereach.arms import obstacles_array
 from surereach.arms.kinematics import (SERIAL, arm_hits, arm_points, arm_points_many, chain_points, forward_one,
@@ -92,19 +91,7 @@ def test_arm_points_of_a_planar_arm_is_its_planar_kinematics_bit_for_bit():
 
 # -- segments against boxes ---------------------------------------------------------------------
 
-def exact_segment_hits_box(p0, p1, lo, hi) -> bool:
-    """Exact (Fractions): the parameters t in [0, 1] with lo <= p0 + t (p1 - p0) <= hi on
-    every axis form an interval; the segment meets the box iff it is not empty."""
-    t0, t1 = Fraction(0), Fraction(1)
-    for a, b, l, h in zip(map(Fraction, p0), map(Fraction, p1), map(Fraction, lo), map(Fraction, hi)):
-        d = b - a
-        if d == 0:
-            if not l <= a <= h:
-                return False
-            continue
-        u, v = (l - a) / d, (h - a) / d
-        t0, t1 = max(t0, min(u, v)), min(t1, max(u, v))
-    return t0 <= t1
+exact_segment_hits_box = ref.exact_segment_hits_box
 
 
 grid = st.integers(-24, 24).map(lambda k: k / 8.0)     # dyadic: differences exact, quotients well apart
