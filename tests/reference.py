@@ -793,3 +793,19 @@ def arm_meets_boxes(points, base, boxes) -> bool:
     chain = [tuple(base)] + [tuple(p) for p in points]
     return any(exact_segment_hits_box(a, b, box[:dim], box[dim:])
                for box in np.asarray(boxes).tolist() for a, b in zip(chain, chain[1:]))
+
+
+def serve_env(conn, env_id: str) -> None:
+    """Run a Gymnasium environment in this process and answer ("reset", kwargs) and
+    ("step", action) over the pipe `conn`, until ("close", None): an agent in another process
+    then sees its observations only (tests/test_gym_agents.py's ObservationsOnly)."""
+    import gymnasium as gym
+    env = gym.make(env_id)
+    conn.send((env.spec, env.action_space))
+    while True:
+        what, arg = conn.recv()
+        if what == "close":
+            env.close()
+            conn.close()
+            return
+        conn.send(env.reset(**arg) if what == "reset" else env.step(arg))

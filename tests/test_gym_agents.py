@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+import reference as ref
 import surereach as sr
 import surereach.gym_agents as ga
 from surereach.arms import ObservedArm
@@ -17,19 +18,33 @@ gym = pytest.importorskip("gymnasium")
 
 
 class ObservationsOnly:
-    """Reacher-v5 as an agent may see it: reset, step, the action space and the id; reading the
-    simulator (unwrapped, data, model, ...) fails the test."""
+    """Reacher-v5 as an agent may see it: reset, step, the action space and the id. The
+    simulator runs in another process (reference.serve_env), so nothing here holds it: an
+    agent cannot reach MuJoCo's data through this object, and any other attribute it asks
+    for fails the test."""
 
-    def __init__(self, env) -> None:
-        object.__setattr__(self, "_env", env)
-        object.__setattr__(self, "spec", env.spec)
-        object.__setattr__(self, "action_space", env.action_space)
+    __slots__ = ("_conn", "_process", "spec", "action_space")
+
+    def __init__(self, env_id: str = "Reacher-v5") -> None:
+        import multiprocessing as mp
+        ctx = mp.get_context("spawn")
+        here, there = ctx.Pipe()
+        process = ctx.Process(target=ref.serve_env, args=(there, env_id), daemon=True)
+        process.start()
+        for name, value in zip(self.__slots__, (here, process, *here.recv())):
+            object.__setattr__(self, name, value)
 
     def reset(self, **kw):
-        return self._env.reset(**kw)
+        self._conn.send(("reset", kw))
+        return self._conn.recv()
 
     def step(self, action):
-        return self._env.step(action)
+        self._conn.send(("step", np.asarray(action)))
+        return self._conn.recv()
+
+    def close(self):
+        self._conn.send(("close", None))
+        self._process.join(10)
 
     def __getattr__(self, name):
         raise AssertionError(f"the agent read env.{name}")
@@ -60,7 +75,12 @@ def _episodes(act, reset, seeds):
 
 @pytest.fixture(scope="module")
 def agent():
-    return ga.learn_agent(ObservationsOnly(_reacher()), steps=3000, seed=4, keep_log=True)
+    _reacher()                                   # skips where Reacher-v5 cannot be made
+    env = ObservationsOnly()
+    try:
+        return ga.learn_agent(env, steps=3000, seed=4, keep_log=True)
+    finally:
+        env.close()
 
 
 def test_an_agent_learned_from_3000_babbling_steps_reaches_reachers_targets(agent):
@@ -74,12 +94,21 @@ def test_an_agent_learned_from_3000_babbling_steps_reaches_reachers_targets(agen
 
 
 def test_the_agent_sees_only_observations(agent):
-    """Babbling and acting went through ObservationsOnly (the fixture): nothing else was read."""
-    env = ObservationsOnly(_reacher())
-    obs, _ = env.reset(seed=3)
-    agent.reset()
-    for _ in range(5):
-        obs, *_ = env.step(agent.act(obs))
+    """Babbling and acting went through ObservationsOnly (the fixture): nothing else was read,
+    and the guard holds nothing a policy could reach the simulator through."""
+    env = ObservationsOnly()
+    try:
+        obs, _ = env.reset(seed=3)
+        agent.reset()
+        for _ in range(5):
+            obs, *_ = env.step(agent.act(obs))
+        for name in ("unwrapped", "_env", "env", "data", "model", "__dict__"):
+            with pytest.raises((AssertionError, AttributeError)):
+                getattr(env, name)
+        held = [getattr(env, n) for n in env.__slots__]
+        assert not any(hasattr(v, "unwrapped") or hasattr(v, "data") for v in held)
+    finally:
+        env.close()
 
 
 def test_the_agents_body_is_what_babbling_showed(agent):
