@@ -66,10 +66,9 @@ def _composed_given(cls, args) -> dict:
             if getattr(args, f"{cls.__name__}.{name}", None) is not None}
 
 
-ARM_OPTIONS = ("arm", "lengths", "joint_limit", "max_step", "noise", "joints", "points", "tool", "locked",
-               "package_dir")
 FILE_OPTIONS = ("joints", "points", "tool", "locked", "package_dir")
 """The options that shape an arm read from a file (--arm FILE)."""
+ARM_OPTIONS = ("arm", "lengths", "joint_limit", "max_step", "noise") + FILE_OPTIONS
 
 
 def _add_arm_options(p: argparse.ArgumentParser, chain: bool = True) -> None:
@@ -247,7 +246,7 @@ def _arm_info(arm) -> dict:
     """A body before anything is learned: its chain, its points at the zero posture, its reach."""
     import numpy as np
     out = {"arm": arm.describe(), "kind": arm.kind, "joints": list(getattr(arm, "joint_names", ())) or arm.n_joints,
-           "joint_limits": [None if c else row for c, row in zip(arm.continuous, arm.joint_limits.tolist())],
+           "joint_limits": arm.limit_rows,
            "points": list(arm.point_names), "reach": arm.reach}
     if arm.has_kinematics:
         q0 = np.clip(np.zeros(arm.n_joints), arm.joint_limits[:, 0], arm.joint_limits[:, 1])

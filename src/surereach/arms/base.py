@@ -146,6 +146,12 @@ class Arm:
         return c
 
     @property
+    def limit_rows(self) -> list:
+        """The joint limits as plain data: (low, high) per joint, None for a continuous one
+        (what joint_table reads and to_dict writes)."""
+        return [None if c else row for c, row in zip(self.continuous, self.joint_limits.tolist())]
+
+    @property
     def point_names(self) -> tuple[str, ...]:
         """Names of the sensed points, base to hand; the last is always "hand"."""
         raise NotImplementedError

@@ -129,14 +129,13 @@ class ObservedArm(Arm):
         return super().step(posture, command, None)
 
     def describe(self) -> str:
-        lim = [None if c else row for c, row in zip(self.continuous, self.joint_limits.tolist())]
         return (f"observed (kinematics learned only), {self.n_joints} joints, sensing {list(self._names)}, "
-                f"joint limits {lim} (None: continuous), max step {self.max_step.tolist()}, "
+                f"joint limits {self.limit_rows} (None: continuous), max step {self.max_step.tolist()}, "
                 f"workspace centre {self._centre.tolist()} radius {self._radius}")
 
     def to_dict(self) -> dict:
         return {"kind": self.kind,
-                "joint_limits": [None if c else row for c, row in zip(self.continuous, self.joint_limits.tolist())],
+                "joint_limits": self.limit_rows,
                 "max_step": self.max_step.tolist(), "centre": self._centre.tolist(), "radius": self._radius,
                 "point_names": list(self._names)}
 

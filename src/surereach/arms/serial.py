@@ -151,15 +151,14 @@ class SerialArm(Arm):
                      + np.linalg.norm(self._base - self.frame_pos[0]))
 
     def describe(self) -> str:
-        lim = [None if c else row for c, row in zip(self.continuous, self.joint_limits.tolist())]
         return (f"{self.kind}, {self.n_joints} joints {list(self.joint_names)}, sensing {list(self.point_names)}, "
-                f"joint limits {lim}, max step {self.max_step.tolist()}, noise {self.noise}")
+                f"joint limits {self.limit_rows}, max step {self.max_step.tolist()}, noise {self.noise}")
 
     def to_dict(self) -> dict:
         """Plain JSON data: every field, lists; a continuous joint's limits as None."""
         return {"kind": self.kind, "frame_pos": self.frame_pos.tolist(), "frame_rot": self.frame_rot.tolist(),
                 "axes": self.axes.tolist(),
-                "joint_limits": [None if c else row for c, row in zip(self.continuous, self.joint_limits.tolist())],
+                "joint_limits": self.limit_rows,
                 "points": [[int(j), o] for j, o in zip(self.point_joint, self.point_offset.tolist())],
                 "point_names": list(self.point_names), "max_step": self.max_step.tolist(), "noise": self.noise,
                 "joint_names": list(self.joint_names), "base": self._base.tolist()}
