@@ -185,7 +185,19 @@ def test_every_parameter_field_is_covered():
         for entry in cls._registry().values():
             if entry.params.__module__.startswith("surereach."):     # not a test's own component
                 names |= {f.name for f in dataclasses.fields(entry.params)}
-        assert names == set(ranges) | set(choices)
+        assert names == set(ranges) | set(choices) | (set(GROUPINGS) if cls is sr.LearningParams else set())
+
+
+GROUPINGS = {"posture_modules": [("auto!", "must be None, 'auto' or joint groups"), (3, "must be None"),
+                                 ([[0, 1], []], "no empty group"), ([[0, "a"]], "a joint index of posture_modules"),
+                                 ([[0, -1]], "a joint index of posture_modules"), ([0, 1], "each group a list")]}
+"""Fields whose values are joint groupings (validation.JointGroups), with bad values and their words."""
+
+
+@pytest.mark.parametrize("name, value, words", [(n, v, w) for n, cases in GROUPINGS.items() for v, w in cases])
+def test_a_bad_grouping_is_refused_naming_the_field(name, value, words):
+    msg = api_error(lambda: sr.LearningParams(**{name: value}), name, words)
+    assert "\n" not in msg
 
 
 @pytest.mark.parametrize("controller, kw", [("straight", {"inhibition": 0.3}), ("straight", {"motor": "node"}),

@@ -11,6 +11,7 @@ clear_stale_numba_cache()
 
 from .arms import Obstacle, PlanarArm  # noqa: E402
 from .body import BodyModel, learn  # noqa: E402
+from .modular import ModularBodyModel  # noqa: E402
 from .constraints import Frozen, JointRange, PointRange  # noqa: E402
 from .control import Trajectory  # noqa: E402
 from .simulator import REASONS  # noqa: E402
@@ -23,7 +24,7 @@ from .tgng import TGNG  # noqa: E402
 __version__ = "0.2.0"
 """The package version."""
 
-__all__ = ["BodyModel", "Frozen", "JointRange", "LearningParams", "MODES", "Obstacle", "PAPER_TABLE1", "PlanarArm",
+__all__ = ["BodyModel", "ModularBodyModel", "Frozen", "JointRange", "LearningParams", "MODES", "Obstacle", "PAPER_TABLE1", "PlanarArm",
            "PointRange", "REASONS",
            "ReachParams", "SurereachError", "TGNG", "Trajectory", "evaluate", "evaluate_all", "learn",
            "start_goal_set", "threads", "__version__"]

@@ -30,31 +30,13 @@ from .mapping import ActivityTrace, HebbianMapping
 from .parallel import resolve_threads
 from .params import LearningParams
 from .tgng import TGNG
-from .validation import check_int
+from .validation import check_int, starts_mask
 
-__all__ = ["BodyModel", "learn", "FORMAT_VERSION"]
+__all__ = ["BodyModel", "learn", "new_model", "FORMAT_VERSION"]
 
 FORMAT_VERSION = model_file.FORMAT_VERSION
 """The model file format this version writes (surereach.model_file)."""
 CHUNK = 20_000
-
-
-def _starts_mask(starts, T: int) -> np.ndarray:
-    """learn_from's `starts` as a (T,) bool mask."""
-    if starts is None:
-        return np.zeros(T, bool)
-    a = np.asarray(starts)
-    if a.dtype == bool:
-        if a.shape != (T,):
-            raise SurereachError(f"starts as a mask must have shape ({T},), got {a.shape}")
-        return a.copy()
-    if a.ndim != 1 or (a.size and not np.issubdtype(a.dtype, np.integer)):
-        raise SurereachError(f"starts must be step indices or a ({T},) bool mask, got {starts!r}")
-    if a.size and (a.min() < 0 or a.max() >= T):
-        raise SurereachError(f"starts must be step indices 0 to {T - 1}, got {a.min()} to {a.max()}")
-    m = np.zeros(T, bool)
-    m[a.astype(np.int64)] = True
-    return m
 
 
 class BodyModel:
@@ -131,6 +113,11 @@ class BodyModel:
         lo = np.min([a.base - a.reach for a in arms], axis=0)
         hi = np.max([a.base + a.reach for a in arms], axis=0)
         return np.stack([lo, hi], axis=1)
+
+    @property
+    def posture_nodes(self) -> int:
+        """The number of posture nodes (of the one posture space; a modular model counts every module's)."""
+        return self.posture_net.n_nodes
 
     @property
     def location_net(self) -> TGNG:
@@ -287,7 +274,7 @@ class BodyModel:
         if x.shape != shape:
             raise SurereachError(f"points must have shape {shape} (steps, the arm's points {list(self.arm.point_names)}, "
                                  f"{self.arm.dim} coordinates), got {x.shape}")
-        new = _starts_mask(starts, T)
+        new = starts_mask(starts, T)
         if commands is None:
             before = self._last_logged if self._last_logged is not None else q[0]
             cmd = np.diff(q, axis=0, prepend=before[None])
@@ -490,6 +477,9 @@ class BodyModel:
         path = Path(path)
         arrays, meta = model_file.read(path)
         try:
+            if "groups" in meta:            # posture modules (surereach.modular)
+                from .modular import ModularBodyModel
+                return ModularBodyModel.from_file(arrays, meta)
             model = cls(arm_from_dict(meta["arm"]), LearningParams.from_dict(meta["params"]),
                         seed=meta["seed"])
             model._set_previous_arms(meta.get("previous_arms", []))
@@ -580,4 +570,14 @@ def learn(arm: Arm | None = None, steps: int = 100_000, params: LearningParams |
     if isinstance(steps, (int, np.integer)) and not isinstance(steps, bool) and steps == 0:
         raise SurereachError("steps must be at least 1: a model that has learned nothing cannot reach")
     steps = check_int("steps", steps)
-    return BodyModel(arm, params, seed).learn_more(steps, progress=progress, threads=threads)
+    return new_model(arm, params, seed).learn_more(steps, progress=progress, threads=threads)
+
+
+def new_model(arm: Arm | None = None, params: LearningParams | None = None, seed: int = 0):
+    """A body model that has learned nothing yet: a :class:`BodyModel`, or a
+    :class:`surereach.ModularBodyModel` where params.posture_modules makes modules."""
+    if isinstance(params, LearningParams) and params.posture_modules is not None:
+        from .modular import ModularBodyModel, resolve_groups
+        if resolve_groups(params.posture_modules, arm if arm is not None else PlanarArm()) is not None:
+            return ModularBodyModel(arm, params, seed)
+    return BodyModel(arm, params, seed)

@@ -199,7 +199,7 @@ def _check_out(path: str) -> Path:
 
 
 def cmd_learn(args) -> int:
-    from .body import BodyModel
+    from .body import BodyModel, new_model
     out = _check_out(args.out)
     t0 = time.perf_counter()
     if args.resume:
@@ -218,8 +218,7 @@ def cmd_learn(args) -> int:
                                  f"--steps {args.steps:,} (the total to reach)")
     else:
         arm = _arm_from_args(args)
-        model = BodyModel(arm, _learning_params(args, arm),
-                          seed=args.seed if args.seed is not None else 0)
+        model = new_model(arm, _learning_params(args, arm), seed=args.seed if args.seed is not None else 0)
         if args.steps is None:
             args.steps = 100_000
         if args.steps == 0:
@@ -237,8 +236,13 @@ def cmd_learn(args) -> int:
         if done.exists() and done.resolve() != path.resolve():
             done.unlink()
     s = model.summary()["networks"]
-    print(f"learned {model.steps:,} steps in {dt:.2f} s: {s['posture']['nodes']} posture nodes, "
-          f"{s['location:hand']['nodes']} hand location nodes -> {path}")
+    if getattr(model, "modular", False):
+        sizes = " + ".join(str(m.posture.n_nodes) for m in model.modules)
+        print(f"learned {model.steps:,} steps in {dt:.2f} s: {model.posture_nodes} posture nodes in "
+              f"{len(model.modules)} modules ({sizes}) -> {path}")
+    else:
+        print(f"learned {model.steps:,} steps in {dt:.2f} s: {s['posture']['nodes']} posture nodes, "
+              f"{s['location:hand']['nodes']} hand location nodes -> {path}")
     return 0
 
 

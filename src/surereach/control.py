@@ -353,8 +353,20 @@ def reach(model, start_posture, target_xy, mode: str = "STD", obstacles=(), para
           seed: int = 0, constraints=()) -> Trajectory:
     """Reach for a hand location target from a start posture (Sec. 2.2); `constraints`
     (surereach.constraints: JointRange, PointRange, Frozen) beside the target."""
+    if getattr(model, "modular", False):
+        return _modular_trajectory(model, start_posture, target_xy, "location", mode, obstacles, params, seed,
+                                   constraints)
     target = model.arm.check_target(target_xy)
     return _reach(model, start_posture, target, GoalKind.LOCATION, mode, obstacles, params, seed, constraints)
+
+
+def _modular_trajectory(model, start, goal, kind: str, mode, obstacles, params, seed, constraints) -> Trajectory:
+    """One trial of a modular model (surereach.modular) as a Trajectory."""
+    P, H, reason, steps, path, straight, fb, g = model.trial(start, goal, kind, mode, obstacles, params,
+                                                            int(trial_seeds(seed, 1)[0]), constraints)
+    return Trajectory(P, H, reason == Reason.REACHED, REASONS[reason], steps, path,
+                      path / straight if straight > 0 else float("nan"), g, kind, check_mode(mode), np.zeros((0, 4)),
+                      fb)
 
 
 def reach_posture(model, start_posture, goal_posture, mode: str = "STD", obstacles=(), params=None,
@@ -362,6 +374,9 @@ def reach_posture(model, start_posture, goal_posture, mode: str = "STD", obstacl
     """Move to a goal posture: its nearest posture node is activated and propagated.
     The goal-activation mode does not apply; NNEM still selects its transition rule.
     With `constraints`, a goal posture that violates them ends the trial as "infeasible"."""
+    if getattr(model, "modular", False):
+        return _modular_trajectory(model, start_posture, goal_posture, "posture", mode, obstacles, params, seed,
+                                   constraints)
     goal = model.arm.check_postures(goal_posture, "goal posture")
     if goal.ndim != 1:
         raise SurereachError(f"goal posture must be one posture, got shape {goal.shape}")
@@ -426,6 +441,10 @@ def run_batch(model, starts: np.ndarray, goals: np.ndarray, goal_kind: str, mode
     constraints: constraints beside the goal (surereach.constraints) for every trial, or one
     list per trial; constrained trials are planned one by one from Python (a frozen joint's
     plan depends on the start), each a compiled trial as without."""
+    if getattr(model, "modular", False):      # posture modules (surereach.modular)
+        n = np.shape(starts)[0] if np.ndim(starts) == 2 else 0
+        return model.run_trials(starts, goals, goal_kind, mode, obstacles, params, trial_seeds(seed, n), threads,
+                                constraints)
     kinds = {k.label: k for k in GoalKind}
     kind = kinds[Options(tuple(kinds)).check("goal_kind", goal_kind)]
     _check_simulable(model)

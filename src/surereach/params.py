@@ -14,7 +14,7 @@ from typing import Any
 
 from . import registry
 from .errors import SurereachError
-from .validation import Interval, Options
+from .validation import Interval, JointGroups, Options
 
 __all__ = ["LearningParams", "ReachParams", "Params", "NoParams", "Composed", "param", "SurereachError", "MODES", "SHARED"]
 
@@ -213,6 +213,8 @@ class Composed(Params):
             d = {"name": f.name, "default": f.default, "owner": "shared" if f.name in shared else name}
             if isinstance(c, Options):
                 d.update(kind="choice", choices=list(c.values()))
+            elif isinstance(c, JointGroups):
+                d.update(kind="groups", interval=c.describe())
             else:
                 d.update(kind="integer" if c.integer else "number", lo=c.lo if math.isfinite(c.lo) else None,
                          hi=c.hi if math.isfinite(c.hi) else None, interval=c.describe())
@@ -358,6 +360,12 @@ class LearningParams(Composed):
     that changes, Eq. 3): when the posture winner holds no weight for the active location
     node, its count n in alpha * alpha_decay**n restarts from 0 and this update's rate is
     at least alpha_recovery * a_p, so what it held of an old body gives way. 0 = off (the paper)."""
+
+    posture_modules: Any = param(None, JointGroups(), optional=True)
+    """The posture space as one network (None, the paper's) or as modules of at most three
+    joints each, every module a TGNG of its joint group with its own limb frame space and
+    mapping (the paper's outlook, MMF; surereach.modular): "auto" groups the chain by the rule
+    of surereach.modular.auto_groups, or give the groups ((0, 1, 2), (3, 4), (5, 6)). Ours."""
 
     _choice, _own, _kind = "exploration", "exploration_params", "strategy"
 

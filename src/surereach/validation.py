@@ -17,7 +17,7 @@ import numpy as np
 from .errors import SurereachError
 from .geometry import coordinates, distances
 
-__all__ = ["check_int", "check_target", "check_targets", "Interval", "Options"]
+__all__ = ["check_int", "check_target", "check_targets", "Interval", "Options", "JointGroups", "starts_mask"]
 
 
 def check_int(name: str, value, minimum: int = 0, kind: str | None = None) -> int:
@@ -141,3 +141,62 @@ class Options:
         if not isinstance(value, str) or value not in self.values():
             raise SurereachError(f"{name} must be one of {self.describe()}, got {value!r}")
         return value
+
+
+def _parse_groups(text: str):
+    """A grouping as the command line spells it: "auto", "none", or joint indices with commas
+    inside a group and semicolons or slashes between groups ("0,1,2;3,4;5,6")."""
+    t = text.strip().lower()
+    if t in ("auto", "none"):
+        return None if t == "none" else "auto"
+    try:
+        return tuple(tuple(int(v) for v in g.split(",")) for g in t.replace("/", ";").split(";"))
+    except ValueError:
+        raise SurereachError(f"posture modules must be auto, none or joint groups such as 0,1,2;3,4;5,6, "
+                             f"got {text!r}") from None
+
+
+@dataclass(frozen=True)
+class JointGroups:
+    """None, "auto", or a partition of the joints into groups (lists of joint indices).
+    How many joints there are is not known here: the model checks the partition against
+    its arm (surereach.modular.resolve_groups)."""
+
+    type = staticmethod(_parse_groups)
+    integer = False
+
+    def describe(self) -> str:
+        return "None, 'auto' or joint groups such as ((0, 1, 2), (3, 4), (5, 6))"
+
+    def check(self, name: str, value: Any):
+        if value is None or value == "auto":
+            return value
+        if isinstance(value, str) or not hasattr(value, "__iter__"):
+            raise SurereachError(f"{name} must be {self.describe()}, got {value!r}")
+        groups = []
+        for g in value:
+            if isinstance(g, (str, bytes)) or not hasattr(g, "__iter__"):
+                raise SurereachError(f"{name} must be {self.describe()}: each group a list of joint indices, "
+                                     f"got {g!r}")
+            groups.append(tuple(check_int(f"a joint index of {name}", j) for j in g))
+        if not groups or any(not g for g in groups):
+            raise SurereachError(f"{name} must hold at least one group and no empty group, got {value!r}")
+        return tuple(groups)
+
+
+def starts_mask(starts, T: int) -> np.ndarray:
+    """learn_from's `starts` (step indices or a bool mask) as a (T,) bool mask."""
+    if starts is None:
+        return np.zeros(T, bool)
+    a = np.asarray(starts)
+    if a.dtype == bool:
+        if a.shape != (T,):
+            raise SurereachError(f"starts as a mask must have shape ({T},), got {a.shape}")
+        return a.copy()
+    if a.ndim != 1 or (a.size and not np.issubdtype(a.dtype, np.integer)):
+        raise SurereachError(f"starts must be step indices or a ({T},) bool mask, got {starts!r}")
+    if a.size and (a.min() < 0 or a.max() >= T):
+        raise SurereachError(f"starts must be step indices 0 to {T - 1}, got {a.min()} to {a.max()}")
+    m = np.zeros(T, bool)
+    m[a.astype(np.int64)] = True
+    return m
