@@ -506,6 +506,11 @@ class ModuleArrays(NamedTuple):
     within the middle module)."""
     table_l0: np.ndarray
     table_j: np.ndarray
+    last_by_radius: np.ndarray
+    """The last module's frame nodes (global ids) by their distance from the limb's start."""
+    last_radius: np.ndarray
+    """Those distances, ascending: a node can put the hand within R of a goal d away only if
+    its distance is within R of d (the triangle inequality), which bounds the search."""
 
 
 def _kernel_arrays(model: ModularBodyModel) -> ModuleArrays:
@@ -563,11 +568,15 @@ def _kernel_arrays(model: ModularBodyModel) -> ModuleArrays:
         np.cumsum(np.bincount(idx, minlength=middle.shape[0]), out=t_ptr[1:])
         n1 = mods[1].frame.n_nodes
         t_l0, t_j = (by_node // n1).astype(np.int32), (by_node % n1).astype(np.int32)
+    last = frames[l_off[M - 1]:l_off[M], :2]
+    radius = np.hypot(last[:, 0], last[:, 1])
+    by_radius = np.argsort(radius, kind="stable")
     return ModuleArrays(M, joints, np.array([m.joints.size for m in mods], np.int64), p_off, nodes, out_indptr,
                         np.ascontiguousarray(dst[order]), np.ascontiguousarray(code[order]),
                         np.ascontiguousarray(length[order]), in_indptr, np.ascontiguousarray(src[order_in]), l_off,
                         frames, col_indptr, np.concatenate(cols_post).astype(np.int64), np.concatenate(cols_w),
-                        model.levers.astype(np.float64), model.ends, middle, t_ptr, t_l0, t_j)
+                        model.levers.astype(np.float64), model.ends, middle, t_ptr, t_l0, t_j,
+                        (by_radius + l_off[M - 1]).astype(np.int64), radius[by_radius])
 
 
 class ModularConfig(NamedTuple):
@@ -626,14 +635,20 @@ def _compose(fx, fy, fphi, ma, l, lever, out):
 
 
 @nb.njit(cache=True, inline="always")
-def _hand_within(fx, fy, c, s, ma, lo, hi, goal, R, u, floor):
-    """The most of u[l] over the last module's frame nodes l in lo:hi that put the hand within R
-    of the goal from the frame at (fx, fy) turned by (c, s) = (cos, sin) of its angle, if more
-    than floor (else floor)."""
+def _hand_within(fx, fy, c, s, ma, goal, R, u, floor):
+    """The most of u[l] over the last module's frame nodes l that put the hand within R of the
+    goal from the frame at (fx, fy) turned by (c, s) = (cos, sin) of its angle, if more than
+    floor (else floor); only the nodes whose distance from the frame is within R of the goal's
+    are tested (no other can hit; the window is widened by a rounding margin)."""
     best = floor
     gx, gy = goal[0] - fx, goal[1] - fy
     r2 = R * R
-    for l in range(lo, hi):
+    d = math.sqrt(gx * gx + gy * gy)
+    slack = 1e-9 * (1.0 + d + R)
+    a = np.searchsorted(ma.last_radius, d - R - slack)
+    b = np.searchsorted(ma.last_radius, d + R + slack, side="right")
+    for k in range(a, b):
+        l = ma.last_by_radius[k]
         if u[l] <= best:
             continue
         lx, ly = ma.frames[l, 0], ma.frames[l, 1]
@@ -713,7 +728,7 @@ def middle_values(ma, fx, fy, fphi, goal, R, u, lval):
     f1 = np.empty(3)
     for l in range(ma.l_off[1], ma.l_off[2]):
         _compose(fx, fy, fphi, ma, l, ma.levers[1], f1)
-        lval[l] = _hand_within(f1[0], f1[1], math.cos(f1[2]), math.sin(f1[2]), ma, lo, hi, goal, R, u, 0.0)
+        lval[l] = _hand_within(f1[0], f1[1], math.cos(f1[2]), math.sin(f1[2]), ma, goal, R, u, 0.0)
 
 
 @nb.njit(cache=True)
@@ -733,8 +748,8 @@ def plan_first(ma, cur, goal, cfg, act, a_ext, u, lval, zero):
     if M == 2:
         for l in range(ma.l_off[0], ma.l_off[1]):
             fphi = ma.frames[l, 2] / ma.levers[0]
-            lval[l] = _hand_within(ma.frames[l, 0], ma.frames[l, 1], math.cos(fphi), math.sin(fphi), ma,
-                                   ma.l_off[1], ma.l_off[2], goal, R, u, 0.0)
+            lval[l] = _hand_within(ma.frames[l, 0], ma.frames[l, 1], math.cos(fphi), math.sin(fphi), ma, goal, R,
+                                   u, 0.0)
     else:
         nf = ma.middle.shape[0]
         v1 = np.zeros(nf)
@@ -748,8 +763,7 @@ def plan_first(ma, cur, goal, cfg, act, a_ext, u, lval, zero):
             if (fx - goal[0]) ** 2 + (fy - goal[1]) ** 2 > reach2:
                 continue          # the last limb cannot reach the goal from here
             fphi = ma.middle[f, 2] / lev1
-            v1[f] = _hand_within(fx, fy, math.cos(fphi), math.sin(fphi), ma, ma.l_off[2], ma.l_off[3], goal, R,
-                                 u, 0.0)
+            v1[f] = _hand_within(fx, fy, math.cos(fphi), math.sin(fphi), ma, goal, R, u, 0.0)
         base1 = ma.l_off[1]
         for l in range(ma.l_off[0], ma.l_off[1]):
             lval[l] = 0.0
