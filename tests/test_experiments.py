@@ -48,7 +48,7 @@ def test_defaults_are_the_papers_settings():
     big = Large()
     assert (big.steps, big.learning.theta_p, big.learning.theta_l) == (500_000, 0.2, 0.05)
     assert set(EXPERIMENTS) == {"table1", "sweep", "obstacles", "large", "exploration", "body-change",
-                                "flexibility"}  # calibrate: own runner
+                                "flexibility", "modular"}  # calibrate: own runner
 
 
 def test_tasks_are_one_per_run_and_setting_with_distinct_keys():
@@ -436,6 +436,28 @@ def test_flexibility_runs_and_reports_from_the_database(tmp_path, capsys):
     assert "--controllers belongs to `surereach experiment flexibility`" in capsys.readouterr().err
     with pytest.raises(sr.SurereachError, match="controllers must be among"):
         Flexibility(controllers=("telepathy",))
+
+
+def test_modular_runs_both_models_on_the_same_seeds_and_reports_from_the_database(tmp_path):
+    from surereach.experiments import Modular
+    db = tmp_path / "m.db"
+    exp = Modular(runs=1, steps=15_000, checkpoints=(5_000,))
+    tasks = exp.tasks()
+    assert [t.config["modules"] for t in tasks] == ["none", "auto"] and {t.seed for t in tasks} == {0}
+    assert tasks[1].config["learning"]["posture_modules"] == "auto" and tasks[0].config["learning"]["posture_modules"] is None
+    run_experiment(exp, db, serial=True, progress=False)
+    rows = {r["config"]["modules"]: r["result"] for r in ResultStore(db).results()}
+    assert [c["steps"] for c in rows["auto"]["checkpoints"]] == [5_000, 15_000]
+    single, modules = rows["none"]["checkpoints"][-1], rows["auto"]["checkpoints"][-1]
+    assert modules["posture_nodes"] * 3 < single["posture_nodes"]
+    assert set(modules["modes"]) == set(sr.MODES)
+    md, files = report(db, tmp_path / "out")
+    assert {"modular.md", "modular.png", "modular.csv"} == {f.name for f in files}
+    std = modules["modes"]["STD"]
+    assert (f"| posture modules (auto) | 15,000 | 1 | {modules['posture_nodes']:,.0f} ± 0 |" in md
+            and f"| STD | {std['reached']:.1f} ± 0.0 | {std['qop']:.2f} ± 0.00 |" in md)
+    with pytest.raises(sr.SurereachError, match="modules must be among"):
+        Modular(modules=("telepathy",))
 
 
 def _aged(db) -> None:

@@ -425,8 +425,70 @@ class Flexibility(_Experiment):
                  "sequences": self.sequences, "kappa": self.kappa, "ceiling_samples": self.ceiling_samples}]
 
 
-EXPERIMENTS = {cls.name: cls for cls in (Table1, Sweep, Obstacles, Large, Exploration, BodyChange, Flexibility)}
+def modular_arm(joints: int = 7) -> PlanarArm:
+    """The modular experiment's arm: `joints` equal segments summing to the default arm's
+    length, limits +-2 rad (the arm of the 7-joint benchmarks)."""
+    from ..arms.planar import DEFAULT_LENGTHS
+    return PlanarArm([sum(DEFAULT_LENGTHS) / joints] * joints, joint_limits=(-2.0, 2.0))
+
+
+@dataclass(frozen=True)
+class Modular(_Experiment):
+    """One posture space beside posture modules (the paper's outlook, MMF; surereach.modular; ours
+    beyond the paper): the 702 trials per mode at learning checkpoints, for both models learned
+    from the same babbling of the same seeds, on a planar chain of seven joints by default."""
+
+    runs: int = 3
+    """Learning runs per model."""
+    sets: int = 1
+    """Sets of 702 trials per checkpoint."""
+    seed: int = 0
+    """Learning seeds 0, 1, ... and their sets: not the seed the modules' design was chosen on (100)."""
+    steps: int = 500_000
+    """The last checkpoint."""
+    checkpoints: tuple[int, ...] = (50_000, 100_000, 200_000)
+    """Learning steps at which both models are also evaluated (and at `steps`)."""
+    modules: tuple[str, ...] = ("none", "auto")
+    """The models compared: "none" one posture space, "auto" posture modules by the auto rule."""
+    learning: LearningParams = field(default_factory=lambda: LearningParams(theta_p=_sig(0.4 * math.sqrt(7 / 3))))
+    """theta_P = 0.4 sqrt(7 / 3) (a posture node spans about as much of each joint's range as at 3 joints)."""
+    reach: ReachParams = field(default_factory=lambda: ReachParams(tolerance=0.1))
+    """Tolerance 0.1, as the 7-joint benchmarks."""
+    arm: Arm = field(default_factory=modular_arm)
+    name: ClassVar[str] = "modular"
+    planar_only: ClassVar[str] = "posture modules read a planar chain's limb frames"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for m in self.modules:
+            if m not in ("none", "auto"):
+                raise SurereachError(f"--modules must be among none, auto, got {m!r}")
+        if not self.modules:
+            raise SurereachError("the modular experiment needs at least one model")
+        object.__setattr__(self, "modules", tuple(self.modules))
+        marks = tuple(sorted({check_int("checkpoints", m, 1) for m in self.checkpoints}))
+        object.__setattr__(self, "checkpoints", marks)
+
+    def marks(self) -> list[int]:
+        """The learning steps the models are evaluated at."""
+        return sorted({m for m in self.checkpoints if m < self.steps} | {self.steps})
+
+    def settings(self) -> list[dict]:
+        out = []
+        for m in self.modules:
+            base = self._base(self.learning.replace(posture_modules=None if m == "none" else m))
+            out.append({**base, "modules": m, "checkpoints": self.marks(), "modes": list(MODES)})
+        return out
+
+
+def _sig(v: float) -> float:
+    return float(f"{v:.3g}")
+
+
+EXPERIMENTS = {cls.name: cls for cls in (Table1, Sweep, Obstacles, Large, Exploration, BodyChange, Flexibility,
+                                         Modular)}
 """The experiments run by the runner, by name."""
-NAMES = ("table1", "sweep", "obstacles", "large", "calibrate", "exploration", "body-change", "flexibility")
+NAMES = ("table1", "sweep", "obstacles", "large", "calibrate", "exploration", "body-change", "flexibility",
+         "modular")
 """Every experiment's name, in the order the CLI shows them (calibrate has its own runner)."""
 assert set(NAMES) == set(EXPERIMENTS) | {"calibrate"}

@@ -482,7 +482,7 @@ VALIDATES = {"calibrate-validate": "calibrate", "calibrate-readings-validate": "
 
 
 POOLED = {"exploration": ("strategy", "joints", "arm", "steps", "checkpoints"),
-          "body-change": ("change", "new_arm", "scratch", "arm")}
+          "body-change": ("change", "new_arm", "scratch", "arm"), "modular": ("modules",)}
 """Configuration fields in which the settings of one experiment differ (reported together)."""
 
 
@@ -495,6 +495,8 @@ def _pool_key(row: dict) -> str:
     if row["experiment"] in ("exploration", "body-change"):
         cfg["learning"] = {k: v for k, v in cfg["learning"].items() if k not in ("exploration", "theta_p",
                                                                                  "alpha_recovery")}
+    if row["experiment"] == "modular":
+        cfg["learning"] = {k: v for k, v in cfg["learning"].items() if k != "posture_modules"}
     if row["experiment"] == "sweep":
         cfg.pop("value", None)
         cfg["learning"] = {k: v for k, v in cfg["learning"].items() if k != SWEEP_FIELDS[cfg["param"]]}

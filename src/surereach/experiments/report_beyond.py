@@ -1,5 +1,5 @@
-"""Reports of the experiments beyond the paper: the exploration strategies' learning curves and
-a body that changes. From the results database alone, like every report (report.py)."""
+"""Reports of the experiments beyond the paper: the exploration strategies' learning curves,
+a body that changes, SURE_REACH's flexibility, posture modules. From the results database alone, like every report (report.py)."""
 
 from __future__ import annotations
 
@@ -292,5 +292,79 @@ def _report_flexibility(rows, out):
     return md, files
 
 
+MODEL_LABELS = {"none": "one posture space", "auto": "posture modules (auto)"}
+MODEL_COLOURS = {"none": "black", "auto": "blue"}
+
+
+def _report_modular(rows, out):
+    """One posture space beside posture modules: per model, checkpoint and mode, reached, QoP,
+    mean steps and the time of the 702 trials; posture nodes and learning time per checkpoint."""
+    from ..plots import OKABE_ITO, pyplot, save_figure
+    _one_configuration_each(rows, lambda r: r["config"]["modules"], "modular")
+    groups = defaultdict(list)
+    for r in rows:
+        groups[r["config"]["modules"]].append(r["result"]["checkpoints"])
+    models = [m for m in MODEL_LABELS if m in groups]
+    modes = rows[0]["config"]["modes"]
+    arm = rows[0]["config"]["arm"]
+    tol = rows[0]["config"]["reach"]["tolerance"]
+    lines = [f"### One posture space beside posture modules ({len(arm.get('lengths', []))} planar joints, tolerance "
+             f"{tol:g}; mean ± sd over runs)", "",
+             "| model | learning steps | runs | posture nodes | learning, s | mode | reached of 702 | QoP | mean steps "
+             "| 702 trials, s |", "|---|---|---|---|---|---|---|---|---|---|"]
+    csv_rows = []
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    for model in models:
+        at = defaultdict(list)
+        for cps in groups[model]:
+            for c in cps:
+                at[c["steps"]].append(c)
+        xs = sorted(at)
+        curves = defaultdict(list)
+        for x in xs:
+            cs = at[x]
+            nodes, learn = stats([c["posture_nodes"] for c in cs]), stats([c["learn_seconds"] for c in cs])
+            curves["nodes"].append(nodes[0])
+            for k, mode in enumerate(modes):
+                ev = [c["modes"][mode] for c in cs]
+                reached, qop = stats([e["reached"] for e in ev]), stats([e["qop"] for e in ev])
+                steps, secs = stats([e["mean_steps"] for e in ev]), stats([e["seconds"] for e in ev])
+                head = (f"| {MODEL_LABELS[model]} | {x:,} | {len(cs)} | {nodes[0]:,.0f} ± {nodes[1]:,.0f} | "
+                        f"{learn[0]:.2f} |" if k == 0 else "| | | | | |")
+                lines.append(f"{head} {mode} | {reached[0]:.1f} ± {reached[1]:.1f} | {qop[0]:.2f} ± {qop[1]:.2f} | "
+                             f"{steps[0]:.1f} | {secs[0]:.2f} |")
+                csv_rows.append([model, x, len(cs), nodes[0], learn[0], mode, reached[0], reached[1], qop[0], qop[1],
+                                 steps[0], secs[0]])
+                if mode == "STD":
+                    curves["reached"].append(reached)
+                    curves["qop"].append(qop)
+        colour = OKABE_ITO[MODEL_COLOURS[model]]
+        for ax, key in ((axes[0], "reached"), (axes[1], "qop")):
+            if not curves[key]:
+                continue
+            v = np.array(curves[key])
+            ax.plot(xs, v[:, 0], marker="o", color=colour, label=MODEL_LABELS[model])
+            ax.fill_between(xs, v[:, 0] - v[:, 1], v[:, 0] + v[:, 1], color=colour, alpha=0.15)
+        axes[2].plot(xs, curves["nodes"], marker="o", color=colour, label=MODEL_LABELS[model])
+    for ax, label in zip(axes, ("goals reached (of 702, STD)", "quality of path (QoP, STD)", "posture nodes")):
+        ax.set_xscale("log")
+        ax.set_xlabel("learning steps")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[2].set_yscale("log")
+    fig.suptitle("One posture space beside posture modules (mean ± sd over runs)")
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    files = [save_figure(fig, out / "modular.png")]
+    md = "\n".join(lines) + "\n"
+    (out / "modular.md").write_text(md)
+    files += [out / "modular.md",
+              write_csv(out / "modular.csv", ["model", "steps", "runs", "posture_nodes_mean", "learn_seconds_mean",
+                                               "mode", "reached_mean", "reached_std", "qop_mean", "qop_std",
+                                               "mean_steps_mean", "seconds_mean"], csv_rows)]
+    return md, files
+
+
 REPORTERS_BEYOND = {"exploration": _report_exploration, "body-change": _report_body_change,
-                    "flexibility": _report_flexibility}
+                    "flexibility": _report_flexibility, "modular": _report_modular}

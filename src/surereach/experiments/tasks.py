@@ -12,7 +12,7 @@ import numpy as np
 
 from .. import plugins
 from ..arms import arm_from_dict
-from ..body import BodyModel
+from ..body import BodyModel, new_model
 from ..constraints import PROTOCOL_RULES
 from ..evaluation import evaluate, posture_near_start, sequence_ceiling, sequences
 from ..parallel import threads
@@ -47,10 +47,22 @@ def _run_task(spec: dict) -> dict:
     t0 = time.perf_counter()
     config, seed = spec["config"], int(spec["seed"])
     arm = arm_from_dict(config["arm"])
-    model = BodyModel(arm, LearningParams.from_dict(config["learning"]), seed=seed)
     kind = config["kind"]
+    learning = LearningParams.from_dict(config["learning"])
+    model = new_model(arm, learning, seed) if kind == "modular" else BodyModel(arm, learning, seed=seed)
     out: dict = {}
-    if kind == "large":
+    if kind == "modular":
+        out["checkpoints"] = []
+        for m in config["checkpoints"]:
+            t = time.perf_counter()
+            model.learn_more(int(m) - model.steps)
+            cp = {"steps": model.steps, "posture_nodes": model.posture_nodes, "learn_seconds": time.perf_counter() - t,
+                  "modes": {}}
+            for mode in config["modes"]:
+                t = time.perf_counter()
+                cp["modes"][mode] = {**_evaluate(model, config, mode), "seconds": time.perf_counter() - t}
+            out["checkpoints"].append(cp)
+    elif kind == "large":
         reach = ReachParams.from_dict(config["reach"])
         tight = reach.replace(tolerance=0.1)
         marks = np.linspace(0, config["steps"], config["checkpoints"] + 1).astype(int)[1:]
