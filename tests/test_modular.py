@@ -349,3 +349,26 @@ def test_nnem_searches_the_current_node_after_every_movement(model5):
     assert not np.array_equal(std["steps"], nnem["steps"])
     same = run_batch(model5, starts[:60], g, "location", "STD", params=sr.ReachParams(transition="nnem"), seed=3)
     assert all(np.array_equal(nnem[k], same[k], equal_nan=True) for k in nnem)
+
+
+def test_a_body_model_of_one_space_refuses_parameters_that_make_modules():
+    with pytest.raises(sr.SurereachError, match="make posture modules"):
+        sr.BodyModel(arm_of(7), params_of(7))
+    assert isinstance(sr.body.new_model(arm_of(7), params_of(7)), md.ModularBodyModel)
+    assert type(sr.body.new_model(arm_of(7), params_of(7, None))) is sr.BodyModel
+
+
+def test_the_papers_experiments_run_on_posture_modules(tmp_path):
+    from surereach.experiments import ResultStore, Table1, run_experiment
+    db = tmp_path / "t.db"
+    run_experiment(Table1(runs=1, sets=1, steps=20_000, arm=arm_of(5), learning=params_of(5), modes=("STD",)), db,
+                   serial=True, progress=False)
+    (row,) = ResultStore(db).results()
+    model = sr.learn(arm_of(5), steps=20_000, params=params_of(5), seed=0, progress=False)
+    assert row["result"]["posture_nodes"] == model.posture_nodes
+    assert row["result"]["modes"]["STD"]["reached"] == sr.evaluate(model, "STD")["reached"]
+
+
+def test_the_policy_is_refused_in_one_line(model5):
+    with pytest.raises(sr.SurereachError, match="one posture space"):
+        model5.policy()

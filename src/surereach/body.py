@@ -72,6 +72,11 @@ class BodyModel:
             raise SurereachError(f"params must be a LearningParams, got {type(params).__name__}")
         self.arm = arm if arm is not None else PlanarArm()
         self.params = params if params is not None else LearningParams()
+        if self.params.posture_modules is not None:
+            from .modular import resolve_groups
+            if resolve_groups(self.params.posture_modules, self.arm) is not None:
+                raise SurereachError("these parameters make posture modules (posture_modules): build the model with "
+                                     "surereach.learn or surereach.body.new_model, which make a ModularBodyModel")
         self.seed = check_int("seed", seed)
         self.steps = 0
         self.learning_to: int | None = None

@@ -385,6 +385,10 @@ class ModularBodyModel:
         reason code, steps, path length, straight-line distance, fallback, the checked goal."""
         return _trial(self, start, goal, goal_kind, mode, obstacles, params, seed, constraints)
 
+    def policy(self, *args, **kwargs):
+        raise SurereachError("the Gymnasium policy reads one posture space for now: learn the model with "
+                             "posture_modules=None to use it")
+
     # -- description and persistence ---------------------------------------------------------
     def summary(self) -> dict:
         """Arm, parameters, each module's network sizes, as plain data."""

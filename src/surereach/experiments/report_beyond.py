@@ -357,6 +357,8 @@ def _report_modular(rows, out):
     fig.suptitle("One posture space beside posture modules (mean ± sd over runs)")
     fig.tight_layout(rect=(0, 0, 1, 0.95))
     files = [save_figure(fig, out / "modular.png")]
+    lines += ["", "Times are of one thread of a worker process; a run's first checkpoint includes compiling the "
+              "kernels where the worker found them not yet cached."]
     md = "\n".join(lines) + "\n"
     (out / "modular.md").write_text(md)
     files += [out / "modular.md",

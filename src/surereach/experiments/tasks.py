@@ -12,7 +12,7 @@ import numpy as np
 
 from .. import plugins
 from ..arms import arm_from_dict
-from ..body import BodyModel, new_model
+from ..body import new_model
 from ..constraints import PROTOCOL_RULES
 from ..evaluation import evaluate, posture_near_start, sequence_ceiling, sequences
 from ..parallel import threads
@@ -30,6 +30,8 @@ def _evaluate(model, config: dict, mode: str, goal: str = "location", obstacles=
 
 
 def _sizes(model) -> dict:
+    if getattr(model, "modular", False):
+        return {"posture_nodes": model.posture_nodes}
     return {"posture_nodes": model.posture_net.n_nodes, "posture_edges": model.posture_net.n_edges,
             **{f"{k}_nodes": v.n_nodes for k, v in model.location_nets.items()}}
 
@@ -49,7 +51,7 @@ def _run_task(spec: dict) -> dict:
     arm = arm_from_dict(config["arm"])
     kind = config["kind"]
     learning = LearningParams.from_dict(config["learning"])
-    model = new_model(arm, learning, seed) if kind == "modular" else BodyModel(arm, learning, seed=seed)
+    model = new_model(arm, learning, seed)
     out: dict = {}
     if kind == "modular":
         out["checkpoints"] = []
