@@ -829,6 +829,7 @@ def modular_trial(q0, goal, goal_kind, ma, cfg, lengths, lo, hi, max_step, noise
     visits = np.zeros(n, np.int64)
     cur = np.zeros(M, np.int64)
     last_cur = np.full(M, -1, np.int64)
+    plan_cur = np.full(M, -1, np.int64)
     in_edge = np.zeros(M, np.bool_)
     edge = np.zeros(M, np.int64)
     best = np.zeros(M, np.int64)
@@ -884,8 +885,16 @@ def modular_trial(q0, goal, goal_kind, ma, cfg, lengths, lo, hi, max_step, noise
             planned = changed
             force = False
             if changed:
-                fb = plan_first(ma, cur, goal, cfg, act, a_ext, u, lval, zero)
-                fallback = fallback or (steps == 0 and fb)
+                # the first module's goal reads only the later modules' current nodes: where
+                # they are as at the last plan, that plan stands as it is
+                same = steps > 0
+                for m in range(1, M):
+                    if cur[m] != plan_cur[m]:
+                        same = False
+                    plan_cur[m] = cur[m]
+                if not same:
+                    fb = plan_first(ma, cur, goal, cfg, act, a_ext, u, lval, zero)
+                    fallback = fallback or (steps == 0 and fb)
             for m in range(1, M):
                 _frame(pts, ma.ends[m - 1], frame)
                 if m == M - 1:

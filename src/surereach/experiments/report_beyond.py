@@ -347,8 +347,11 @@ def _report_modular(rows, out):
             ax.plot(xs, v[:, 0], marker="o", color=colour, label=MODEL_LABELS[model])
             ax.fill_between(xs, v[:, 0] - v[:, 1], v[:, 0] + v[:, 1], color=colour, alpha=0.15)
         axes[2].plot(xs, curves["nodes"], marker="o", color=colour, label=MODEL_LABELS[model])
+    marks = sorted({c["steps"] for runs in groups.values() for cps in runs for c in cps})
     for ax, label in zip(axes, ("goals reached (of 702, STD)", "quality of path (QoP, STD)", "posture nodes")):
         ax.set_xscale("log")
+        ax.set_xticks(marks, [f"{m // 1000:,}k" if m >= 1000 else str(m) for m in marks])
+        ax.minorticks_off()
         ax.set_xlabel("learning steps")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
