@@ -7,9 +7,11 @@ random postures within the limits per learning seed.
 - one posture space: BodyModel.predict (the nearest posture node's local linear model, hinge
   slopes, as the straight controller reads it);
 - one posture space, nearest node: the nearest posture node's mean hand (no slopes);
-- posture modules, composed: each module's nearest posture node, the limb frame node its mapping
-  weighs most (Hebbian, Eq. 3), the limb frames composed base to hand (MMF's local kinematic
-  mappings chained); no slopes either.
+- posture modules, mapping composed: each module's nearest posture node, the limb frame node its
+  mapping weighs most (Hebbian, Eq. 3), the limb frames composed base to hand; no slopes;
+- posture modules, local forward models composed: ModularBodyModel.predict (each module's nearest
+  node's local linear model of its limb frame, fitted slopes, composed base to hand: MMF's local
+  kinematic mappings chained).
 """
 
 from __future__ import annotations
@@ -49,7 +51,8 @@ def main() -> None:
     a = ap.parse_args()
     arm = arm7()
     rows = {"one posture space, local linear model (hinge slopes)": [], "one posture space, nearest node's mean": [],
-            "posture modules, limb frames composed": []}
+            "posture modules, the mappings' limb frames composed": [],
+            "posture modules, local forward models composed (ModularBodyModel.predict)": []}
     for seed in a.seeds:
         lp = sr.LearningParams(theta_p=0.4 * math.sqrt(7 / 3))
         single = sr.learn(arm, steps=a.steps, params=lp, seed=seed, progress=False)
@@ -60,7 +63,7 @@ def main() -> None:
         lm = single.local_models()
         c, _ = single.posture_net.nearest(q)
         mean = lm.mean_x[c].reshape(len(q), arm.n_points, 2)[:, -1]
-        for name, p in zip(rows, (pred, mean, composed_hand(modular, q))):
+        for name, p in zip(rows, (pred, mean, composed_hand(modular, q), modular.predict(q)[:, -1])):
             err = np.linalg.norm(p - true, axis=1)
             err = err[np.isfinite(err)]
             rows[name].append((np.median(err), np.percentile(err, 90)))

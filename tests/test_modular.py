@@ -372,3 +372,18 @@ def test_the_papers_experiments_run_on_posture_modules(tmp_path):
 def test_the_policy_is_refused_in_one_line(model5):
     with pytest.raises(sr.SurereachError, match="one posture space"):
         model5.policy()
+
+
+def test_the_composed_local_forward_models_predict_the_limbs(model7):
+    q = model7.arm.random_postures(400, np.random.default_rng(7))
+    pred = model7.predict(q)
+    assert pred.shape == (400, 3, 2)
+    true = model7.arm.forward(q)[:, model7.ends]
+    err = np.linalg.norm(pred - true, axis=-1)
+    assert np.nanmedian(err[:, -1]) < 0.05 and np.nanmedian(err[:, 0]) < 0.02
+    # a node astride the sensed angle's seam at +-pi keeps its mean: no tail of errors
+    assert np.nanpercentile(err[:, -1], 90) < 0.15
+    single = sr.learn(arm_of(7), steps=150_000, params=params_of(7, None), seed=3, progress=False)
+    one = np.linalg.norm(single.predict(q)[:, -1] - true[:, -1], axis=-1)
+    assert np.nanmedian(err[:, -1]) < np.nanmedian(one) / 2     # the measured claim, at this learning
+    assert model7.predict(q[0]).shape == (3, 2)

@@ -52,6 +52,7 @@ from .arms.base import as_float_array
 from .arms.kinematics import arm_step, forward_one, standard_normal
 from .errors import SurereachError
 from .exploration import babbler
+from .forward import ForwardModel
 from .geometry import wrap_angles
 from .mapping import ActivityTrace, HebbianMapping
 from .parallel import resolve_threads
@@ -176,6 +177,8 @@ class _Module:
         self.trace = ActivityTrace(p.lam, p.trace_cutoff, p.trace_length)
         self.frame_trace = ActivityTrace(p.lam, p.trace_cutoff, p.trace_length)
         self.location_activity = p.location_activity
+        self.forward = ForwardModel(k, 1, len(bounds))
+        """Per posture node, the statistics of its samples' limb frames: the module's local forward model."""
 
     def learn(self, q: np.ndarray, local: np.ndarray, cmd: np.ndarray) -> None:
         c = np.ascontiguousarray(cmd[:, self.joints])
@@ -188,6 +191,16 @@ class _Module:
             loc = self.frame_trace.run(wl)
         self.mapping.ensure_rows(self.posture.n_nodes)
         self.mapping.update(trace, loc, wp)
+        x = local
+        if x.shape[1] == 3:
+            # a sensed direction wraps at +-pi: each sample's angle is taken the short way from
+            # its node's mean so far, so a node astride the seam keeps a meaningful mean
+            self.forward.ensure_rows(self.posture.n_nodes)
+            known = self.forward.count[wp] > 0
+            mean = self.forward.mean_x[wp, 2]
+            x = local.copy()
+            x[known, 2] = mean[known] + wrap_angles((x[known, 2] - mean[known]) / self.lever) * self.lever
+        self.forward.update(wp, np.ascontiguousarray(q[:, self.joints]), np.ascontiguousarray(x[:, None, :]), c)
 
     def reset_succession(self) -> None:
         self.posture.reset_succession()
@@ -385,6 +398,32 @@ class ModularBodyModel:
         reason code, steps, path length, straight-line distance, fallback, the checked goal."""
         return _trial(self, start, goal, goal_kind, mode, obstacles, params, seed, constraints)
 
+    def predict(self, postures) -> np.ndarray:
+        """Where the modules' local forward models put each limb's end (..., n_modules, 2), base
+        to hand (the hand last), for postures (..., n_joints): in each module the local linear
+        model (fitted slopes) of the posture node nearest its joints gives the limb's frame in
+        the limb before's (MMF's local kinematic mappings), and the frames compose base to hand.
+        Learned data only."""
+        q = self.arm.check_postures(postures, "postures")
+        flat = np.ascontiguousarray(q.reshape(-1, self.arm.n_joints))
+        if self.posture_nodes == 0:
+            raise SurereachError("the model has not learned anything yet: call learn_more(steps) first")
+        out = np.empty((flat.shape[0], len(self.modules), 2))
+        frame = None
+        for m, mod in enumerate(self.modules):
+            lm = mod.forward.local_models("fit")
+            qm = np.ascontiguousarray(flat[:, mod.joints])
+            c, _ = mod.posture.nearest(qm)
+            local = lm.mean_x[c] + np.einsum("nrj,nj->nr", lm.jac[c], qm - lm.mean_q[c])
+            local[~lm.known[c]] = np.nan
+            if m == 0:
+                frame = local.copy()
+                frame[:, 2] /= self.levers[0]
+            else:
+                frame = compose_frames(frame, local, float(self.levers[m]) if local.shape[1] == 3 else 1.0)
+            out[:, m] = frame[:, :2]
+        return out.reshape(q.shape[:-1] + (len(self.modules), 2))
+
     def policy(self, *args, **kwargs):
         raise SurereachError("the Gymnasium policy reads one posture space for now: learn the model with "
                              "posture_modules=None to use it")
@@ -418,6 +457,8 @@ class ModularBodyModel:
                     out[f"module{m}/{prefix}/{k}"] = v
             for k, v in mod.mapping.to_arrays().items():
                 out[f"module{m}/mapping/{k}"] = v
+            for k, v in mod.forward.to_arrays().items():
+                out[f"module{m}/forward/{k}"] = v
             for prefix, tr in (("trace", mod.trace), ("frame_trace", mod.frame_trace)):
                 for k, v in tr.state().items():
                     out[f"module{m}/{prefix}/{k}"] = v
@@ -460,6 +501,7 @@ class ModularBodyModel:
             mod.mapping.set_arrays(sub(f"module{m}/mapping/"), mod.frame.n_nodes)
             if mod.mapping.n_posture != mod.posture.n_nodes:
                 raise SurereachError(f"module {m}'s mapping and posture network disagree in size")
+            mod.forward.set_arrays(sub(f"module{m}/forward/"), mod.posture.n_nodes)
             mod.trace.set_state(sub(f"module{m}/trace/"))
             mod.frame_trace.set_state(sub(f"module{m}/frame_trace/"))
         if model.frame_net is not None:
