@@ -6,7 +6,9 @@ learning seed (the set's seed = the learning seed).
     python benchmarks/modular.py --seeds 0 1 2 --md benchmarks/modular.md
     python benchmarks/modular.py --tune            # the tuning seed (100) and the variants tried
 
-Reported per model and mode: posture nodes, learning time, reached of 702, QoP (mean over
+Reported per model and mode (and for the straight controller: on one posture space its hinge
+slopes and the graph's routes where the line fails; on modules the composed local forward
+models and the modules' graph controller from where the line stalls): posture nodes, learning time, reached of 702, QoP (mean over
 reached trials), mean steps and the time of one 702-trial evaluation (best of two), mean ±
 sd over learning seeds; compilation excluded. Seeds 100 and up were used to
 choose the design (the tuning notes in surereach/modular.py and docs/modular.md); the
@@ -40,12 +42,12 @@ def run(seed: int, steps: int, modules, modes, tolerance: float) -> dict:
     t = time.perf_counter()
     m = sr.learn(arm, steps=steps, params=lp, seed=seed, progress=False)
     out = {"learn_s": time.perf_counter() - t, "nodes": m.posture_nodes}
-    rp = sr.ReachParams(tolerance=tolerance)
-    for mode in modes:
+    for mode in list(modes) + ["straight"]:
+        rp = sr.ReachParams(tolerance=tolerance, **({"controller": "straight"} if mode == "straight" else {}))
         times = []
         for _ in range(2):
             t = time.perf_counter()
-            r = sr.evaluate(m, mode, sets=1, seed=seed, params=rp)
+            r = sr.evaluate(m, "STD" if mode == "straight" else mode, sets=1, seed=seed, params=rp)
             times.append(time.perf_counter() - t)
         out[mode] = (r["reached"], r["qop"], r["mean_steps"], min(times))
         print(seed, modules, mode, r["reached"], round(r["qop"], 3), round(r["mean_steps"], 1),
@@ -79,7 +81,7 @@ def main() -> None:
     for name, runs in rows.items():
         nodes = np.array([r["nodes"] for r in runs])
         learn = np.array([r["learn_s"] for r in runs])
-        for i, mode in enumerate(a.modes):
+        for i, mode in enumerate(list(a.modes) + ["straight"]):
             v = np.array([r[mode] for r in runs])
             head = (f"| {name} | {nodes.mean():,.0f} ± {nodes.std():,.0f} | {learn.mean():.2f} |" if i == 0
                     else "| | | |")

@@ -320,7 +320,7 @@ def test_save_and_load_keep_the_model(model5, tmp_path):
     (dict(obstacles=[sr.Obstacle(0.5, 0.5, 0.7, 0.7)] if hasattr(sr, "Obstacle") else [(0.5, 0.5, 0.7, 0.7)]),
      "obstacles"),
     (dict(constraints=[sr.JointRange(0, -0.5, 0.5)]), "constraints"),
-    (dict(params=sr.ReachParams(controller="straight")), "paper's controller"),
+    (dict(params=sr.ReachParams(controller="approach")), "approach controller reads one posture graph"),
     (dict(params=sr.ReachParams(smoothing=0.5)), "does not read smoothing"),
 ])
 def test_what_the_modules_cannot_do_yet_is_refused_in_one_line(model5, kw, words):
@@ -387,3 +387,34 @@ def test_the_composed_local_forward_models_predict_the_limbs(model7):
     one = np.linalg.norm(single.predict(q)[:, -1] - true[:, -1], axis=-1)
     assert np.nanmedian(err[:, -1]) < np.nanmedian(one) / 2     # the measured claim, at this learning
     assert model7.predict(q[0]).shape == (3, 2)
+
+
+def test_the_composed_hand_and_its_jacobian_are_the_local_models_chained(model7):
+    ma = model7.kernel_arrays()
+    q = model7.arm.random_postures(30, np.random.default_rng(11))
+    hand, jac = np.empty(2), np.empty((2, 7))
+    for x in q:
+        assert md.composed_hand(ma, x, hand, jac)
+        assert np.allclose(hand, model7.predict(x)[-1], atol=1e-12)
+        h = 1e-6
+        for j in range(7):
+            up, dn = x.copy(), x.copy()
+            up[j] += h
+            dn[j] -= h
+            num = (model7.predict(up)[-1] - model7.predict(dn)[-1]) / (2 * h)
+            if np.all(np.isfinite(num)) and np.linalg.norm(num) < 10:     # not across a node boundary
+                assert np.allclose(jac[:, j], num, atol=1e-5)
+
+
+def test_the_straight_controller_runs_on_the_composed_models(model7):
+    starts, goals = sr.evaluation.start_goal_set(model7.arm, seed=9)
+    g = model7.arm.hand(goals[:80])
+    p = sr.ReachParams(tolerance=0.1, controller="straight")
+    r = run_batch(model7, starts[:80], g, "location", params=p, seed=9)
+    ok = r["reason"] == 0
+    assert ok.mean() >= 0.9 and np.nanmedian(r["qop"][ok]) < 1.3
+    t = model7.reach(starts[0], g[0], params=p, seed=9)
+    assert t.steps == r["steps"][0] and t.success == ok[0]
+    assert np.allclose(model7.arm.hand(t.postures), t.hands)
+    with pytest.raises(sr.SurereachError, match="location goals"):
+        run_batch(model7, starts[:2], goals[:2], "posture", params=p)

@@ -53,7 +53,8 @@ from .arms.kinematics import arm_step, forward_one, standard_normal
 from .errors import SurereachError
 from .exploration import babbler
 from .forward import ForwardModel
-from .geometry import wrap_angles
+from .dls import damped_solve
+from .geometry import scale_to_step, wrap_angles
 from .mapping import ActivityTrace, HebbianMapping
 from .parallel import resolve_threads
 from .params import LearningParams, ReachParams, check_mode
@@ -557,6 +558,14 @@ class ModuleArrays(NamedTuple):
     last_radius: np.ndarray
     """Those distances, ascending: a node can put the hand within R of a goal d away only if
     its distance is within R of d (the triangle inequality), which bounds the search."""
+    fw_q: np.ndarray
+    """(posture nodes, 3) each node's local forward model: its samples' mean joint angles,"""
+    fw_x: np.ndarray
+    """(posture nodes, 3) their mean limb frame (x, y, lever * phi; the last module's angle 0),"""
+    fw_jac: np.ndarray
+    """(posture nodes, 3, 3) and the fitted slopes d frame / d joints (zero beyond the module);"""
+    fw_known: np.ndarray
+    """(posture nodes,) whether the node has samples."""
 
 
 def _kernel_arrays(model: ModularBodyModel) -> ModuleArrays:
@@ -614,6 +623,16 @@ def _kernel_arrays(model: ModularBodyModel) -> ModuleArrays:
         np.cumsum(np.bincount(idx, minlength=middle.shape[0]), out=t_ptr[1:])
         n1 = mods[1].frame.n_nodes
         t_l0, t_j = (by_node // n1).astype(np.int32), (by_node % n1).astype(np.int32)
+    fw_q, fw_x, fw_jac = np.zeros((p_off[-1], 3)), np.zeros((p_off[-1], 3)), np.zeros((p_off[-1], 3, 3))
+    fw_known = np.zeros(p_off[-1], np.bool_)
+    for m, mod in enumerate(mods):
+        k, a, b = mod.joints.size, p_off[m], p_off[m + 1]
+        lm = mod.forward.local_models("fit")
+        d = lm.mean_x.shape[1]
+        fw_q[a:b, :k] = lm.mean_q
+        fw_x[a:b, :d] = lm.mean_x
+        fw_jac[a:b, :d, :k] = lm.jac
+        fw_known[a:b] = lm.known
     last = frames[l_off[M - 1]:l_off[M], :2]
     radius = np.hypot(last[:, 0], last[:, 1])
     by_radius = np.argsort(radius, kind="stable")
@@ -622,7 +641,8 @@ def _kernel_arrays(model: ModularBodyModel) -> ModuleArrays:
                         np.ascontiguousarray(length[order]), in_indptr, np.ascontiguousarray(src[order_in]), l_off,
                         frames, col_indptr, np.concatenate(cols_post).astype(np.int64), np.concatenate(cols_w),
                         model.levers.astype(np.float64), model.ends, middle, t_ptr, t_l0, t_j,
-                        (by_radius + l_off[M - 1]).astype(np.int64), radius[by_radius])
+                        (by_radius + l_off[M - 1]).astype(np.int64), radius[by_radius], fw_q, fw_x, fw_jac,
+                        fw_known)
 
 
 class ModularConfig(NamedTuple):
@@ -640,11 +660,19 @@ class ModularConfig(NamedTuple):
     max_edge_steps: int
     distance_scale: float
     step_cap: int
+    straight: bool
+    """ReachParams.controller == "straight": straight hand paths from the composed forward models."""
 
 
 READS = ("tau", "xi", "gamma", "tolerance", "posture_tolerance", "step_cap", "transition", "inhibition",
          "inhibition_rule", "max_edge_steps", "distance_scale")
-"""The ReachParams fields the modular controller reads; any other must keep its default."""
+"""The ReachParams fields the modular controllers read (the straight one: tolerance and step_cap);
+any other must keep its default."""
+DAMPING = 0.01
+"""mu^2 of the straight controller's damped least squares over the composed model (as the single
+space's controllers')."""
+STALL = 20
+"""The straight controller gives up ("stuck") after this many steps without coming nearer."""
 
 
 def _config(params: ReachParams | None, mode: str) -> tuple[ModularConfig, ReachParams]:
@@ -653,10 +681,10 @@ def _config(params: ReachParams | None, mode: str) -> tuple[ModularConfig, Reach
         params = ReachParams()
     elif not isinstance(params, ReachParams):
         raise SurereachError(f"params must be a ReachParams, got {type(params).__name__}")
-    if params.controller != "graph":
-        raise SurereachError(f"a modular body model reaches with the paper's controller (graph) for now, not "
-                             f"{params.controller!r}: the approach and straight controllers read one posture graph")
-    base = ReachParams()
+    if params.controller not in ("graph", "straight"):
+        raise SurereachError(f"a modular body model reaches with the paper's controller (graph) or straight for now, "
+                             f"not {params.controller!r}: the approach controller reads one posture graph")
+    base = ReachParams(controller=params.controller)
     changed = [k for k, v in params.to_dict().items()
                if k not in READS and k not in ("controller", "controller_params") and v != base.to_dict().get(k)]
     own = params.controller_params
@@ -664,10 +692,13 @@ def _config(params: ReachParams | None, mode: str) -> tuple[ModularConfig, Reach
     if changed:
         raise SurereachError(f"the modular controller does not read {', '.join(sorted(changed))}; it reads "
                              f"{', '.join(READS)}")
+    if params.controller == "straight":
+        return ModularConfig(MODE_CODES[mode], params.tau, params.xi, params.gamma, params.tolerance, False, 0.5,
+                             False, 20, 1.0, params.step_cap, True), params
     return ModularConfig(MODE_CODES[mode], params.tau, params.xi, params.gamma, params.tolerance,
                          mode == "NNEM" or params.transition == "nnem", params.inhibition,
                          params.inhibition_rule == "once", params.max_edge_steps, params.distance_scale,
-                         params.step_cap), params
+                         params.step_cap, False), params
 
 
 @nb.njit(cache=True, inline="always")
@@ -851,10 +882,10 @@ def _frame(pts, j, out):
 
 @nb.njit(cache=True, nogil=True)
 def modular_trial(q0, goal, goal_kind, ma, cfg, lengths, lo, hi, max_step, noise_sd, rng_state, traj, hands,
-                  record):
+                  record, cap):
     """One reaching trial through the modules (the module docstring). Returns (steps, reason,
     path (hand space for a location goal, joint space for a posture goal), fallback); q0 ends as
-    the final posture; with `record` the postures and hands into traj, hands."""
+    the final posture; with `record` the postures and hands into traj, hands; at most `cap` steps."""
     M = ma.n_mod
     nj = q0.shape[0]
     n = ma.nodes.shape[0]
@@ -915,7 +946,7 @@ def modular_trial(q0, goal, goal_kind, ma, cfg, lengths, lo, hi, max_step, noise
                 d2 += (q[j] - goal[j]) ** 2
             if at or d2 <= R * R:
                 status = 0
-        if status < 0 and steps >= cfg.step_cap:
+        if status < 0 and steps >= cap:
             status = 4
         if status >= 0:
             return steps, status, (path if goal_kind == 0 else jpath), fallback
@@ -1029,6 +1060,146 @@ def modular_trial(q0, goal, goal_kind, ma, cfg, lengths, lo, hi, max_step, noise
                     visits[ma.p_off[m] + c] += 1
 
 
+@nb.njit(cache=True)
+def composed_hand(ma, q, hand, jac):
+    """The hand the modules' local forward models give posture q (into hand, (2,)) and its
+    Jacobian (into jac, (2, n_joints)): limb frames composed base to hand; a joint of module k
+    moves the hand by R(phi before k) d t_k / d q_j plus, through its limb's angle a_k, the
+    perpendicular of (hand - end of limb k) times d a_k / d q_j. Returns False where a module's
+    nearest node has no samples."""
+    M = ma.n_mod
+    px = np.zeros(M)
+    py = np.zeros(M)
+    phis = np.zeros(M + 1)         # phis[m]: the angle of the frame module m starts from
+    dt = np.zeros((M, 2, 3))       # d t_m / d q (its own joints), rotated into the global frame
+    da = np.zeros((M, 3))          # d a_m / d q
+    x, y, phi = 0.0, 0.0, 0.0
+    for m in range(M):
+        c = ma.p_off[m] + _nearest(ma, m, q)
+        if not ma.fw_known[c]:
+            return False
+        k = ma.n_j[m]
+        lv = np.zeros(3)
+        for r in range(3):
+            v = ma.fw_x[c, r]
+            for i in range(k):
+                v += ma.fw_jac[c, r, i] * (q[ma.joints[m, i]] - ma.fw_q[c, i])
+            lv[r] = v
+        cs, sn = math.cos(phi), math.sin(phi)
+        for i in range(k):
+            dt[m, 0, i] = cs * ma.fw_jac[c, 0, i] - sn * ma.fw_jac[c, 1, i]
+            dt[m, 1, i] = sn * ma.fw_jac[c, 0, i] + cs * ma.fw_jac[c, 1, i]
+            da[m, i] = ma.fw_jac[c, 2, i] / ma.levers[m] if m < M - 1 else 0.0
+        x += cs * lv[0] - sn * lv[1]
+        y += sn * lv[0] + cs * lv[1]
+        if m < M - 1:
+            phi += lv[2] / ma.levers[m]
+        px[m] = x
+        py[m] = y
+        phis[m + 1] = phi
+    hand[0] = x
+    hand[1] = y
+    for j in range(jac.shape[1]):
+        jac[0, j] = 0.0
+        jac[1, j] = 0.0
+    for m in range(M):
+        for i in range(ma.n_j[m]):
+            j = ma.joints[m, i]
+            jac[0, j] = dt[m, 0, i] - (y - py[m]) * da[m, i]
+            jac[1, j] = dt[m, 1, i] + (x - px[m]) * da[m, i]
+    return True
+
+
+@nb.njit(cache=True, nogil=True)
+def straight_trial(q0, goal, ma, cfg, lengths, lo, hi, max_step, noise_sd, rng_state, traj, hands, record):
+    """One reaching trial along a straight hand path from the composed forward models: each step
+    the damped least-squares joint change that moves the predicted hand by the remaining error
+    to the goal (from the sensed hand), scaled to the maximum step; joints pressing into a limit
+    take no share. Returns (steps, reason, hand path, False); q0 ends as the final posture."""
+    nj = q0.shape[0]
+    q = q0
+    qp = q0.copy()
+    pts = np.empty((nj, 2))
+    forward_one(q, lengths, pts)
+    hand = np.empty(2)
+    jac = np.empty((2, nj))
+    e = np.empty(2)
+    y = np.empty(2)
+    w = np.ones(nj)
+    cmd = np.zeros(nj)
+    noise = np.zeros(nj)
+    if record:
+        traj[0, :] = q
+        hands[0, :] = pts[nj - 1]
+    path = 0.0
+    steps = 0
+    best = np.inf
+    since = 0
+    R = cfg.tol
+    while True:
+        hx, hy = pts[nj - 1, 0], pts[nj - 1, 1]
+        d2 = (hx - goal[0]) ** 2 + (hy - goal[1]) ** 2
+        if d2 <= R * R:
+            return steps, 0, path, False
+        if steps >= cfg.step_cap:
+            return steps, 4, path, False
+        if d2 < best - 1e-12:
+            best = d2
+            since = 0
+        else:
+            since += 1
+            if since >= STALL:
+                return steps, 1, path, False
+        if not composed_hand(ma, q, hand, jac):
+            return steps, 2, path, False
+        e[0] = goal[0] - hx
+        e[1] = goal[1] - hy
+        for j in range(nj):
+            w[j] = 1.0
+        for attempt in range(2):
+            damped_solve(jac, e, DAMPING, y, w)
+            again = False
+            for j in range(nj):
+                cmd[j] = w[j] * (jac[0, j] * y[0] + jac[1, j] * y[1])
+                if w[j] > 0.0 and ((q[j] >= hi[j] - 1e-9 and cmd[j] > 0.0) or (q[j] <= lo[j] + 1e-9 and cmd[j] < 0.0)):
+                    w[j] = 0.0
+                    again = True
+            if not again:
+                break
+        scale_to_step(cmd, max_step)
+        if noise_sd > 0.0:
+            for j in range(nj):
+                noise[j] = noise_sd * standard_normal(rng_state)
+        for j in range(nj):
+            qp[j] = q[j]
+        arm_step(q, cmd, noise, lo, hi, max_step)
+        forward_one(q, lengths, pts)
+        steps += 1
+        path += math.hypot(pts[nj - 1, 0] - hx, pts[nj - 1, 1] - hy)
+        if record:
+            traj[steps, :] = q
+            hands[steps, :] = pts[nj - 1]
+
+
+@nb.njit(cache=True, nogil=True)
+def reach_kernel(q0, goal, goal_kind, ma, cfg, lengths, lo, hi, max_step, noise_sd, rng_state, traj, hands, record):
+    """One trial by the configured controller: the graph controller in every module, or the
+    straight line from the composed forward models, which hands over to the graph controller
+    from where the line stalls (a target the line cannot reach: a limit, a fold), with the steps
+    left."""
+    if not cfg.straight:
+        return modular_trial(q0, goal, goal_kind, ma, cfg, lengths, lo, hi, max_step, noise_sd, rng_state, traj, hands,
+                             record, cfg.step_cap)
+    s, r, p, f = straight_trial(q0, goal, ma, cfg, lengths, lo, hi, max_step, noise_sd, rng_state, traj, hands, record)
+    if r != 1:
+        return s, r, p, f
+    t = traj[s:] if record else traj
+    h = hands[s:] if record else hands
+    s2, r2, p2, f2 = modular_trial(q0, goal, goal_kind, ma, cfg, lengths, lo, hi, max_step, noise_sd, rng_state, t, h,
+                                   record, cfg.step_cap - s)
+    return s + s2, r2, p + p2, f2
+
+
 @nb.njit(cache=True, nogil=True)
 def modular_batch(starts, goals, goal_kind, ma, cfg, lengths, lo, hi, max_step, noise_sd, seeds, out_steps,
                   out_reason, out_path, out_fallback, out_final):
@@ -1039,8 +1210,8 @@ def modular_batch(starts, goals, goal_kind, ma, cfg, lengths, lo, hi, max_step, 
     for t in range(starts.shape[0]):
         rng = np.array([seeds[t]], np.uint64)
         out_final[t, :] = starts[t]
-        s, r, p, f = modular_trial(out_final[t], goals[t], goal_kind, ma, cfg, lengths, lo, hi, max_step, noise_sd,
-                                   rng, dummy, dh, False)
+        s, r, p, f = reach_kernel(out_final[t], goals[t], goal_kind, ma, cfg, lengths, lo, hi, max_step, noise_sd,
+                                  rng, dummy, dh, False)
         out_steps[t] = s
         out_reason[t] = r
         out_path[t] = p
@@ -1077,6 +1248,9 @@ def _run_trials(model: ModularBodyModel, starts, goals, goal_kind, mode, obstacl
         cfg = cfg._replace(tol=params.posture_tolerance)
     if goals.shape != shape:
         raise SurereachError(f"goals must have shape {shape}, got {goals.shape}")
+    if cfg.straight and kind == 1:
+        raise SurereachError("the straight controller reaches location goals; a posture goal goes with the graph "
+                             "controller")
     goals = np.ascontiguousarray(goals, np.float64)
     ma = model.kernel_arrays()
     T = starts.shape[0]
@@ -1125,15 +1299,17 @@ def _trial(model, start, goal, goal_kind, mode, obstacles, params, seed, constra
         g = np.ascontiguousarray(arm.check_postures(goal, "goal posture"), np.float64)
         if g.ndim != 1:
             raise SurereachError(f"goal posture must be one posture, got shape {g.shape}")
+        if cfg.straight:
+            raise SurereachError("the straight controller reaches location goals; a posture goal goes with the "
+                                 "graph controller")
         cfg = cfg._replace(tol=params.posture_tolerance)
     ma = model.kernel_arrays()
     traj = np.zeros((cfg.step_cap + 1, arm.n_joints))
     hands = np.zeros((cfg.step_cap + 1, 2))
     rng = np.array([seed], np.uint64)
-    steps, reason, path, fb = modular_trial(q0.copy(), g, kind, ma, cfg, np.ascontiguousarray(arm.lengths, np.float64),
-                                            arm.joint_limits[:, 0].copy(), arm.joint_limits[:, 1].copy(),
-                                            np.ascontiguousarray(arm.max_step, np.float64), float(arm.noise), rng,
-                                            traj, hands, True)
+    args = (np.ascontiguousarray(arm.lengths, np.float64), arm.joint_limits[:, 0].copy(), arm.joint_limits[:, 1].copy(),
+            np.ascontiguousarray(arm.max_step, np.float64), float(arm.noise), rng, traj, hands, True)
+    steps, reason, path, fb = reach_kernel(q0.copy(), g, kind, ma, cfg, *args)
     P, Hs = traj[: steps + 1].copy(), hands[: steps + 1].copy()
     straight = float(np.hypot(*(Hs[0] - g))) if kind == 0 else float(np.linalg.norm(P[0] - g))
     return P, Hs, int(reason), int(steps), float(path), straight, bool(fb), g
