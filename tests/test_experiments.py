@@ -450,7 +450,7 @@ def test_modular_runs_both_models_on_the_same_seeds_and_reports_from_the_databas
     assert [c["steps"] for c in rows["auto"]["checkpoints"]] == [5_000, 15_000]
     single, modules = rows["none"]["checkpoints"][-1], rows["auto"]["checkpoints"][-1]
     assert modules["posture_nodes"] * 3 < single["posture_nodes"]
-    assert set(modules["modes"]) == set(sr.MODES)
+    assert set(modules["modes"]) == set(sr.MODES) | {"straight"}
     md, files = report(db, tmp_path / "out")
     assert {"modular.md", "modular.png", "modular.csv"} == {f.name for f in files}
     std = modules["modes"]["STD"]

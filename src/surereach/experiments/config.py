@@ -435,8 +435,9 @@ def modular_arm(joints: int = 7) -> PlanarArm:
 @dataclass(frozen=True)
 class Modular(_Experiment):
     """One posture space beside posture modules (the paper's outlook, MMF; surereach.modular; ours
-    beyond the paper): the 702 trials per mode at learning checkpoints, for both models learned
-    from the same babbling of the same seeds, on a planar chain of seven joints by default."""
+    beyond the paper): the 702 trials per mode (the paper's controller) and with the straight
+    controller at learning checkpoints, for both models learned from the same babbling of the
+    same seeds, on a planar chain of seven joints by default."""
 
     runs: int = 3
     """Learning runs per model."""
@@ -477,7 +478,7 @@ class Modular(_Experiment):
         out = []
         for m in self.modules:
             base = self._base(self.learning.replace(posture_modules=None if m == "none" else m))
-            out.append({**base, "modules": m, "checkpoints": self.marks(), "modes": list(MODES)})
+            out.append({**base, "modules": m, "checkpoints": self.marks(), "modes": list(MODES), "straight": True})
         return out
 
 

@@ -305,7 +305,7 @@ def _report_modular(rows, out):
     for r in rows:
         groups[r["config"]["modules"]].append(r["result"]["checkpoints"])
     models = [m for m in MODEL_LABELS if m in groups]
-    modes = rows[0]["config"]["modes"]
+    modes = rows[0]["config"]["modes"] + (["straight"] if rows[0]["config"].get("straight") else [])
     arm = rows[0]["config"]["arm"]
     tol = rows[0]["config"]["reach"]["tolerance"]
     lines = [f"### One posture space beside posture modules ({len(arm.get('lengths', []))} planar joints, tolerance "

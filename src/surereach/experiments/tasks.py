@@ -60,9 +60,12 @@ def _run_task(spec: dict) -> dict:
             model.learn_more(int(m) - model.steps)
             cp = {"steps": model.steps, "posture_nodes": model.posture_nodes, "learn_seconds": time.perf_counter() - t,
                   "modes": {}}
-            for mode in config["modes"]:
+            straight = ReachParams.from_dict(config["reach"]).replace(controller="straight")
+            for mode in config["modes"] + (["straight"] if config.get("straight") else []):
                 t = time.perf_counter()
-                cp["modes"][mode] = {**_evaluate(model, config, mode), "seconds": time.perf_counter() - t}
+                r = (_evaluate(model, config, "STD", params=straight) if mode == "straight"
+                     else _evaluate(model, config, mode))
+                cp["modes"][mode] = {**r, "seconds": time.perf_counter() - t}
             out["checkpoints"].append(cp)
     elif kind == "large":
         reach = ReachParams.from_dict(config["reach"])
