@@ -801,7 +801,6 @@ def last_values(ma, fx, fy, fphi, goal, R, weights, lval):
 def middle_values(ma, fx, fy, fphi, goal, R, u, lval):
     """lval over the middle module's frame nodes (three modules): the most of u[l2] over the last
     module's frame nodes l2 that reach the goal from the frame composed with each l."""
-    lo, hi = ma.l_off[2], ma.l_off[3]
     f1 = np.empty(3)
     for l in range(ma.l_off[1], ma.l_off[2]):
         _compose(fx, fy, fphi, ma, l, ma.levers[1], f1)
@@ -878,6 +877,22 @@ def _frame(pts, j, out):
     out[0] = x
     out[1] = y
     out[2] = math.atan2(y - py, x - px)
+
+
+@nb.njit(cache=True, inline="always")
+def _plant(q, qp, cmd, noise, noise_sd, rng_state, lo, hi, max_step, lengths, pts):
+    """Execute cmd from q with motor noise, in place (qp <- the posture before, pts <- q's points);
+    returns how far the hand moved."""
+    nj = q.shape[0]
+    hx, hy = pts[nj - 1, 0], pts[nj - 1, 1]
+    if noise_sd > 0.0:
+        for j in range(nj):
+            noise[j] = noise_sd * standard_normal(rng_state)
+    for j in range(nj):
+        qp[j] = q[j]
+    arm_step(q, cmd, noise, lo, hi, max_step)
+    forward_one(q, lengths, pts)
+    return math.hypot(pts[nj - 1, 0] - hx, pts[nj - 1, 1] - hy)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -1022,15 +1037,8 @@ def modular_trial(q0, goal, goal_kind, ma, cfg, lengths, lo, hi, max_step, noise
             continue
         if moving == 0:
             return steps, (2 if total <= 0.0 else 1), (path if goal_kind == 0 else jpath), fallback
-        if noise_sd > 0.0:
-            for j in range(nj):
-                noise[j] = noise_sd * standard_normal(rng_state)
-        for j in range(nj):
-            qp[j] = q[j]
-        arm_step(q, cmd, noise, lo, hi, max_step)
-        forward_one(q, lengths, pts)
+        path += _plant(q, qp, cmd, noise, noise_sd, rng_state, lo, hi, max_step, lengths, pts)
         steps += 1
-        path += math.hypot(pts[nj - 1, 0] - hx, pts[nj - 1, 1] - hy)
         d2 = 0.0
         for j in range(nj):
             d2 += (q[j] - qp[j]) ** 2
@@ -1167,15 +1175,8 @@ def straight_trial(q0, goal, ma, cfg, lengths, lo, hi, max_step, noise_sd, rng_s
             if not again:
                 break
         scale_to_step(cmd, max_step)
-        if noise_sd > 0.0:
-            for j in range(nj):
-                noise[j] = noise_sd * standard_normal(rng_state)
-        for j in range(nj):
-            qp[j] = q[j]
-        arm_step(q, cmd, noise, lo, hi, max_step)
-        forward_one(q, lengths, pts)
+        path += _plant(q, qp, cmd, noise, noise_sd, rng_state, lo, hi, max_step, lengths, pts)
         steps += 1
-        path += math.hypot(pts[nj - 1, 0] - hx, pts[nj - 1, 1] - hy)
         if record:
             traj[steps, :] = q
             hands[steps, :] = pts[nj - 1]
