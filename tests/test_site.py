@@ -58,7 +58,7 @@ def test_every_tutorial_ran_top_to_bottom_with_its_outputs(site):
     ran, and the rendered pages carry their outputs (figures, values)."""
     table = text_of(site / "tutorials" / "index.html")
     notebooks = sorted(p.stem for p in (ROOT / "docs" / "tutorials").glob("*.ipynb"))
-    assert len(notebooks) == 6
+    assert len(notebooks) == 7
     times = {}
     for name in notebooks:
         m = re.search(rf"tutorials/{re.escape(name)} .*? force (\d+\.\d+) ✅", table)
@@ -66,7 +66,7 @@ def test_every_tutorial_ran_top_to_bottom_with_its_outputs(site):
         times[name] = float(m.group(1))
         page = (site / "tutorials" / f"{name}.html").read_text()
         assert "cell_output" in page, name
-    for name in ("learn-and-inspect", "reaching", "reacher", "constraints"):
+    for name in ("learn-and-inspect", "reaching", "reacher", "constraints", "modules"):
         assert "<img" in (site / "tutorials" / f"{name}.html").read_text(), name
     print("tutorial run times, s:", times)        # reported (pytest -s), not asserted: timing is a benchmark's
 
