@@ -185,7 +185,8 @@ def test_the_first_module_plan_equals_its_twin(model7):
     cur = np.array([5, 7, 11])
     goal = np.array([0.6, 0.5])
     act, a_ext, u, lval = np.zeros(n), np.zeros(n), np.zeros(nl), np.zeros(nl)
-    md.plan_first(ma, cur, goal, cfg, act, a_ext, u, lval, np.zeros(n, np.bool_))
+    hits = md.middle_hits(ma, goal, 0.1)
+    md.plan_first(ma, cur, goal, cfg, act, a_ext, u, lval, np.zeros(n, np.bool_), hits)
     # twin: hops by breadth-first search in each module's graph, then the chain by brute force
     hops = np.full(n, np.inf)
     for m in (1, 2):
@@ -217,6 +218,22 @@ def test_the_first_module_plan_equals_its_twin(model7):
     assert np.allclose(lval[:n0], want)
     assert want.max() > 0        # the goal is reachable: the test compares something
     assert np.allclose(a_ext[:ma.p_off[1]], twin_goal_activity(ma, 0, lval, 0, 0.15, 0.3))
+
+
+def test_the_middle_hits_are_every_composition_within_the_tolerance(model7):
+    ma = model7.kernel_arrays()
+    goal = np.array([-0.4, 0.9])
+    support, ptr, l2 = md.middle_hits(ma, goal, 0.1)
+    mid = ma.middle.copy()
+    mid[:, 2] /= ma.levers[1]
+    ones = np.ones(ma.frames.shape[0])
+    want = {f: set(np.flatnonzero(twin_hand_values(ma, x, goal, 0.1, ones, 2)) + ma.l_off[2])
+            for f, x in enumerate(mid)}
+    want = {f: v for f, v in want.items() if v}
+    assert len(want) > 10
+    assert list(support) == sorted(want)
+    for i, f in enumerate(support):
+        assert set(l2[ptr[i]:ptr[i + 1]]) == want[f]
 
 
 def test_the_middle_table_holds_the_nearest_middle_node_of_each_composition(model7):

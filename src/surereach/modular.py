@@ -808,10 +808,59 @@ def middle_values(ma, fx, fy, fphi, goal, R, u, lval):
 
 
 @nb.njit(cache=True)
-def plan_first(ma, cur, goal, cfg, act, a_ext, u, lval, zero):
+def middle_hits(ma, goal, R):
+    """For three modules: the middle frame nodes from which some frame node of the last module
+    puts the hand within R of the goal (`support`), and those last-module nodes of each
+    (hit_l2[hit_ptr[i]:hit_ptr[i + 1]] for support[i]); a trial's goal fixes them, so its plans
+    read them instead of composing again."""
+    nf = ma.middle.shape[0]
+    lev1 = ma.levers[1]
+    reach2 = 0.0
+    for l2 in range(ma.l_off[2], ma.l_off[3]):
+        reach2 = max(reach2, ma.frames[l2, 0] ** 2 + ma.frames[l2, 1] ** 2)
+    reach2 = (math.sqrt(reach2) + R) ** 2
+    count = np.zeros(nf, np.int64)
+    found = np.empty(ma.l_off[3] - ma.l_off[2], np.int64)
+    out = []
+    for f in range(nf):
+        fx, fy = ma.middle[f, 0], ma.middle[f, 1]
+        gx, gy = goal[0] - fx, goal[1] - fy
+        if gx * gx + gy * gy > reach2:
+            continue          # the last limb cannot reach the goal from here
+        fphi = ma.middle[f, 2] / lev1
+        c, s = math.cos(fphi), math.sin(fphi)
+        d = math.sqrt(gx * gx + gy * gy)
+        slack = 1e-9 * (1.0 + d + R)
+        a = np.searchsorted(ma.last_radius, d - R - slack)
+        b = np.searchsorted(ma.last_radius, d + R + slack, side="right")
+        n = 0
+        for k in range(a, b):
+            l = ma.last_by_radius[k]
+            lx, ly = ma.frames[l, 0], ma.frames[l, 1]
+            dx = c * lx - s * ly - gx
+            dy = s * lx + c * ly - gy
+            if dx * dx + dy * dy <= R * R:
+                found[n] = l
+                n += 1
+        if n:
+            count[f] = n
+            out.append(found[:n].copy())
+    support = np.flatnonzero(count)
+    ptr = np.zeros(support.shape[0] + 1, np.int64)
+    for i in range(support.shape[0]):
+        ptr[i + 1] = ptr[i] + count[support[i]]
+    l2s = np.empty(ptr[-1], np.int64)
+    for i in range(support.shape[0]):
+        l2s[ptr[i]:ptr[i + 1]] = out[i]
+    return support, ptr, l2s
+
+
+@nb.njit(cache=True)
+def plan_first(ma, cur, goal, cfg, act, a_ext, u, lval, zero, hits):
     """The first module's goal activity (into a_ext's first block): its frame nodes weighted by
     how far the modules after it travel to reach the goal from there (gamma ** hops from
-    their current nodes cur[m]). Returns whether a column fell back."""
+    their current nodes cur[m]); `hits`: middle_hits of the goal (three modules). Returns
+    whether a column fell back."""
     M = ma.n_mod
     R = cfg.tol
     for p in range(a_ext.shape[0]):
@@ -827,23 +876,18 @@ def plan_first(ma, cur, goal, cfg, act, a_ext, u, lval, zero):
             lval[l] = _hand_within(ma.frames[l, 0], ma.frames[l, 1], math.cos(fphi), math.sin(fphi), ma, goal, R,
                                    u, 0.0)
     else:
-        nf = ma.middle.shape[0]
-        v1 = np.zeros(nf)
-        lev1 = ma.levers[1]
-        reach2 = 0.0
-        for l2 in range(ma.l_off[2], ma.l_off[3]):
-            reach2 = max(reach2, ma.frames[l2, 0] ** 2 + ma.frames[l2, 1] ** 2)
-        reach2 = (math.sqrt(reach2) + R) ** 2
-        for f in range(nf):
-            fx, fy = ma.middle[f, 0], ma.middle[f, 1]
-            if (fx - goal[0]) ** 2 + (fy - goal[1]) ** 2 > reach2:
-                continue          # the last limb cannot reach the goal from here
-            fphi = ma.middle[f, 2] / lev1
-            v1[f] = _hand_within(fx, fy, math.cos(fphi), math.sin(fphi), ma, goal, R, u, 0.0)
+        support, hit_ptr, hit_l2 = hits
+        v1 = np.zeros(ma.middle.shape[0])
+        for i in range(support.shape[0]):
+            best = 0.0
+            for k in range(hit_ptr[i], hit_ptr[i + 1]):
+                best = max(best, u[hit_l2[k]])
+            v1[support[i]] = best
         base1 = ma.l_off[1]
         for l in range(ma.l_off[0], ma.l_off[1]):
             lval[l] = 0.0
-        for f in range(nf):
+        for i in range(support.shape[0]):
+            f = support[i]
             v = v1[f]
             if v <= 0.0:
                 continue
@@ -938,6 +982,9 @@ def modular_trial(q0, goal, goal_kind, ma, cfg, lengths, lo, hi, max_step, noise
     steps = 0
     R = cfg.tol
     gnode = np.zeros(M, np.int64)
+    hits = (np.zeros(0, np.int64), np.zeros(1, np.int64), np.zeros(0, np.int64))
+    if goal_kind == 0 and M == 3:
+        hits = middle_hits(ma, goal, R)
     force = True
     planned = False
     if goal_kind == 1:         # a posture goal: each module's node nearest its part of the goal
@@ -981,7 +1028,7 @@ def modular_trial(q0, goal, goal_kind, ma, cfg, lengths, lo, hi, max_step, noise
                         same = False
                     plan_cur[m] = cur[m]
                 if not same:
-                    fb = plan_first(ma, cur, goal, cfg, act, a_ext, u, lval, zero)
+                    fb = plan_first(ma, cur, goal, cfg, act, a_ext, u, lval, zero, hits)
                     fallback = fallback or (steps == 0 and fb)
             for m in range(1, M):
                 _frame(pts, ma.ends[m - 1], frame)
