@@ -58,7 +58,7 @@ from .geometry import scale_to_step, wrap_angles
 from .mapping import ActivityTrace, HebbianMapping
 from .parallel import resolve_threads
 from .params import LearningParams, ReachParams, check_mode
-from .planning import MODE_CODES, propagate
+from .planning import MODE_CODES, heap_pop, heap_push, propagate
 from .tgng import TGNG
 from .validation import check_int, starts_mask
 
@@ -899,6 +899,32 @@ def plan_first(ma, cur, goal, cfg, act, a_ext, u, lval, zero, hits):
     return goal_activity(ma, 0, lval, cfg.activation, cfg.tau, cfg.xi, a_ext)
 
 
+@nb.njit(cache=True)
+def propagate_module(ma, m, a_ext, gamma, act, keys, vals):
+    """Eq. 2's fixed point over module m's graph alone (its nodes p_off[m]:p_off[m + 1]; no
+    edge leaves a module): the max-product search of planning.propagate (Dijkstra on activity)
+    on that block, so a movement spreads only the goals that changed. keys, vals: a heap's room
+    for the module's nodes and edges."""
+    lo, hi = ma.p_off[m], ma.p_off[m + 1]
+    size = 0
+    for p in range(lo, hi):
+        if a_ext[p] <= 0.0:
+            act[p] = 0.0
+        else:
+            act[p] = a_ext[p]
+            size = heap_push(keys, vals, size, a_ext[p], p)
+    while size > 0:
+        a, s, size = heap_pop(keys, vals, size)
+        if a < act[s]:
+            continue
+        b = gamma * a
+        for k in range(ma.in_indptr[s], ma.in_indptr[s + 1]):
+            p = ma.in_src[k]
+            if b > act[p]:
+                act[p] = b
+                size = heap_push(keys, vals, size, b, p)
+
+
 @nb.njit(cache=True, inline="always")
 def _nearest(ma, m, q):
     best = -1
@@ -987,6 +1013,8 @@ def modular_trial(q0, goal, goal_kind, ma, cfg, lengths, lo, hi, max_step, noise
         hits = middle_hits(ma, goal, R)
     force = True
     planned = False
+    keys = np.empty(n + ma.in_src.shape[0] + 1)
+    vals = np.empty(n + ma.in_src.shape[0] + 1, np.int64)
     if goal_kind == 1:         # a posture goal: each module's node nearest its part of the goal
         for m in range(M):
             gnode[m] = _nearest(ma, m, goal)
@@ -1015,6 +1043,7 @@ def modular_trial(q0, goal, goal_kind, ma, cfg, lengths, lo, hi, max_step, noise
         # plan: the first module whenever a current node changed, the others every step
         if goal_kind == 0:
             changed = cur[0] != last_cur[0] or force
+            ran = False
             for m in range(M):
                 last_cur[m] = cur[m]
             planned = changed
@@ -1030,6 +1059,7 @@ def modular_trial(q0, goal, goal_kind, ma, cfg, lengths, lo, hi, max_step, noise
                 if not same:
                     fb = plan_first(ma, cur, goal, cfg, act, a_ext, u, lval, zero, hits)
                     fallback = fallback or (steps == 0 and fb)
+                    ran = True
             for m in range(1, M):
                 _frame(pts, ma.ends[m - 1], frame)
                 if m == M - 1:
@@ -1037,7 +1067,9 @@ def modular_trial(q0, goal, goal_kind, ma, cfg, lengths, lo, hi, max_step, noise
                 else:
                     middle_values(ma, frame[0], frame[1], frame[2], goal, R, u, lval)
                 goal_activity(ma, m, lval, cfg.activation, cfg.tau, cfg.xi, a_ext)
-            propagate(a_ext, zero, ma.in_indptr, ma.in_src, cfg.gamma, act)
+            for m in range(M):          # the first module's activity changes only with its plan
+                if m > 0 or ran:
+                    propagate_module(ma, m, a_ext, cfg.gamma, act, keys, vals)
         # decide: each module not following an edge aims at its most active neighbour, or holds
         moving = 0
         total = 0.0
