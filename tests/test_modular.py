@@ -435,3 +435,21 @@ def test_the_straight_controller_runs_on_the_composed_models(model7):
     assert np.allclose(model7.arm.hand(t.postures), t.hands)
     with pytest.raises(sr.SurereachError, match="location goals"):
         run_batch(model7, starts[:2], goals[:2], "posture", params=p)
+
+
+@pytest.mark.parametrize("graded", [False, True])
+def test_propagating_one_module_equals_propagating_the_whole_graph_there(model7, graded):
+    """No edge leaves a module, so Eq. 2 over one module's block is Eq. 2 over the union there."""
+    ma = model7.kernel_arrays()
+    n = ma.nodes.shape[0]
+    rng = np.random.default_rng(4)
+    a_ext = np.where(rng.random(n) < 0.05, 1.0 + (rng.random(n) if graded else 0.3), 0.0)
+    whole = np.zeros(n)
+    md.propagate(a_ext, np.zeros(n, np.bool_), ma.in_indptr, ma.in_src, 0.7, whole)
+    keys, vals = np.empty(n + ma.in_src.size + 1), np.empty(n + ma.in_src.size + 1, np.int64)
+    for m in range(3):
+        act = np.full(n, -1.0)
+        md.propagate_module(ma, m, a_ext, 0.7, act, keys, vals)
+        a, b = ma.p_off[m], ma.p_off[m + 1]
+        assert np.array_equal(act[a:b], whole[a:b])
+        assert np.all(act[:a] == -1.0) and np.all(act[b:] == -1.0)      # no other module touched
