@@ -285,7 +285,7 @@ def test_a_modular_model_reaches_most_targets_through_its_modules(which, request
     assert np.nanmean(r["qop"][ok]) < 8
     # the same trials one by one give the same outcomes, and any number of threads too
     t = model.reach(starts[0], goals[0], params=sr.ReachParams(tolerance=0.1), seed=9)
-    assert t.steps == r["steps"][0] or t.success == ok[0]
+    assert t.steps == r["steps"][0] and t.success == ok[0]
     r1 = run_batch(model, starts, goals, "location", params=sr.ReachParams(tolerance=0.1), seed=9, threads=1)
     assert all(np.array_equal(r[k], r1[k], equal_nan=True) for k in r)
 
@@ -449,7 +449,7 @@ def test_propagating_one_module_equals_propagating_the_whole_graph_there(model7,
     keys, vals = np.empty(n + ma.in_src.size + 1), np.empty(n + ma.in_src.size + 1, np.int64)
     for m in range(3):
         act = np.full(n, -1.0)
-        md.propagate_module(ma, m, a_ext, 0.7, act, keys, vals)
+        md.propagate_module(ma, m, a_ext, np.zeros(n, np.bool_), 0.7, act, keys, vals)
         a, b = ma.p_off[m], ma.p_off[m + 1]
         assert np.array_equal(act[a:b], whole[a:b])
         assert np.all(act[:a] == -1.0) and np.all(act[b:] == -1.0)      # no other module touched

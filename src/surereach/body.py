@@ -21,16 +21,14 @@ import numpy as np
 
 from . import model_file
 from .arms import Arm, PlanarArm, arm_from_dict
-from .arms.base import as_float_array
 from .errors import SurereachError
-from .geometry import wrap_angles
 from .exploration import babbler
 from .forward import ForwardModel
 from .mapping import ActivityTrace, HebbianMapping
 from .parallel import resolve_threads
 from .params import LearningParams
 from .tgng import TGNG
-from .validation import check_int, starts_mask
+from .validation import check_int
 
 __all__ = ["BodyModel", "learn", "new_model", "FORMAT_VERSION"]
 
@@ -271,27 +269,8 @@ class BodyModel:
         reset): no edge or activity trace reaches across, and their default command is zero.
         The same kernels as learn_more: the same data give the same model, whole or in chunks.
         Babbling (learn_more) afterwards goes on from the babbler's own posture."""
-        q = np.ascontiguousarray(self.arm.check_postures(postures, "postures"))
-        if q.ndim != 2:
-            raise SurereachError(f"postures must have shape (steps, {self.arm.n_joints}), got {q.shape}")
-        T, shape = q.shape[0], (q.shape[0], self.arm.n_points, self.arm.dim)
-        x = np.ascontiguousarray(as_float_array("points", points))
-        if x.shape != shape:
-            raise SurereachError(f"points must have shape {shape} (steps, the arm's points {list(self.arm.point_names)}, "
-                                 f"{self.arm.dim} coordinates), got {x.shape}")
-        new = starts_mask(starts, T)
-        if commands is None:
-            before = self._last_logged if self._last_logged is not None else q[0]
-            cmd = np.diff(q, axis=0, prepend=before[None])
-            # a continuous joint's recorded angle may be wrapped: no step turns it by more than pi
-            cont = self.arm.continuous
-            if cont.any():
-                cmd[:, cont] = wrap_angles(cmd[:, cont])
-            cmd[new] = 0.0
-        else:
-            cmd = np.ascontiguousarray(as_float_array("commands", commands))
-            if cmd.shape != q.shape:
-                raise SurereachError(f"commands must have the shape of the postures {q.shape}, got {cmd.shape}")
+        q, x, cmd, new = self.arm.check_recording(postures, points, commands, starts, self._last_logged)
+        T = q.shape[0]
         cuts = np.unique(np.r_[0, np.flatnonzero(new), T])
         threads = resolve_threads(threads, 1 + len(self.location_nets))
         pool = ThreadPoolExecutor(threads, thread_name_prefix="surereach-learn") if threads > 1 and T else None

@@ -48,7 +48,6 @@ import numpy as np
 
 from . import model_file
 from .arms import Arm, PlanarArm, arm_from_dict
-from .arms.base import as_float_array
 from .arms.kinematics import arm_step, forward_one, standard_normal
 from .errors import SurereachError
 from .exploration import babbler
@@ -58,9 +57,10 @@ from .geometry import scale_to_step, wrap_angles
 from .mapping import ActivityTrace, HebbianMapping
 from .parallel import resolve_threads
 from .params import LearningParams, ReachParams, check_mode
-from .planning import MODE_CODES, heap_pop, heap_push, propagate
+from .controllers.graph import most_active_neighbour
+from .planning import MODE_CODES, dijkstra_block, propagate
 from .tgng import TGNG
-from .validation import check_int, starts_mask
+from .validation import check_int
 
 __all__ = ["MAX_GROUP", "auto_groups", "resolve_groups", "ModularBodyModel", "limb_frames", "local_frames",
            "compose_frames"]
@@ -315,22 +315,8 @@ class ModularBodyModel:
 
     def learn_from(self, postures, points, commands=None, starts=None, threads: int | None = None):
         """Learn from recorded movements, as :meth:`surereach.BodyModel.learn_from` does."""
-        q = np.ascontiguousarray(self.arm.check_postures(postures, "postures"))
-        if q.ndim != 2:
-            raise SurereachError(f"postures must have shape (steps, {self.arm.n_joints}), got {q.shape}")
-        T, shape = q.shape[0], (q.shape[0], self.arm.n_points, self.arm.dim)
-        x = np.ascontiguousarray(as_float_array("points", points))
-        if x.shape != shape:
-            raise SurereachError(f"points must have shape {shape}, got {x.shape}")
-        new = starts_mask(starts, T)
-        if commands is None:
-            before = self._last_logged if self._last_logged is not None else q[0]
-            cmd = np.diff(q, axis=0, prepend=before[None])
-            cmd[new] = 0.0
-        else:
-            cmd = np.ascontiguousarray(as_float_array("commands", commands))
-            if cmd.shape != q.shape:
-                raise SurereachError(f"commands must have the shape of the postures {q.shape}, got {cmd.shape}")
+        q, x, cmd, new = self.arm.check_recording(postures, points, commands, starts, self._last_logged)
+        T = q.shape[0]
         cuts = np.unique(np.r_[0, np.flatnonzero(new), T])
         threads = resolve_threads(threads, len(self.modules))
         pool = ThreadPoolExecutor(threads, thread_name_prefix="surereach-learn") if threads > 1 and T else None
@@ -900,29 +886,12 @@ def plan_first(ma, cur, goal, cfg, act, a_ext, u, lval, zero, hits):
 
 
 @nb.njit(cache=True)
-def propagate_module(ma, m, a_ext, gamma, act, keys, vals):
+def propagate_module(ma, m, a_ext, zero, gamma, act, keys, vals):
     """Eq. 2's fixed point over module m's graph alone (its nodes p_off[m]:p_off[m + 1]; no
     edge leaves a module): the max-product search of planning.propagate (Dijkstra on activity)
-    on that block, so a movement spreads only the goals that changed. keys, vals: a heap's room
-    for the module's nodes and edges."""
-    lo, hi = ma.p_off[m], ma.p_off[m + 1]
-    size = 0
-    for p in range(lo, hi):
-        if a_ext[p] <= 0.0:
-            act[p] = 0.0
-        else:
-            act[p] = a_ext[p]
-            size = heap_push(keys, vals, size, a_ext[p], p)
-    while size > 0:
-        a, s, size = heap_pop(keys, vals, size)
-        if a < act[s]:
-            continue
-        b = gamma * a
-        for k in range(ma.in_indptr[s], ma.in_indptr[s + 1]):
-            p = ma.in_src[k]
-            if b > act[p]:
-                act[p] = b
-                size = heap_push(keys, vals, size, b, p)
+    on that block, so a movement spreads only the goals that changed. zero: no node inhibited;
+    keys, vals: a heap's room for the module's nodes and edges."""
+    dijkstra_block(a_ext, zero, ma.in_indptr, ma.in_src, gamma, act, ma.p_off[m], ma.p_off[m + 1], keys, vals)
 
 
 @nb.njit(cache=True, inline="always")
@@ -1069,7 +1038,7 @@ def modular_trial(q0, goal, goal_kind, ma, cfg, lengths, lo, hi, max_step, noise
                 goal_activity(ma, m, lval, cfg.activation, cfg.tau, cfg.xi, a_ext)
             for m in range(M):          # the first module's activity changes only with its plan
                 if m > 0 or ran:
-                    propagate_module(ma, m, a_ext, cfg.gamma, act, keys, vals)
+                    propagate_module(ma, m, a_ext, zero, cfg.gamma, act, keys, vals)
         # decide: each module not following an edge aims at its most active neighbour, or holds
         moving = 0
         total = 0.0
@@ -1085,21 +1054,8 @@ def modular_trial(q0, goal, goal_kind, ma, cfg, lengths, lo, hi, max_step, noise
                 c = off + cur[m]
                 if act[c] >= amax:
                     continue
-                bv = -1
-                be = -1
-                ba = 0.0
-                for k in range(ma.out_indptr[c], ma.out_indptr[c + 1]):
-                    v = ma.out_dst[k]
-                    if visits[v] == 0:
-                        a = act[v]
-                    elif cfg.inhibit_once:
-                        a = act[v] * cfg.inhibition
-                    else:
-                        a = act[v] * cfg.inhibition ** visits[v]
-                    if a > ba:
-                        ba = a
-                        bv = v
-                        be = k
+                bv, be, _ = most_active_neighbour(c, act, zero, visits, ma.out_indptr, ma.out_dst, cfg.inhibition,
+                                                  cfg.inhibit_once)
                 if bv < 0:
                     continue
                 in_edge[m] = True

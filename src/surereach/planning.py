@@ -41,7 +41,7 @@ from .geometry import distance, distances
 from .nearest import NodeIndex, index_nearest
 
 __all__ = ["PlanningGraph", "PostureGraph", "MappingColumns", "Planner", "GoalKind", "Activation", "plan",
-           "propagate", "activate_location", "weigh_goal", "unweighted", "obstacle_inhibition", "heap_push",
+           "propagate", "dijkstra_block", "activate_location", "weigh_goal", "unweighted", "obstacle_inhibition", "heap_push",
            "heap_pop", "predicted_hits", "edge_cost", "in_edge_costs", "distance_field", "route_node"]
 
 
@@ -280,8 +280,16 @@ def _propagate_dijkstra(a_ext, inhibited, in_indptr, in_src, gamma, act):
     n = a_ext.shape[0]
     keys = np.empty(n + in_src.shape[0] + 1)
     vals = np.empty(n + in_src.shape[0] + 1, np.int64)
+    dijkstra_block(a_ext, inhibited, in_indptr, in_src, gamma, act, 0, n, keys, vals)
+
+
+@nb.njit(cache=True, inline="always")
+def dijkstra_block(a_ext, inhibited, in_indptr, in_src, gamma, act, lo, hi, keys, vals):
+    """Eq. 2's fixed point by the Dijkstra search on activity over nodes lo:hi, which no edge
+    leaves (the whole graph, or one posture module's block of a disjoint union); keys, vals: a
+    heap's room for those nodes and their edges."""
     size = 0
-    for p in range(n):
+    for p in range(lo, hi):
         if inhibited[p] or a_ext[p] <= 0.0:
             act[p] = 0.0
         else:

@@ -17,8 +17,8 @@ import math
 import numpy as np
 
 from ..errors import SurereachError
-from ..geometry import planar
-from ..validation import check_target, check_targets
+from ..geometry import planar, wrap_angles
+from ..validation import check_target, check_targets, starts_mask
 from .kinematics import ArmSpec, arm_hits, arm_points_many, arm_step
 from .obstacle import obstacles_array
 
@@ -244,6 +244,34 @@ class Arm:
                  else np.zeros(self.n_joints))
         arm_step(q, cmd, noise, self.joint_limits[:, 0], self.joint_limits[:, 1], self.max_step)
         return q
+
+    def check_recording(self, postures, points, commands=None, starts=None, before=None):
+        """A recorded sequence of movements of this arm, checked (what learn_from reads): the
+        postures (T, n_joints), the sensed points (T, n_points, dim), the commands (T, n_joints;
+        default each step's posture change, the first from `before` (else zero), a continuous
+        joint's change wrapped into [-pi, pi), zero at a start) and `starts` as a (T,) bool mask.
+        Returns (postures, points, commands, starts), contiguous."""
+        q = np.ascontiguousarray(self.check_postures(postures, "postures"))
+        if q.ndim != 2:
+            raise SurereachError(f"postures must have shape (steps, {self.n_joints}), got {q.shape}")
+        T, shape = q.shape[0], (q.shape[0], self.n_points, self.dim)
+        x = np.ascontiguousarray(as_float_array("points", points))
+        if x.shape != shape:
+            raise SurereachError(f"points must have shape {shape} (steps, the arm's points {list(self.point_names)}, "
+                                 f"{self.dim} coordinates), got {x.shape}")
+        new = starts_mask(starts, T)
+        if commands is None:
+            cmd = np.diff(q, axis=0, prepend=(q[0] if before is None else before)[None])
+            # a continuous joint's recorded angle may be wrapped: no step turns it by more than pi
+            cont = self.continuous
+            if cont.any():
+                cmd[:, cont] = wrap_angles(cmd[:, cont])
+            cmd[new] = 0.0
+        else:
+            cmd = np.ascontiguousarray(as_float_array("commands", commands))
+            if cmd.shape != q.shape:
+                raise SurereachError(f"commands must have the shape of the postures {q.shape}, got {cmd.shape}")
+        return q, x, np.ascontiguousarray(cmd), new
 
     def random_postures(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """n postures uniform within the joint limits, continuous joints uniform in [-pi, pi]."""

@@ -30,7 +30,7 @@ from ..simulator import CONTINUE, Reason, at_goal
 from ..validation import Interval, Options
 from ..nearest import WALK_SKIN, Walk, index_nearest, index_nearest_from, index_nearest_walk, new_walk
 
-__all__ = ["GraphParams", "inhibit", "Slot", "GraphConfig", "GraphState", "build", "start", "command", "moved", "CONTROLLER"]
+__all__ = ["GraphParams", "inhibit", "most_active_neighbour", "Slot", "GraphConfig", "GraphState", "build", "start", "command", "moved", "CONTROLLER"]
 
 
 _RATE = Interval(0.0, 1.0)
@@ -182,6 +182,31 @@ def build(model, params, mode: str, rects=None) -> tuple[GraphConfig, GraphState
 
 
 @nb.njit(cache=True, inline="always")
+def most_active_neighbour(c, act, inhibited, visits, out_indptr, out_dst, inhibition, once):
+    """The out-neighbour of node c to aim at: the most active one not inhibited, a node visited k
+    times counting with act * inhibition**k (`once`: act * inhibition after any visit). Returns
+    (node, its out-edge, that activity); (-1, -1, 0.0) if none has activity."""
+    best = -1
+    be = -1
+    ba = 0.0
+    for k in range(out_indptr[c], out_indptr[c + 1]):
+        v = out_dst[k]
+        if inhibited[v]:
+            continue
+        if visits[v] == 0:
+            a = act[v]
+        elif once:
+            a = act[v] * inhibition
+        else:
+            a = act[v] * inhibition ** visits[v]
+        if a > ba:
+            ba = a
+            best = v
+            be = k
+    return best, be, ba
+
+
+@nb.njit(cache=True, inline="always")
 def start(q, pts, task, body, cfg, state):
     """Begin a movement from posture q: the current node is the one nearest q."""
     s = state.slots
@@ -221,23 +246,8 @@ def command(q, pts, task, body, cfg, state, cmd):
         c = s[Slot.CUR]
         if at_goal(q, pts, task, c):
             return Reason.REACHED
-        best = -1
-        be = -1
-        ba = 0.0
-        for k in range(out_indptr[c], out_indptr[c + 1]):
-            v = out_dst[k]
-            if inhibited[v]:
-                continue
-            if visits[v] == 0:
-                a = act[v]
-            elif cfg.inhibit_once:
-                a = act[v] * cfg.inhibition
-            else:
-                a = act[v] * cfg.inhibition ** visits[v]
-            if a > ba:
-                ba = a
-                best = v
-                be = k
+        best, be, ba = most_active_neighbour(c, act, inhibited, visits, out_indptr, out_dst, cfg.inhibition,
+                                             cfg.inhibit_once)
         if s[Slot.NEW_NODE]:
             s[Slot.NEW_NODE] = 0
             if cfg.stop_local:
