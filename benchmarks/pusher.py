@@ -98,7 +98,9 @@ def run_seed(seed: int) -> dict:
     starts, goals = sr.start_goal_set(arm, trial_seed)
     targets = arm.hand(goals)
     straight = np.linalg.norm(arm.hand(starts) - targets, axis=1)
-    runs = {"straight": ("STD", sr.ReachParams.for_arm(arm, controller="straight", tolerance=STRAIGHT_TOL))}
+    runs = {"straight": ("STD", sr.ReachParams.for_arm(arm, controller="straight", tolerance=STRAIGHT_TOL)),
+            "straight, the model's Jacobian": ("STD", sr.ReachParams.for_arm(arm, controller="straight",
+                                                                            tolerance=STRAIGHT_TOL, jacobian="model"))}
     for mode in sr.MODES:
         runs[f"graph {mode}"] = (mode, sr.ReachParams.for_arm(arm))
     runs["approach STD"] = ("STD", sr.ReachParams.for_arm(arm, controller="approach"))

@@ -7,7 +7,8 @@ beside damped least squares on the true model (pinocchio), on the same start/tar
 The Franka Panda of example-robot-data: its 7 joints, sensing panda_link4, panda_link6 and the
 flange panda_link8 (the hand). `--pairs` start postures and targets (the hand of another
 posture), uniform within the joint limits, seed 11 (the learning seed is 0). For each
-controller: reached at 1 cm and at 3 cm, QoP (hand path / straight line, median over the
+controller (the straight one with for_arm's Jacobian, refined by the executed steps, and with
+the model's alone): reached at 1 cm and at 3 cm, QoP (hand path / straight line, median over the
 reached), wander (the hand's largest distance from the start-target line; the share of
 trials beyond 0.1 m), the time per reach. The anchor moves the true arm by damped least
 squares on pinocchio's Jacobian, under the same step bound (the arm's max_step per joint)
@@ -52,6 +53,7 @@ def summary(name: str, rows: list[tuple[bool, float, float, float]], tol: float)
 
 
 def ours(model, starts, targets, params) -> list:
+    model.reach(starts[0], targets[0], params=params)      # compiles: not timed
     out = []
     for q0, x in zip(starts, targets):
         t0 = time.perf_counter()
@@ -121,12 +123,14 @@ def main() -> None:
         model = sr.BodyModel(arm, sr.LearningParams.for_arm(arm), seed=0).learn_more(steps)
         learned = time.perf_counter() - t0
         label = f"{steps:,} steps ({model.posture_net.n_nodes:,} posture nodes, learned in {learned:.1f} s)"
-        for tol in (0.01, 0.03):
-            p = sr.ReachParams.for_arm(arm, controller="straight", tolerance=tol, step_cap=CAP)
-            rows.append(summary(f"straight, {label}", ours(model, starts, targets, p), tol))
+        before = len(rows)
+        for jacobian, name in (("refined", "straight"), ("model", "straight (the model's Jacobian)")):
+            for tol in (0.01, 0.03):
+                p = sr.ReachParams.for_arm(arm, controller="straight", tolerance=tol, step_cap=CAP, jacobian=jacobian)
+                rows.append(summary(f"{name}, {label}", ours(model, starts, targets, p), tol))
         p = sr.ReachParams.for_arm(arm, step_cap=CAP)
         rows.append(summary(f"graph (STD), {label}", ours(model, starts, targets, p), p.tolerance))
-        print("\n".join(rows[-3:]), flush=True)
+        print("\n".join(rows[before:]), flush=True)
     m = machine()
     text = (f"Machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, NumPy {m['numpy']}. Command: "
             f"`python benchmarks/robots.py --steps {' '.join(map(str, args.steps))} --pairs {args.pairs}`.\n\n"

@@ -39,11 +39,16 @@ def test_it_reaches_3d_targets(model, controller):
     assert r["mean_final_distance"] < 0.25
 
 
-def test_the_straight_controller_reaches_in_3d_with_pooled_slopes(model):
+def test_the_straight_controller_reaches_in_3d_with_pooled_slopes_refined_by_its_steps(model):
     rp = sr.ReachParams.for_arm(model.arm, controller="straight")
-    assert (rp.slopes, rp.tolerance, rp.clearance, rp.node_clearance) == ("pooled", 0.106, 0.0265, 0.0529)
+    assert (rp.slopes, rp.jacobian, rp.tolerance, rp.clearance, rp.node_clearance) == (
+        "pooled", "refined", 0.106, 0.0265, 0.0529)
     r = sr.evaluate(model, "STD", params=rp)
-    assert r["reached"] >= 690 and r["qop"] < 8.0, r
+    # 30,000 steps leave the pooled slopes poor: the model's Jacobian alone wanders (QoP 4.6
+    # at this seed), the one refined by the executed steps goes nearly straight (1.6)
+    alone = sr.evaluate(model, "STD", params=rp.replace(jacobian="model"))
+    assert r["reached"] == 702 and alone["reached"] >= 690, (r, alone)
+    assert r["qop"] < 2.0 and alone["qop"] > 1.5 * r["qop"], (r["qop"], alone["qop"])
 
 
 def test_one_reach_ends_within_tolerance_and_the_hands_are_the_arms(model):

@@ -9,6 +9,7 @@ import heapq
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 import surereach as sr
 from surereach.control import prepare, run_batch
@@ -16,7 +17,8 @@ from surereach.evaluation import FIG3_OBSTACLES
 from surereach.planning import GoalKind, plan
 from surereach.constraints import unconstrained
 from surereach.simulator import CONTINUE, REASONS, Body, Task
-from surereach.controllers.straight import DROP_RADIUS, SEED_WEIGHT, StraightSlot, drop_seeds
+from surereach.controllers.straight import (DROP_RADIUS, SEED_WEIGHT, StraightSlot, drop_seeds, executed_step,
+                                            refined_jacobian)
 
 STRAIGHT = sr.ReachParams(controller="straight")
 
@@ -353,3 +355,80 @@ def test_the_clearances_are_parameters_the_config_reads():
         assert np.array_equal(cfg.planner.inhibited, wide)
     narrow = sr.controllers.get("straight").inhibit(m, m.planning_graph(), rect, params.replace(node_clearance=0.0))
     assert wide.sum() > narrow.sum() and not np.any(narrow & ~wide)
+
+
+# --- the line's Jacobian refined by the executed steps (StraightParams.jacobian "refined") ---
+
+def _twin_refined(jh, sqq, sxq, prior):
+    """NumPy twin of refined_jacobian: the ridge fit (prior J_model + S_xq)(prior I + S_qq)^-1."""
+    return (prior * jh + sxq) @ np.linalg.inv(prior * np.eye(jh.shape[1]) + sqq)
+
+
+@given(st.integers(2, 7), st.integers(2, 3), st.integers(0, 12), st.floats(1e-4, 1.0), st.integers(0, 2 ** 32 - 1))
+@settings(max_examples=60, deadline=None)
+def test_the_refined_jacobian_is_the_ridge_fit_of_the_steps(nj, dim, steps, prior, seed):
+    rng = np.random.default_rng(seed)
+    jh = rng.normal(size=(dim, nj))
+    dq = rng.normal(scale=0.1, size=(steps, nj))
+    dh = dq @ rng.normal(size=(nj, dim))
+    w = rng.uniform(0.1, 1.0, steps)
+    sqq, sxq = (w[:, None] * dq).T @ dq, (w[:, None] * dh).T @ dq
+    out = jh.copy()
+    refined_jacobian(out, sqq, sxq, prior, np.zeros((nj, nj)), np.zeros(nj))
+    np.testing.assert_allclose(out, _twin_refined(jh, sqq, sxq, prior), rtol=1e-7, atol=1e-9)
+    if steps == 0:
+        np.testing.assert_allclose(out, jh, rtol=1e-12)       # no steps: the model's own
+
+
+def test_steps_of_a_linear_body_teach_its_jacobian_whatever_the_model_says():
+    rng = np.random.default_rng(4)
+    nj, dim = 7, 3
+    true = rng.normal(size=(dim, nj))
+    state = sr.controllers.straight.StraightState.new(10, nj, 1.0, 3, dim)
+    q = np.zeros(nj)
+    wrap = np.zeros(nj, np.bool_)
+    state.prev_hand[:] = true @ q
+    for _ in range(12):
+        qp = q.copy()
+        q = q + rng.normal(scale=0.05, size=nj)
+        executed_step(q, qp, true @ q, wrap, 10.0, state)
+    garbage = rng.normal(size=(dim, nj))
+    out = garbage.copy()
+    refined_jacobian(out, state.sqq, state.sxq, 1e-6, state.chol, state.row)
+    assert np.abs(out - true).max() < 1e-3 < np.abs(garbage - true).max()
+
+
+@given(st.integers(1, 5), st.floats(0.05, 5.0), st.integers(0, 2 ** 32 - 1))
+@settings(max_examples=40, deadline=None)
+def test_executed_steps_weigh_less_the_farther_the_posture_has_moved(n, span, seed):
+    rng = np.random.default_rng(seed)
+    nj, dim = 3, 2
+    state = sr.controllers.straight.StraightState.new(4, nj, 1.0, 3, dim)
+    wrap = np.array([False, True, False])
+    qs = [rng.uniform(-3.1, 3.1, nj)]
+    hands = [rng.normal(size=dim)]
+    state.prev_hand[:] = hands[0]
+    sqq, sxq = np.zeros((nj, nj)), np.zeros((dim, nj))
+    for _ in range(n):
+        qs.append(rng.uniform(-3.1, 3.1, nj))
+        hands.append(rng.normal(size=dim))
+        executed_step(qs[-1], qs[-2], hands[-1], wrap, span, state)
+        dq = qs[-1] - qs[-2]
+        dq[1] = (dq[1] + np.pi) % (2 * np.pi) - np.pi            # a wrapping joint the short way
+        fade = np.exp(-np.linalg.norm(dq) / span)
+        sqq = fade * sqq + np.outer(dq, dq)
+        sxq = fade * sxq + np.outer(hands[-1] - hands[-2], dq)
+    np.testing.assert_allclose(state.sqq, sqq, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(state.sxq, sxq, rtol=1e-10, atol=1e-12)
+    np.testing.assert_array_equal(state.prev_hand, hands[-1])
+
+
+def test_for_arm_refines_the_jacobian_of_a_body_in_3d_only():
+    from surereach.arms import SerialArm
+    assert sr.ReachParams.for_arm(sr.PlanarArm(), controller="straight").jacobian == "model"
+    arm3 = SerialArm([[0, 0, 0], [0, 0, 0.3], [0.3, 0, 0]], [np.eye(3)] * 3, [[0, 0, 1], [0, 1, 0], [0, 1, 0]],
+                     [(-2, 2)] * 3, [(2, (0.3, 0.0, 0.0))])
+    assert sr.ReachParams.for_arm(arm3, controller="straight").jacobian == "refined"
+    assert sr.ReachParams.for_arm(arm3, controller="straight", jacobian="model").jacobian == "model"
+    assert sr.ReachParams(controller="straight", jacobian="refined").stored()["jacobian"] == "refined"
+    assert "jacobian" not in sr.ReachParams(controller="straight").stored()  # old files keep their bytes

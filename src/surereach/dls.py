@@ -14,7 +14,7 @@ import math
 import numba as nb
 import numpy as np
 
-__all__ = ["damped_solve", "cholesky_solve"]
+__all__ = ["damped_solve", "cholesky_solve", "cholesky_factor"]
 
 
 @nb.njit(cache=True, inline="always")
@@ -32,6 +32,22 @@ def cholesky_solve(L, b, y, x):
         for r in range(i + 1, n):
             v -= L[r, i] * x[r]
         x[i] = v / L[i, i]
+
+
+@nb.njit(cache=True)
+def cholesky_factor(A, L):
+    """L <- the lower triangular Cholesky factor of the symmetric positive definite A (n, n),
+    in a fixed order of operations; returns L."""
+    n = A.shape[0]
+    for i in range(n):
+        for k in range(i + 1):
+            v = A[i, k]
+            for r in range(k):
+                v -= L[i, r] * L[k, r]
+            L[i, k] = math.sqrt(v) if i == k else v / L[k, k]
+        for k in range(i + 1, n):
+            L[i, k] = 0.0
+    return L
 
 
 @nb.njit(cache=True)

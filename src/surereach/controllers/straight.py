@@ -32,7 +32,13 @@ Control, every step, at the current node c (nearest the sensed posture):
   along the limit); the arm's redundancy goes to the plan: in the null space of the hand
   task the posture is pulled toward the route node `LOOKAHEAD` hops down the
   distance field from c, with what the learned step leaves each joint after the hand's
-  step. A posture goal moves straight in joint space.
+  step. A posture goal moves straight in joint space. With StraightParams.jacobian
+  "refined" the hand's Jacobian is the model's refined by the trial's own executed steps
+  (each shows the sensed hand's actual change, as Broyden's update and visual servoing
+  use it): the least-squares fit of the recent steps, pulled toward the model by
+  `REFINE_PRIOR`, the steps fading as the posture moves on (`REFINE_SPAN`). Where the
+  model's slopes are poor (a body in 3-D, where they come from a fit of few samples) the
+  line then follows the body as it is; the rollouts of anticipation keep the model's.
 - *route*: the arm follows the graph's route itself (steps in posture space toward the
   route node) where the line would fail: when the line stalls (the goal not
   `STALL_PROGRESS` nearer in `STALL_WINDOW` steps: a joint limit, the unreachable ring
@@ -79,7 +85,7 @@ import numba as nb
 import numpy as np
 
 from ..arms.kinematics import arm_hits
-from ..dls import damped_solve
+from ..dls import cholesky_factor, cholesky_solve, damped_solve
 from ..forward import SLOPES, LocalModels, local_predict
 from ..geometry import distance, joint_change, posture_distance, scale_to_step
 from ..nearest import WALK_SKIN, Walk, index_nearest, index_nearest_from, index_nearest_walk, new_walk
@@ -93,7 +99,12 @@ __all__ = ["StraightParams", "inhibit", "StraightSlot", "StraightConfig", "Strai
            "command", "moved", "CONTROLLER",
            "HAND_STEP", "NULL_GAIN", "LOOKAHEAD", "STALL_WINDOW", "STALL_PROGRESS", "ROLLOUT_STEPS", "MAX_STALLS",
            "DAMPING", "CLEARANCE", "NODE_CLEARANCE", "ROLLOUT_SLACK", "RECHECK", "SEED_WEIGHT",
-           "DETOUR", "DROP_RADIUS", "line_is_free", "drop_seeds"]
+           "DETOUR", "DROP_RADIUS", "JACOBIANS", "REFINE_PRIOR", "REFINE_SPAN", "line_is_free", "drop_seeds",
+           "executed_step", "refined_jacobian"]
+
+JACOBIANS = ("model", "refined")
+"""The line's Jacobians (StraightParams.jacobian)."""
+
 
 @dataclass(frozen=True)
 class StraightParams(Params):
@@ -109,6 +120,11 @@ class StraightParams(Params):
     node_clearance: float = param(0.1, Interval(0.0, math.inf, "left"), optional=True)
     """Ours: obstacles grow by this much when the posture nodes the controller inhibits are
     found (scaled as clearance)."""
+    jacobian: str = param("model", Options(JACOBIANS), optional=True)
+    """Ours: the line's hand Jacobian, "model" (the learned forward model's at the current
+    node) or "refined" (the model's, refined within a trial by the executed steps' sensed hand
+    changes: a least-squares fit of the recent steps pulled toward the model, see
+    `refined_jacobian`)."""
 
 
 HAND_STEP = 0.05
@@ -142,6 +158,14 @@ SEED_WEIGHT = 6.0
 DETOUR = 4.0
 """Until the first stall, the line is taken even against anticipation where the route is
 longer than DETOUR times the straight distance (the sparse graph of many joints offers long routes)."""
+REFINE_PRIOR = 0.01
+"""With StraightParams.jacobian "refined": the weight of the model's Jacobian, in mean squared
+learned steps (a step of the trial as long as the learned one weighs about 1 / REFINE_PRIOR
+times as much; see `refined_jacobian`)."""
+REFINE_SPAN = 1.5
+"""With "refined": an executed step's weight falls by e as the posture moves this many learned
+steps (norms) away from it (the Jacobian changes along the way; a step's length, not its age,
+says how much)."""
 DROP_RADIUS = 1.5
 """After a stall, manifold nodes within this many theta_P (posture distance) stop being goals for the trial."""
 
@@ -194,6 +218,14 @@ class StraightConfig(NamedTuple):
     """(2, n_in_edges) each in-edge's cost for the distance field, by GoalKind: the length
     of its predicted hand movement (location goals) or of its posture movement (posture
     goals); computed once, so planning reads them in order instead of two nodes' rows."""
+    refine: bool
+    """StraightParams.jacobian == "refined": the executed steps refine the line's Jacobian."""
+    prior: float
+    """REFINE_PRIOR times the mean squared learned step: the weight of the model's Jacobian
+    against the trial's steps (rad^2)."""
+    span: float
+    """REFINE_SPAN times the norm of the learned step (rad): an executed step's weight falls
+    by e as the posture moves this far."""
 
 
 class StraightState(NamedTuple):
@@ -232,6 +264,17 @@ class StraightState(NamedTuple):
     """(dim, n_joints) scratch: the hand's Jacobian."""
     walk: Walk
     """The posture nodes near the arm, for the search of the current node after every step."""
+    sqq: np.ndarray
+    """(n_joints, n_joints) the trial's executed steps, sum of w dq dq^T (w: each step's
+    weight, fading with the posture's way since; see `executed_step`)."""
+    sxq: np.ndarray
+    """(dim, n_joints) sum of w dh dq^T (dh: the sensed hand's change)."""
+    prev_hand: np.ndarray
+    """(dim,) the sensed hand before the last step."""
+    chol: np.ndarray
+    """(n_joints, n_joints) scratch: a Cholesky factor."""
+    row: np.ndarray
+    """(n_joints,) scratch."""
 
     @classmethod
     def new(cls, n_nodes: int, n_joints: int, skin: float, n_points: int | None = None,
@@ -244,7 +287,9 @@ class StraightState(NamedTuple):
                    goal_kind=np.full(1, -1, np.int64), window=np.zeros(STALL_WINDOW), jac=np.zeros((dim, nj)),
                    free=np.ones(nj, np.bool_), pts=np.zeros((P, dim)), nxt=np.zeros(nj), hand=np.zeros(dim),
                    sim_q=np.zeros(nj), sim_cmd=np.zeros(nj), checked=np.zeros(1), seeded=np.zeros(n, np.bool_),
-                   dropped=np.zeros(n, np.bool_), jh=np.zeros((dim, nj)), walk=new_walk(nj, skin))
+                   dropped=np.zeros(n, np.bool_), jh=np.zeros((dim, nj)), walk=new_walk(nj, skin),
+                   sqq=np.zeros((nj, nj)), sxq=np.zeros((dim, nj)), prev_hand=np.zeros(dim),
+                   chol=np.zeros((nj, nj)), row=np.zeros(nj))
 
 
 def build(model, params, mode: str, rects=None):
@@ -267,7 +312,9 @@ def build(model, params, mode: str, rects=None):
                       model.location_net.node_index(), g.cols["hand"], *unweighted(n))
     node_hand = np.ascontiguousarray(points[:, -dim:])
     cfg = StraightConfig(lm, node_hand, planner, grown, np.array(base, np.float64), DROP_RADIUS * model.params.theta_p,
-                         params.slopes == "hinge", in_edge_costs(g.arrays.in_indptr, g.arrays.in_src, node_hand, nodes))
+                         params.slopes == "hinge", in_edge_costs(g.arrays.in_indptr, g.arrays.in_src, node_hand, nodes),
+                         params.jacobian == "refined", REFINE_PRIOR * float(np.mean(lm.step ** 2)),
+                         REFINE_SPAN * float(np.sqrt(np.sum(lm.step ** 2))))
     return cfg, StraightState.new(n, nj, WALK_SKIN * model.params.theta_p, points.shape[1] // dim, dim)
 
 
@@ -325,6 +372,11 @@ def start(q, pts, task, body, cfg, state):
         s[StraightSlot.PLANNED] = 1
     c, _ = index_nearest(q, body.index)
     state.walk.meta[2] = 0.0
+    state.sqq[:, :] = 0.0
+    state.sxq[:, :] = 0.0
+    h = pts.shape[0] - 1
+    for k in range(state.prev_hand.shape[0]):
+        state.prev_hand[k] = pts[h, k]
     s[StraightSlot.CUR] = c
     s[StraightSlot.STALLS] = 0
     s[StraightSlot.SEEN] = 0
@@ -485,13 +537,17 @@ def _hand_jacobian(q, hand, c, cfg, out):
 
 
 @nb.njit(cache=True, inline="always")
-def _line(q, sensed, task, c, r, cfg, state, nodes, cmd):
-    """The line's command from posture q with the hand at `sensed` (dim,), at node c."""
+def _line(q, sensed, task, c, r, cfg, state, nodes, cmd, executed=True):
+    """The line's command from posture q with the hand at `sensed` (dim,), at node c (on the
+    arm, `executed`, with the Jacobian refined by the trial's steps if so chosen; in a
+    rollout the model's alone)."""
     if task.goal_kind == GoalKind.LOCATION:
         hand = state.hand
         for k in range(hand.shape[0]):
             hand[k] = sensed[k]
         jh = _hand_jacobian(q, hand, c, cfg, state.jh)
+        if executed and cfg.refine:
+            refined_jacobian(jh, state.sqq, state.sxq, cfg.prior, state.chol, state.row)
         m = cfg.models
         _line_location(q, hand, task.goal, r, jh, m.q_lo, m.q_hi, m.step, state.jac, state.free, nodes, cmd,
                        task.bounds.held)
@@ -563,7 +619,7 @@ def line_is_free(q, task, cfg, state, body):
             if mark - d < STALL_PROGRESS:
                 return False
             mark = d
-        _line(qs, hand, task, c, r, cfg, state, nodes, cmd)
+        _line(qs, hand, task, c, r, cfg, state, nodes, cmd, False)
         if _blocked(qs, cmd, c, np.isfinite(state.dist[c]), cfg.rects, cfg.base, models, state.nxt, state.pts,
                     cfg.planner.inhibited, body.index):
             return False
@@ -634,6 +690,8 @@ def moved(q, qp, pts, task, body, cfg, state):
     """The new current node; a stall of the line (too little progress over the window)
     hands the movement to the route."""
     s = state.slots
+    if cfg.refine:
+        executed_step(q, qp, pts[pts.shape[0] - 1], task.wrap, cfg.span, state)
     c, _ = index_nearest_walk(q, body.index, s[StraightSlot.CUR], state.walk)   # the arm moved a step
     s[StraightSlot.CUR] = c
     w = state.window
@@ -653,6 +711,48 @@ def moved(q, qp, pts, task, body, cfg, state):
             return
     w[k % STALL_WINDOW] = d
     s[StraightSlot.SEEN] = k + 1
+
+
+@nb.njit(cache=True)
+def executed_step(q, qp, hand, wrap, span, state):
+    """Add the step just executed, qp -> q with the sensed hand moving from state.prev_hand to
+    `hand`, to the trial's step statistics, the older steps' weight times exp(-|dq| / span)."""
+    nj = q.shape[0]
+    dim = hand.shape[0]
+    dq = state.row
+    n2 = 0.0
+    for j in range(nj):
+        dq[j] = joint_change(q[j], qp[j], wrap[j])
+        n2 += dq[j] * dq[j]
+    memory = math.exp(-math.sqrt(n2) / span)
+    for i in range(nj):
+        for j in range(nj):
+            state.sqq[i, j] = memory * state.sqq[i, j] + dq[i] * dq[j]
+    for k in range(dim):
+        dh = hand[k] - state.prev_hand[k]
+        for j in range(nj):
+            state.sxq[k, j] = memory * state.sxq[k, j] + dh * dq[j]
+        state.prev_hand[k] = hand[k]
+
+
+@nb.njit(cache=True)
+def refined_jacobian(jh, sqq, sxq, prior, L, row):
+    """jh (dim, nj), the model's hand Jacobian, refined in place by the trial's executed steps:
+    the J minimising sum_t w_t |dh_t - J dq_t|^2 + prior |J - J_model|^2, that is
+    J = (prior J_model + S_xq)(prior I + S_qq)^-1. Along the directions the recent steps
+    moved, the sensed hand changes decide (the secant, as Broyden's update and visual
+    servoing estimate it); along the others, the model."""
+    nj = jh.shape[1]
+    for i in range(nj):
+        for j in range(nj):
+            L[i, j] = sqq[i, j] + (prior if i == j else 0.0)
+    cholesky_factor(L, L)
+    for k in range(jh.shape[0]):
+        for j in range(nj):
+            row[j] = prior * jh[k, j] + sxq[k, j]
+        cholesky_solve(L, row, row, row)
+        for j in range(nj):
+            jh[k, j] = row[j]
 
 
 @nb.njit(cache=True)
