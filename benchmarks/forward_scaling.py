@@ -4,10 +4,10 @@ random postures, for a robot arm (default the Franka Panda of example-robot-data
 Pusher arm, over the posture network's spacing theta_P and the babbling steps.
 
     pip install -r benchmarks/requirements-robots.txt
-    python benchmarks/forward_scaling.py [--steps 500000 1000000] [--theta 0.61 ...] [--md out.md]
+    python benchmarks/forward_scaling.py [--steps 500000 1000000] [--theta 0.61 ...] [--slopes near] [--md out.md]
 
 The hand error is the distance of the hand the learned forward model predicts (the nearest
-posture node's local model, pooled slopes) from the true hand, median and 90th percentile
+posture node's local model, `--slopes`: "pooled" by default, or "near") from the true hand, median and 90th percentile
 over 2,000 uniform random postures (seed 7, apart from the learning seed 0). Everything else
 is LearningParams.for_arm's.
 """
@@ -36,7 +36,7 @@ def bodies(root):
     return {"Panda": panda, "Pusher": sr.arms.pusher()}
 
 
-def measure(arm, theta_p: float | None, steps: int) -> dict:
+def measure(arm, theta_p: float | None, steps: int, slopes: str = "pooled") -> dict:
     import surereach as sr
     kw = {} if theta_p is None else {"theta_p": theta_p}
     params = sr.LearningParams.for_arm(arm, **kw)
@@ -44,7 +44,7 @@ def measure(arm, theta_p: float | None, steps: int) -> dict:
     model = sr.BodyModel(arm, params, seed=0).learn_more(steps)
     seconds = time.perf_counter() - t0
     q = arm.random_postures(2000, np.random.default_rng(7))
-    pred = model.predict(q, "pooled")[:, -1]
+    pred = model.predict(q, slopes)[:, -1]
     err = np.linalg.norm(pred - arm.hand(q), axis=1)
     err = err[np.isfinite(err)]
     _, d = model.posture_net.nearest(q)
@@ -59,6 +59,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, nargs="+", default=[500_000, 1_000_000])
     ap.add_argument("--theta", type=float, nargs="+", default=None, help="theta_P values (default for_arm's)")
     ap.add_argument("--bodies", nargs="+", default=["Panda", "Pusher"])
+    ap.add_argument("--slopes", default="pooled", choices=["pooled", "near", "fit"])
     ap.add_argument("--md", default=None)
     args = ap.parse_args()
     arms = bodies(robots_dir())
@@ -68,7 +69,7 @@ def main() -> None:
         volume = float(np.prod(np.diff(arm.joint_limits, axis=1)))
         for theta in args.theta or [None]:
             for steps in args.steps:
-                r = measure(arm, theta, steps)
+                r = measure(arm, theta, steps, args.slopes)
                 row = (f"| {name} | {volume:,.0f} | {r['theta_p']:.3g} | {steps:,} | {r['nodes']:,} | "
                        f"{r['edges_per_node']:.2f} | {r['nearest_median']:.2f} | {100 * r['error_median']:.1f} | "
                        f"{100 * r['error_p90']:.1f} | {r['seconds']:.1f} |")
@@ -77,7 +78,8 @@ def main() -> None:
     m = machine()
     text = (f"Machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, NumPy {m['numpy']}. Command: "
             f"`python benchmarks/forward_scaling.py --steps {' '.join(map(str, args.steps))}"
-            + (f" --theta {' '.join(map(str, args.theta))}" if args.theta else "") + "`.\n\n"
+            + (f" --theta {' '.join(map(str, args.theta))}" if args.theta else "")
+            + (f" --slopes {args.slopes}" if args.slopes != "pooled" else "") + "`.\n\n"
             "| body | joint-space volume (rad^n) | theta_P | steps | posture nodes | edges per node | nearest node "
             "(median, rad) | hand error median (cm) | hand error p90 (cm) | learning (s) |\n"
             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n" + "\n".join(rows) + "\n")

@@ -141,7 +141,7 @@ LEARNING_CHOICES = {"decay_count": ("trace", "updates"), "location_activity": ("
 REACH_CHOICES = {"stop_rule": ("global", "local"), "transition": ("distance", "nnem"), "motor": ("code", "node"),
                  "obstacle_rule": ("points", "segments"), "controller": ("graph", "approach"),
                  "transition_distance": ("edge", "aim"), "inhibition_rule": ("visits", "once"),
-                 "slopes": ("hinge", "fit", "pooled"), "jacobian": ("model", "refined")}
+                 "slopes": ("hinge", "fit", "pooled", "near"), "jacobian": ("model", "refined")}
 OWN_COMPONENT = {"approach_steps": {"controller": "approach"}, "slopes": {"controller": "straight"},
                  "jacobian": {"controller": "straight"},
                  "clearance": {"controller": "straight"}, "node_clearance": {"controller": "straight"},

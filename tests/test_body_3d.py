@@ -39,16 +39,19 @@ def test_it_reaches_3d_targets(model, controller):
     assert r["mean_final_distance"] < 0.25
 
 
-def test_the_straight_controller_reaches_in_3d_with_pooled_slopes_refined_by_its_steps(model):
+def test_the_straight_controller_reaches_in_3d_with_near_slopes_refined_by_its_steps(model):
     rp = sr.ReachParams.for_arm(model.arm, controller="straight")
     assert (rp.slopes, rp.jacobian, rp.tolerance, rp.clearance, rp.node_clearance) == (
-        "pooled", "refined", 0.106, 0.0265, 0.0529)
+        "near", "refined", 0.106, 0.0265, 0.0529)
     r = sr.evaluate(model, "STD", params=rp)
-    # 30,000 steps leave the pooled slopes poor: the model's Jacobian alone wanders (QoP 4.6
-    # at this seed), the one refined by the executed steps goes nearly straight (1.6)
+    # 30,000 steps leave a node few samples: the slopes pooled over its graph neighbours wander
+    # (QoP 4.6 at this seed), those over its nearest nodes go nearly straight (1.57), and
+    # refined by the executed steps straighter still (1.37)
     alone = sr.evaluate(model, "STD", params=rp.replace(jacobian="model"))
-    assert r["reached"] == 702 and alone["reached"] >= 690, (r, alone)
-    assert r["qop"] < 2.0 and alone["qop"] > 1.5 * r["qop"], (r["qop"], alone["qop"])
+    graph = sr.evaluate(model, "STD", params=rp.replace(jacobian="model", slopes="pooled"))
+    assert r["reached"] == alone["reached"] == 702 and graph["reached"] >= 690, (r, alone, graph)
+    assert r["qop"] < 1.5 and alone["qop"] > 1.1 * r["qop"] and graph["qop"] > 2 * alone["qop"], (
+        r["qop"], alone["qop"], graph["qop"])
 
 
 def test_one_reach_ends_within_tolerance_and_the_hands_are_the_arms(model):

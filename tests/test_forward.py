@@ -80,6 +80,34 @@ def test_pooled_slopes_are_the_fit_of_the_samples_of_a_node_and_its_neighbours()
         fm.local_models("pooled")
 
 
+def test_near_slopes_are_the_fit_of_the_samples_of_a_node_and_its_nearest_nodes():
+    rng = np.random.default_rng(5)
+    T, nj, P = 800, 3, 2
+    winners = rng.integers(0, 8, T).astype(np.int32)
+    postures = rng.uniform(-1, 1, (T, nj)) + 2.0 * winners[:, None]
+    postures[:, 1] = (postures[:, 1] + np.pi) % (2 * np.pi) - np.pi        # a wrapping joint
+    points = rng.normal(size=(T, P, 3))
+    fm = ForwardModel(nj, P, 3)
+    fm.ensure_rows(8)
+    fm.update(winners, postures, points, np.zeros((T, nj)))
+    near = np.array([[(c + 1) % 8, (c + 3) % 8] for c in range(8)])
+    cont = np.array([False, True, False])
+    lm = fm.local_models("near", continuous=cont, near=near)
+    for c in range(8):
+        mine = np.isin(winners, [c, *near[c]])
+        q = postures[mine].copy()
+        # a neighbour across pi taken where it is, the nearer way round: its samples shifted by
+        # the turn that brings its mean nearest the node's
+        d = fm.mean_q[winners[mine], 1] - fm.mean_q[c, 1]
+        q[:, 1] += (d + np.pi) % (2 * np.pi) - np.pi - d
+        n, mq, mx, cqq, cxq = batch_fit(np.zeros(mine.sum(), np.int32), q, points[mine].reshape(-1, P, 3))[0]
+        J = cxq @ np.linalg.inv(cqq + RIDGE * n * np.eye(nj))
+        np.testing.assert_allclose(lm.jac[c], J, atol=1e-8)
+        np.testing.assert_array_equal(lm.mean_q[c], fm.mean_q[c])
+    with pytest.raises(SurereachError, match="near slopes need each node's nearest nodes"):
+        fm.local_models("near")
+
+
 def test_an_exactly_linear_arm_is_predicted_exactly():
     """Points that are an affine function of the posture are fitted without error (ridge aside)."""
     rng = np.random.default_rng(1)

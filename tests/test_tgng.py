@@ -245,6 +245,26 @@ def test_nearest_equals_brute_force(case):
         assert d == math.sqrt(d2)
 
 
+@given(point_sets(), st.integers(1, 40))
+def test_k_nearest_equals_brute_force(case, k):
+    """Each node's k nearest other nodes, nearest first, ties to the lower index: box tree and
+    grid-indexed networks alike."""
+    dim, theta, bounds, N, _ = case
+    if len(N) < 2:
+        return
+    k = min(k, len(N) - 1)
+    net = TGNG.from_arrays({"nodes": N, "src": np.zeros(0, int), "dst": np.zeros(0, int),
+                            "code": np.zeros((0, 1)), "count": np.zeros(0, int), "prev": np.array(-1)},
+                           dim, theta, 0.1, bounds, 1)
+    got = net.k_nearest(k)
+    d2 = ((N[:, None, :] - N[None, :, :]) ** 2).sum(-1)
+    np.fill_diagonal(d2, np.inf)
+    want = np.lexsort((np.broadcast_to(np.arange(len(N)), d2.shape), d2), axis=1)[:, :k]
+    np.testing.assert_array_equal(got, want)
+    with pytest.raises(SurereachError, match="k must lie in"):
+        net.k_nearest(len(N))
+
+
 @nb.njit(cache=False)
 def _walk_queries(X, index, walk, h=-1):
     out = np.empty(X.shape[0], np.int64)

@@ -23,7 +23,7 @@ from . import model_file
 from .arms import Arm, PlanarArm, arm_from_dict
 from .errors import SurereachError
 from .exploration import babbler
-from .forward import ForwardModel
+from .forward import NEAR_NODES, ForwardModel
 from .mapping import ActivityTrace, HebbianMapping
 from .parallel import resolve_threads
 from .params import LearningParams
@@ -226,8 +226,8 @@ class BodyModel:
 
     def default_slopes(self) -> str:
         """The forward model's slopes when none are named: "hinge" for a planar chain (as every
-        planar result was measured), "pooled" for any other body."""
-        return "hinge" if self.arm.planar_chain else "pooled"
+        planar result was measured), "near" for any other body."""
+        return "hinge" if self.arm.planar_chain else "near"
 
     def local_models(self, slopes: str | None = None):
         """The forward model as kernels read it (a :class:`surereach.forward.LocalModels`),
@@ -237,18 +237,21 @@ class BodyModel:
         if self._local is None:
             self._local = {}
         if slopes not in self._local:
-            pairs = None
+            pairs = near = None
             if slopes == "pooled":          # each node with its graph neighbours, each pair once
                 e = np.sort(self.posture_net.edges.astype(np.int64), axis=1)
                 pairs = np.unique(e[e[:, 0] != e[:, 1]], axis=0)
-            self._local[slopes] = self.forward.local_models(slopes, pairs, self.arm.continuous)
+            elif slopes == "near":          # each node with its nearest nodes in posture space
+                n = self.posture_net.n_nodes
+                near = self.posture_net.k_nearest(min(NEAR_NODES, n - 1)) if n > 1 else np.zeros((n, 0), np.int64)
+            self._local[slopes] = self.forward.local_models(slopes, pairs, self.arm.continuous, near)
         return self._local[slopes]
 
     def predict(self, postures, slopes: str | None = None) -> np.ndarray:
         """The arm's points (..., n_points, dim), base to hand, as the learned forward model
         predicts them for postures (..., n_joints): by the local model of each posture's
         nearest posture node (slopes: surereach.forward.SLOPES; None: :meth:`default_slopes`,
-        so a 3-D model predicts with pooled slopes). Learned data only; NaN where that node
+        so a 3-D model predicts with near slopes). Learned data only; NaN where that node
         has no samples."""
         q = self.arm.check_postures(postures, "postures")
         if self.posture_net.n_nodes == 0 or self.forward.empty:

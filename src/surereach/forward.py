@@ -38,12 +38,12 @@ from .geometry import planar, wrap_angles
 from .validation import Options
 
 __all__ = ["ForwardModel", "LocalModels", "forward_update", "local_predict", "hinge_jacobians", "pooled_moments",
-           "RIDGE", "SLOPES"]
+           "near_moments", "RIDGE", "SLOPES", "NEAR_NODES"]
 
 RIDGE = 1e-4
 """Ridge per sample on C_qq (rad^2): directions a node's samples barely span get a
 Jacobian shrunk toward zero instead of a noisy one."""
-SLOPES = ("hinge", "fit", "pooled")
+SLOPES = ("hinge", "fit", "pooled", "near")
 """Where the local models' slopes J come from: "hinge", the learned mean points of the node
 read as a chain of hinges (joint j turns the points after it about point j - 1, the
 first about the origin of hand space, the shoulder; planar chains only); "fit", the
@@ -51,7 +51,11 @@ least-squares fit of the node's samples, which assumes nothing about the body bu
 many samples per node (about 5 per node at 7 planar joints after 500,000 steps: too few
 for 14 slopes); "pooled", the same fit of the samples of the node and its posture-graph
 neighbours together (about ten times the samples, over a region a few theta_P wide;
-assumes nothing about the body either)."""
+assumes nothing about the body either); "near", the same fit over the node's NEAR_NODES
+nearest posture nodes (in posture space, whatever the graph's edges: a sparse graph of many
+joints links a node to one or two others)."""
+NEAR_NODES = 30
+"""The nodes a "near" fit pools besides the node itself."""
 
 
 def hinge_jacobians(mean_x: np.ndarray, hand_only: bool = False) -> np.ndarray:
@@ -164,6 +168,56 @@ def pooled_moments(count, mean_q, c_qq, mean_x, c_xq, pairs, continuous=None):
     return tot, cqq, cxq
 
 
+@nb.njit(cache=True)
+def near_moments(count, mean_q, c_qq, mean_x, c_xq, near, continuous):
+    """Each node's sample statistics merged with those of the nodes in its row of `near`
+    (n, k): (count, C_qq, C_xq) of the pooled samples about their pooled mean, as if one
+    node had won them all (merged about the node's own mean first, so no large sums cancel;
+    a wrapping joint, `continuous`, takes each neighbour the nearer way round)."""
+    n, nj = mean_q.shape
+    m = mean_x.shape[1]
+    k = near.shape[1]
+    tot = np.zeros(n)
+    cqq = np.zeros((n, nj, nj))
+    cxq = np.zeros((n, m, nj))
+    dq = np.empty(nj)
+    dx = np.empty(m)
+    sq = np.empty(nj)
+    sx = np.empty(m)
+    for i in range(n):
+        sq[:] = 0.0
+        sx[:] = 0.0
+        t = 0.0
+        for u in range(k + 1):
+            j = i if u == 0 else near[i, u - 1]
+            w = count[j]
+            for a in range(nj):
+                d = mean_q[j, a] - mean_q[i, a]
+                if continuous[a]:
+                    d = (d + math.pi) % (2.0 * math.pi) - math.pi
+                dq[a] = d
+            for r in range(m):
+                dx[r] = mean_x[j, r] - mean_x[i, r]
+            t += w
+            for a in range(nj):
+                sq[a] += w * dq[a]
+                for b in range(nj):
+                    cqq[i, a, b] += c_qq[j, a, b] + w * dq[a] * dq[b]
+            for r in range(m):
+                sx[r] += w * dx[r]
+                for b in range(nj):
+                    cxq[i, r, b] += c_xq[j, r, b] + w * dx[r] * dq[b]
+        tot[i] = t
+        if t > 0.0:
+            for a in range(nj):
+                for b in range(nj):
+                    cqq[i, a, b] -= sq[a] * sq[b] / t
+            for r in range(m):
+                for b in range(nj):
+                    cxq[i, r, b] -= sx[r] * sq[b] / t
+    return tot, cqq, cxq
+
+
 class LocalModels(NamedTuple):
     """The forward model as kernels read it: one affine model per posture node."""
 
@@ -233,11 +287,11 @@ class ForwardModel:
         return not np.any(self.count[: self.n_nodes] > 0)
 
     def local_models(self, slopes: str = "hinge", pairs: np.ndarray | None = None,
-                     continuous: np.ndarray | None = None) -> LocalModels:
+                     continuous: np.ndarray | None = None, near: np.ndarray | None = None) -> LocalModels:
         """Each node's affine model: its mean posture and mean points, and slopes (SLOPES)
         from the mean points ("hinge"), from its statistics ("fit", ridge RIDGE per sample) or
-        from its and its neighbours' ("pooled": `pairs`, the posture graph's node pairs;
-        `continuous`, the joints whose angle wraps)."""
+        from its and its neighbours' ("pooled": `pairs`, the posture graph's node pairs; "near":
+        `near`, (n, k) each node's nearest nodes; `continuous`, the joints whose angle wraps)."""
         slopes = Options(SLOPES).check("slopes", slopes)
         n, nj = self.n_nodes, self.n_joints
         count = self.count[:n]
@@ -251,6 +305,13 @@ class ForwardModel:
             jac = hinge_jacobians(self.mean_x[:n])
         elif slopes == "fit":
             jac = ridge_slopes(self.c_qq[:n], self.c_xq[:n], RIDGE * count + 1e-12)
+        elif slopes == "near":
+            if near is None:
+                raise SurereachError("near slopes need each node's nearest nodes")
+            cont = np.zeros(nj, np.bool_) if continuous is None else np.asarray(continuous, np.bool_)
+            tot, cqq, cxq = near_moments(count, self.mean_q[:n], self.c_qq[:n], self.mean_x[:n], self.c_xq[:n],
+                                         np.ascontiguousarray(near, np.int64), cont)
+            jac = ridge_slopes(cqq, cxq, RIDGE * tot + 1e-12)
         else:
             if pairs is None:
                 raise SurereachError("pooled slopes need the posture graph's node pairs")

@@ -244,9 +244,12 @@ class Agent:
         self._lo, self._hi = (np.asarray(b, dtype=np.float64) for b in action_box)
         arm = model.arm
         share = params.tolerance_share if params.mode == "straight" else params.graph_tolerance_share
-        # the straight controller's slopes and clearances are for_arm's for a body not a planar chain
+        # the straight controller's clearances are for_arm's for a body not a planar chain; its
+        # slopes the pooled ones the agent was measured with, and the model's Jacobian unrefined:
+        # the plan's steps are imagined on the learned model, so they show nothing it does not know
+        straight = {"controller": "straight", "slopes": "pooled", "jacobian": "model"}
         reach = ReachParams.for_arm(arm, tolerance=_sig3(share * arm.reach), step_cap=params.plan_cap,
-                                    **({"controller": "straight"} if params.mode == "straight" else {}))
+                                    **(straight if params.mode == "straight" else {}))
         self._policy = ReachPolicy(model, "STD" if params.mode == "straight" else params.mode, reach)
         self._cont = arm.continuous
         self.reset()

@@ -32,7 +32,7 @@ import numpy as np
 from ._inline import inlined
 
 __all__ = ["NodeIndex", "TreeIndex", "BoxTree", "Walk", "index_nearest", "index_nearest_from", "index_nearest_walk",
-           "grid_nearest", "tree_nearest", "tree_within", "walk_nearest", "new_walk", "nearest_many", "cell_of",
+           "grid_nearest", "tree_nearest", "tree_within", "tree_k_nearest", "brute_k_nearest", "walk_nearest", "new_walk", "nearest_many", "cell_of",
            "grid_push", "grid_remove", "tree_insert", "tree_build", "tree_move", "new_tree", "MAX_GRID_CELLS", "TREE_MIN_DIM",
            "LEAF_SIZE", "WALK_CAPACITY", "WALK_SKIN"]
 
@@ -552,6 +552,87 @@ def tree_within(x, r2, tree, out):
                     out[n] = ids[t, k]
                 n += 1
     return n
+
+
+@nb.njit(cache=True)
+def tree_k_nearest(nodes, tree, k):
+    """(n, k) the k nearest other nodes of every node of a box-tree-indexed network, nearest
+    first, ties to the lower index (exact, as brute_k_nearest): for each node a depth-first
+    descent, nearer child first, skipping every box farther than the k-th best so far."""
+    n = nodes.shape[0]
+    box, child, count, ids, pts = tree.box, tree.child, tree.count, tree.ids, tree.pts
+    depth = tree.size[1]
+    stack = np.empty(depth + 2, np.int64)
+    stack_lb = np.empty(depth + 2)
+    out = np.empty((n, k), np.int64)
+    bd = np.empty(k)
+    for i in range(n):
+        x = nodes[i]
+        row = out[i]
+        bd[:] = np.inf
+        row[:] = n                           # above every index: a real node wins a tie
+        stack[0] = 0
+        stack_lb[0] = _box_lb2(x, box, 0)
+        sp = 1
+        while sp > 0:
+            sp -= 1
+            t = stack[sp]
+            if stack_lb[sp] > bd[k - 1]:
+                continue
+            c0 = child[t]
+            if c0 < 0:
+                for u in range(count[t]):
+                    j = ids[t, u]
+                    if j == i:
+                        continue
+                    d2 = 0.0
+                    for a in range(x.shape[0]):
+                        g = pts[t, u, a] - x[a]
+                        d2 += g * g
+                    if d2 > bd[k - 1] or (d2 == bd[k - 1] and j > row[k - 1]):
+                        continue
+                    p = k - 1                # insert, keeping (distance, index) ascending
+                    while p > 0 and (bd[p - 1] > d2 or (bd[p - 1] == d2 and row[p - 1] > j)):
+                        bd[p] = bd[p - 1]
+                        row[p] = row[p - 1]
+                        p -= 1
+                    bd[p] = d2
+                    row[p] = j
+                continue
+            c1 = c0 + 1
+            l0 = _box_lb2(x, box, c0)
+            l1 = _box_lb2(x, box, c1)
+            if l1 < l0:
+                c0, c1, l0, l1 = c1, c0, l1, l0
+            if l1 <= bd[k - 1]:
+                stack[sp] = c1
+                stack_lb[sp] = l1
+                sp += 1
+            if l0 <= bd[k - 1]:
+                stack[sp] = c0
+                stack_lb[sp] = l0
+                sp += 1
+    return out
+
+
+@nb.njit(cache=True)
+def brute_k_nearest(nodes, k):
+    """tree_k_nearest by a scan of every pair (a small, grid-indexed network): the k nearest
+    other nodes of each, nearest first, ties to the lower index."""
+    n = nodes.shape[0]
+    out = np.empty((n, k), np.int64)
+    d2 = np.empty(n)
+    for i in range(n):
+        for j in range(n):
+            v = 0.0
+            for a in range(nodes.shape[1]):
+                g = nodes[j, a] - nodes[i, a]
+                v += g * g
+            d2[j] = v if j != i else np.inf
+        order = np.argsort(d2, kind="mergesort")
+        for t in range(k):
+            out[i, t] = order[t]
+    return out
 
 
 class Walk(NamedTuple):

@@ -474,13 +474,13 @@ class ReachParams(Composed):
         """The recommended reaching parameters for `arm`: the tolerances carried over by scale as
         LearningParams.for_arm's thresholds (tolerance 0.2 reach / 1.74, posture_tolerance
         0.2 sqrt(n_joints / 3)), for a body that is not a planar chain (Arm.planar_chain) the
-        straight controller's slopes "pooled" (its hinge slopes read a planar chain), its
-        Jacobian "refined" by the executed steps (the pooled slopes of a 3-D body err by half
-        or more) and its clearances scaled so, the rest the defaults. `changes` override any field."""
+        straight controller's slopes "near" (its hinge slopes read a planar chain), its
+        Jacobian "refined" by the executed steps (the fitted slopes of a 3-D body err by a
+        third or more) and its clearances scaled so, the rest the defaults. `changes` override any field."""
         joints, workspace = arm_scale(arm)
         if not arm.planar_chain and changes.get("controller") == "straight":
             # hinge slopes read a planar chain; the clearances are lengths of the planar workspace
-            changes = {"slopes": "pooled", "jacobian": "refined", "clearance": _sig3(0.05 * workspace),
+            changes = {"slopes": "near", "jacobian": "refined", "clearance": _sig3(0.05 * workspace),
                        "node_clearance": _sig3(0.1 * workspace), **changes}
         return cls(**{"tolerance": _sig3(0.2 * workspace), "posture_tolerance": _sig3(0.2 * joints), **changes})
 

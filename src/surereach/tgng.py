@@ -22,8 +22,9 @@ import numba as nb
 import numpy as np
 
 from .errors import SurereachError
-from .nearest import (LEAF_SIZE, MAX_GRID_CELLS, TREE_MIN_DIM, NodeIndex, TreeIndex, cell_of, grid_nearest, grid_push, grid_remove,
-                      grown_tree, nearest_many, new_tree, tree_build, tree_insert, tree_move, tree_nearest)
+from .nearest import (LEAF_SIZE, MAX_GRID_CELLS, TREE_MIN_DIM, NodeIndex, TreeIndex, brute_k_nearest, cell_of,
+                      grid_nearest, grid_push, grid_remove, grown_tree, nearest_many, new_tree, tree_build,
+                      tree_insert, tree_k_nearest, tree_move, tree_nearest)
 from .validation import Interval, check_int
 
 __all__ = ["TGNG", "NetArrays", "GridArrays", "tgng_fit"]
@@ -289,6 +290,16 @@ class TGNG:
             return TreeIndex(self._nodes[: self.n_nodes], self._tree)
         return NodeIndex(self._nodes[: self.n_nodes], self._cell_head, self._node_next, self._lo, self._cell,
                          self._shape, self._strides)
+
+    def k_nearest(self, k: int) -> np.ndarray:
+        """(n_nodes, k) each node's k nearest other nodes, nearest first."""
+        n = self.n_nodes
+        if not 0 < k < n:
+            raise SurereachError(f"k must lie in 1..{n - 1} for a network of {n} nodes, got {k}")
+        nodes = np.ascontiguousarray(self._nodes[:n])
+        if self._use_tree:
+            return tree_k_nearest(nodes, self._tree, int(k))
+        return brute_k_nearest(nodes, int(k))
 
     def nearest(self, X) -> tuple[np.ndarray, np.ndarray]:
         """Nearest node of each query point (..., dim): indices and distances."""

@@ -113,7 +113,8 @@ class StraightParams(Params):
     slopes: str = param("hinge", Options(SLOPES))
     """Ours: the learned forward model's slopes (surereach.forward.SLOPES), "hinge" (the
     learned arm points as a chain of hinges; a planar arm), "fit" (each node's least-squares
-    fit) or "pooled" (the fit over a node's and its graph neighbours' samples)."""
+    fit), "pooled" (the fit over a node's and its graph neighbours' samples) or "near" (over
+    its nearest nodes' in posture space)."""
     clearance: float = param(0.05, Interval(0.0, math.inf, "left"), optional=True)
     """Ours: obstacles grow by this much (workspace units) when the next posture's predicted
     arm is checked (ReachParams.for_arm scales it with the workspace of an arm in 3-D)."""
@@ -158,11 +159,11 @@ SEED_WEIGHT = 6.0
 DETOUR = 4.0
 """Until the first stall, the line is taken even against anticipation where the route is
 longer than DETOUR times the straight distance (the sparse graph of many joints offers long routes)."""
-REFINE_PRIOR = 0.01
+REFINE_PRIOR = 0.1
 """With StraightParams.jacobian "refined": the weight of the model's Jacobian, in mean squared
 learned steps (a step of the trial as long as the learned one weighs about 1 / REFINE_PRIOR
 times as much; see `refined_jacobian`)."""
-REFINE_SPAN = 1.5
+REFINE_SPAN = 1.0
 """With "refined": an executed step's weight falls by e as the posture moves this many learned
 steps (norms) away from it (the Jacobian changes along the way; a step's length, not its age,
 says how much)."""
