@@ -2,17 +2,19 @@
 beside damped least squares on the true model (pinocchio), on the same start/target pairs.
 
     pip install -r benchmarks/requirements-robots.txt
-    python benchmarks/robots.py [--steps 500000 1000000] [--pairs 200] [--md benchmarks/robots.md]
+    python benchmarks/robots.py [--robot panda|ur5] [--steps 500000 1000000] [--pairs 200] [--md benchmarks/robots.md]
 
-The Franka Panda of example-robot-data: its 7 joints, sensing panda_link4, panda_link6 and the
-flange panda_link8 (the hand). `--pairs` start postures and targets (the hand of another
+The Franka Panda of example-robot-data (default): its 7 joints, sensing panda_link4, panda_link6
+and the flange panda_link8 (the hand); the UR5: its 6 joints, forearm_link, wrist_2_link and
+tool0. `--pairs` start postures and targets (the hand of another
 posture), uniform within the joint limits, seed 11 (the learning seed is 0). For each
 controller (the straight one with for_arm's Jacobian, refined by the executed steps, and with
 the model's alone): reached at 1 cm and at 3 cm, QoP (hand path / straight line, median over the
 reached), wander (the hand's largest distance from the start-target line; the share of
 trials beyond 0.1 m), the time per reach. The anchor moves the true arm by damped least
 squares on pinocchio's Jacobian, under the same step bound (the arm's max_step per joint)
-and joint limits, so its QoP is a movement's too.
+and joint limits, so its QoP is a movement's too; ikpy solves for an end posture only (from
+the start posture, its chain read from the same file and cut at the flange).
 """
 
 from __future__ import annotations
@@ -28,8 +30,16 @@ sys.path.insert(0, os.path.dirname(__file__))
 from bench_core import machine, print_report  # noqa: E402
 from robot_files import robots_dir  # noqa: E402
 
-PANDA = "panda_description/urdf/panda.urdf"
-POINTS = {"elbow": "panda_link4", "wrist": "panda_link6", "hand": "panda_link8"}
+ROBOTS = {
+    # file, joints, sensed points (the hand last), ikpy's base link and the joint its chain ends with
+    "panda": ("panda_description/urdf/panda.urdf", [f"panda_joint{i}" for i in range(1, 8)],
+              {"elbow": "panda_link4", "wrist": "panda_link6", "hand": "panda_link8"}, "panda_link0",
+              "panda_joint8"),
+    # ikpy's chain follows ee_link, which lies where tool0 does (a turned frame at the same point)
+    "ur5": ("ur_description/urdf/ur5_robot.urdf", ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
+                                                   "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"],
+            {"elbow": "forearm_link", "wrist": "wrist_2_link", "hand": "tool0"}, "base_link", "ee_fixed_joint"),
+}
 CAP = 400
 """Steps a reach may take (every controller)."""
 
@@ -43,13 +53,15 @@ def wander(hands: np.ndarray, target: np.ndarray) -> float:
 
 
 def summary(name: str, rows: list[tuple[bool, float, float, float]], tol: float) -> str:
+    """One table row; QoP and wander "-" where no movement is executed (NaN)."""
     ok = np.array([r[0] for r in rows])
     qop = np.array([r[1] for r in rows])
     wand = np.array([r[2] for r in rows])
     ms = 1000 * np.mean([r[3] for r in rows])
-    q = f"{np.median(qop[ok]):.2f}" if ok.any() else "-"
-    return (f"| {name} | {100 * tol:g} cm | {int(ok.sum())}/{len(rows)} | {q} | {np.median(wand):.3f} | "
-            f"{100 * np.mean(wand > 0.1):.1f}% | {ms:.1f} |")
+    moved = not np.all(np.isnan(wand))
+    q = f"{np.median(qop[ok]):.2f}" if ok.any() and moved else "-"
+    w = (f"{np.median(wand):.3f} | {100 * np.mean(wand > 0.1):.1f}%") if moved else "- | -"
+    return f"| {name} | {100 * tol:g} cm | {int(ok.sum())}/{len(rows)} | {q} | {w} | {ms:.1f} |"
 
 
 def ours(model, starts, targets, params) -> list:
@@ -63,12 +75,13 @@ def ours(model, starts, targets, params) -> list:
     return out
 
 
-def dls(path: str, arm, starts, targets, tol: float) -> list:
-    """Damped least squares on pinocchio's model of the same file, stepping as the plant does."""
+def dls(path: str, arm, starts, targets, tol: float, hand: str) -> list:
+    """Damped least squares on pinocchio's model of the same file (`hand` the frame), stepping
+    as the plant does."""
     import pinocchio as pin
     model = pin.buildModelFromUrdf(path)
     data = model.createData()
-    fid = model.getFrameId(POINTS["hand"])
+    fid = model.getFrameId(hand)
     idx = [model.joints[model.getJointId(n)].idx_q for n in arm.joint_names]
     lo, hi, step = arm.joint_limits[:, 0], arm.joint_limits[:, 1], arm.max_step
 
@@ -102,22 +115,52 @@ def dls(path: str, arm, starts, targets, tol: float) -> list:
     return out
 
 
+def ikpy_solve(path: str, arm, starts, targets, tol: float, base: str, end: str) -> list:
+    """ikpy's inverse kinematics of the same file (its chain from link `base` cut after joint
+    `end`, the hand's), from each start posture: an end posture only, no movement (QoP and
+    wander not defined); judged by the arm's own kinematics of the solution within the joint
+    limits."""
+    import warnings
+    from ikpy.chain import Chain
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")                   # its notes on the fixed links it keeps inactive
+        full = Chain.from_urdf_file(path, base_elements=[base])
+    cut = [link.name for link in full.links].index(end) + 1
+    nj = arm.n_joints
+    chain = Chain(full.links[:cut], active_links_mask=[False] + [True] * nj + [False] * (cut - nj - 1))
+    lo, hi = arm.joint_limits[:, 0], arm.joint_limits[:, 1]
+    out = []
+    for q0, x in zip(starts, targets):
+        t0 = time.perf_counter()
+        sol = chain.inverse_kinematics(x, initial_position=np.r_[0.0, q0, np.zeros(cut - nj - 1)])
+        dt = time.perf_counter() - t0
+        q = np.clip(sol[1:1 + nj], lo, hi)
+        out.append((bool(np.linalg.norm(arm.hand(q[None])[0] - x) <= tol), np.nan, np.nan, dt))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, nargs="+", default=[500_000, 1_000_000])
     ap.add_argument("--pairs", type=int, default=200)
+    ap.add_argument("--robot", choices=sorted(ROBOTS), default="panda")
     ap.add_argument("--md", default=None)
     args = ap.parse_args()
     import surereach as sr
     from surereach.arms import from_mujoco
-    path = os.path.join(robots_dir(), PANDA)
-    arm = from_mujoco(path, [f"panda_joint{i}" for i in range(1, 8)], POINTS)
+    file, joints, points, ik_base, ik_end = ROBOTS[args.robot]
+    path = os.path.join(robots_dir(), file)
+    arm = from_mujoco(path, joints, points)
     rng = np.random.default_rng(11)
     starts = arm.random_postures(args.pairs, rng)
     targets = arm.hand(arm.random_postures(args.pairs, rng))
     rows = []
     for tol in (0.01, 0.03):
-        rows.append(summary("damped least squares, true model (pinocchio)", dls(path, arm, starts, targets, tol), tol))
+        rows.append(summary("damped least squares, true model (pinocchio)",
+                            dls(path, arm, starts, targets, tol, points["hand"]), tol))
+    for tol in (0.01, 0.03):
+        rows.append(summary("ikpy, true model (an end posture only)",
+                            ikpy_solve(path, arm, starts, targets, tol, ik_base, ik_end), tol))
     for steps in args.steps:
         t0 = time.perf_counter()
         model = sr.BodyModel(arm, sr.LearningParams.for_arm(arm), seed=0).learn_more(steps)
@@ -133,9 +176,10 @@ def main() -> None:
         print("\n".join(rows[before:]), flush=True)
     m = machine()
     text = (f"Machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, NumPy {m['numpy']}. Command: "
-            f"`python benchmarks/robots.py --steps {' '.join(map(str, args.steps))} --pairs {args.pairs}`.\n\n"
-            f"The Panda (example-robot-data), hand panda_link8; {args.pairs} start/target pairs (seed 11); at most "
-            f"{CAP} steps a reach.\n\n"
+            f"`python benchmarks/robots.py --robot {args.robot} --steps {' '.join(map(str, args.steps))} "
+            f"--pairs {args.pairs}`.\n\n"
+            f"{file} (example-robot-data), joints {', '.join(joints)}, hand {points['hand']}; {args.pairs} "
+            f"start/target pairs (seed 11); at most {CAP} steps a reach.\n\n"
             "| controller | tolerance | reached | QoP (median) | wander (median, m) | wander > 0.1 m | ms per reach |\n"
             "|---|---:|---:|---:|---:|---:|---:|\n" + "\n".join(rows) + "\n")
     print_report(text, args.md, "robots.py")
