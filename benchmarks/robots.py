@@ -161,6 +161,7 @@ def main() -> None:
     for tol in (0.01, 0.03):
         rows.append(summary("ikpy, true model (an end posture only)",
                             ikpy_solve(path, arm, starts, targets, tol, ik_base, ik_end), tol))
+    sr.BodyModel(arm, sr.LearningParams.for_arm(arm), seed=0).learn_more(2_000)      # compiles: not timed
     for steps in args.steps:
         t0 = time.perf_counter()
         model = sr.BodyModel(arm, sr.LearningParams.for_arm(arm), seed=0).learn_more(steps)
