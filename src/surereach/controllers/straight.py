@@ -314,7 +314,7 @@ def build(model, params, mode: str, rects=None):
     node_hand = np.ascontiguousarray(points[:, -dim:])
     cfg = StraightConfig(lm, node_hand, planner, grown, np.array(base, np.float64), DROP_RADIUS * model.params.theta_p,
                          params.slopes == "hinge", in_edge_costs(g.arrays.in_indptr, g.arrays.in_src, node_hand, nodes),
-                         params.jacobian == "refined", REFINE_PRIOR * float(np.mean(lm.step ** 2)),
+                         params.jacobian == "refined", max(REFINE_PRIOR * float(np.mean(lm.step ** 2)), 1e-12),
                          REFINE_SPAN * float(np.sqrt(np.sum(lm.step ** 2))))
     return cfg, StraightState.new(n, nj, WALK_SKIN * model.params.theta_p, points.shape[1] // dim, dim)
 
