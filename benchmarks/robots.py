@@ -8,9 +8,9 @@ The Franka Panda of example-robot-data (default): its 7 joints, sensing panda_li
 and the flange panda_link8 (the hand); the UR5: its 6 joints, forearm_link, wrist_2_link and
 tool0. `--pairs` start postures and targets (the hand of another
 posture), uniform within the joint limits, seed 11 (the learning seed is 0). For each
-controller (the straight one with for_arm's Jacobian, refined by the executed steps, and with
-the model's alone): reached at 1 cm and at 3 cm, QoP (hand path / straight line, median over the
-reached), wander (the hand's largest distance from the start-target line; the share of
+controller (the straight one as for_arm sets it, the near slopes' Jacobian refined by the
+executed steps; in a corridor, line="corridor"; and with the model's Jacobian alone): reached
+at 1 cm and at 3 cm, QoP (hand path / straight line, median over the reached), wander (the hand's largest distance from the start-target line; the share of
 trials beyond 0.1 m), the time per reach. The anchor moves the true arm by damped least
 squares on pinocchio's Jacobian, under the same step bound (the arm's max_step per joint)
 and joint limits, so its QoP is a movement's too; ikpy solves for an end posture only (from
@@ -168,9 +168,10 @@ def main() -> None:
         learned = time.perf_counter() - t0
         label = f"{steps:,} steps ({model.posture_net.n_nodes:,} posture nodes, learned in {learned:.1f} s)"
         before = len(rows)
-        for jacobian, name in (("refined", "straight"), ("model", "straight (the model's Jacobian)")):
+        for kw, name in (({}, "straight"), ({"line": "corridor"}, "straight (corridor)"),
+                         ({"jacobian": "model"}, "straight (the model's Jacobian)")):
             for tol in (0.01, 0.03):
-                p = sr.ReachParams.for_arm(arm, controller="straight", tolerance=tol, step_cap=CAP, jacobian=jacobian)
+                p = sr.ReachParams.for_arm(arm, controller="straight", tolerance=tol, step_cap=CAP, **kw)
                 rows.append(summary(f"{name}, {label}", ours(model, starts, targets, p), tol))
         p = sr.ReachParams.for_arm(arm, step_cap=CAP)
         rows.append(summary(f"graph (STD), {label}", ours(model, starts, targets, p), p.tolerance))

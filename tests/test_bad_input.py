@@ -141,9 +141,10 @@ LEARNING_CHOICES = {"decay_count": ("trace", "updates"), "location_activity": ("
 REACH_CHOICES = {"stop_rule": ("global", "local"), "transition": ("distance", "nnem"), "motor": ("code", "node"),
                  "obstacle_rule": ("points", "segments"), "controller": ("graph", "approach"),
                  "transition_distance": ("edge", "aim"), "inhibition_rule": ("visits", "once"),
-                 "slopes": ("hinge", "fit", "pooled", "near"), "jacobian": ("model", "refined")}
+                 "slopes": ("hinge", "fit", "pooled", "near"), "jacobian": ("model", "refined"),
+                 "line": ("target", "corridor")}
 OWN_COMPONENT = {"approach_steps": {"controller": "approach"}, "slopes": {"controller": "straight"},
-                 "jacobian": {"controller": "straight"},
+                 "jacobian": {"controller": "straight"}, "line": {"controller": "straight"},
                  "clearance": {"controller": "straight"}, "node_clearance": {"controller": "straight"},
                  "explore_every": {"exploration": "goal"}, "goal_speed": {"exploration": "goal"},
                  "goal_expand": {"exploration": "goal"}, "explore_noise": {"exploration": "goal"},

@@ -52,6 +52,19 @@ def test_the_straight_controller_reaches_in_3d_with_near_slopes_refined_by_its_s
     assert r["reached"] == alone["reached"] == 702 and graph["reached"] >= 690, (r, alone, graph)
     assert r["qop"] < 1.5 and alone["qop"] > 1.1 * r["qop"] and graph["qop"] > 2 * alone["qop"], (
         r["qop"], alone["qop"], graph["qop"])
+    # a corridor: back onto the line from where it set out, so the hand wanders less off it
+    starts, goals = sr.start_goal_set(model.arm, 5)
+    targets = model.arm.hand(goals)
+
+    def wander(line):
+        off = []
+        for q0, x in zip(starts[::20], targets[::20]):
+            h = model.reach(q0, x, params=rp.replace(line=line)).hands
+            ab = x - h[0]
+            t = np.clip((h - h[0]) @ ab / (ab @ ab), 0.0, 1.0)
+            off.append(np.linalg.norm(h - (h[0] + t[:, None] * ab), axis=1).max())
+        return np.median(off)
+    assert wander("corridor") < 0.75 * wander("target")
 
 
 def test_one_reach_ends_within_tolerance_and_the_hands_are_the_arms(model):

@@ -300,7 +300,7 @@ def test_the_null_space_pull_gets_what_the_step_leaves_and_the_hand_step_is_kept
         hand, goal = rng.normal(size=2), rng.normal(size=2)
         cmd = np.zeros(nj)
         _line_location(q, hand, goal, 1, J, np.full(nj, -9.0), np.full(nj, 9.0), step, np.zeros((2, nj)),
-                       np.ones(nj, np.bool_), nodes, cmd, np.zeros(nj, np.bool_))
+                       np.ones(nj, np.bool_), nodes, cmd, np.zeros(nj, np.bool_), hand.copy(), False)
         e = goal - hand
         e *= min(1.0, HAND_STEP / np.linalg.norm(e))
         A = J @ J.T + DAMPING * np.eye(2)
@@ -432,3 +432,22 @@ def test_for_arm_refines_the_jacobian_of_a_body_in_3d_only():
     assert sr.ReachParams.for_arm(arm3, controller="straight", jacobian="model").jacobian == "model"
     assert sr.ReachParams(controller="straight", jacobian="refined").stored()["jacobian"] == "refined"
     assert "jacobian" not in sr.ReachParams(controller="straight").stored()  # old files keep their bytes
+
+
+def test_a_corridor_line_steers_back_onto_the_line_from_where_it_set_out():
+    from surereach.controllers.straight import HAND_STEP, _line_location
+    q = np.zeros(2)
+    hand, origin, goal = np.array([0.5, 0.3]), np.zeros(2), np.array([1.0, 0.0])
+    jh = np.eye(2)
+    args = (q, hand, goal, 0, jh, np.full(2, -9.0), np.full(2, 9.0), np.full(2, 1.0), np.zeros((2, 2)),
+            np.ones(2, np.bool_), q[None].copy())
+    cmd = {}
+    for corridor in (False, True):
+        cmd[corridor] = np.zeros(2)
+        _line_location(*args, cmd[corridor], np.zeros(2, np.bool_), origin, corridor)
+    # J = I: the hand moves by the command (damped by mu^2 = 0.01)
+    toward_goal = (goal - hand) / np.linalg.norm(goal - hand) * HAND_STEP / 1.01
+    np.testing.assert_allclose(cmd[False], toward_goal, rtol=1e-9)
+    aim = np.array([0.5 + HAND_STEP, 0.0]) - hand                   # HAND_STEP beyond the projection
+    np.testing.assert_allclose(cmd[True], aim / np.linalg.norm(aim) * HAND_STEP / 1.01, rtol=1e-9)
+    assert cmd[True][1] < cmd[False][1] < 0.0                     # more of the step back onto the line

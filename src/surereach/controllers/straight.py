@@ -99,11 +99,13 @@ __all__ = ["StraightParams", "inhibit", "StraightSlot", "StraightConfig", "Strai
            "command", "moved", "CONTROLLER",
            "HAND_STEP", "NULL_GAIN", "LOOKAHEAD", "STALL_WINDOW", "STALL_PROGRESS", "ROLLOUT_STEPS", "MAX_STALLS",
            "DAMPING", "CLEARANCE", "NODE_CLEARANCE", "ROLLOUT_SLACK", "RECHECK", "SEED_WEIGHT",
-           "DETOUR", "DROP_RADIUS", "JACOBIANS", "REFINE_PRIOR", "REFINE_SPAN", "line_is_free", "drop_seeds",
+           "DETOUR", "DROP_RADIUS", "JACOBIANS", "LINES", "REFINE_PRIOR", "REFINE_SPAN", "line_is_free", "drop_seeds",
            "executed_step", "refined_jacobian"]
 
 JACOBIANS = ("model", "refined")
 """The line's Jacobians (StraightParams.jacobian)."""
+LINES = ("target", "corridor")
+"""What the line steers for (StraightParams.line)."""
 
 
 @dataclass(frozen=True)
@@ -121,6 +123,10 @@ class StraightParams(Params):
     node_clearance: float = param(0.1, Interval(0.0, math.inf, "left"), optional=True)
     """Ours: obstacles grow by this much when the posture nodes the controller inhibits are
     found (scaled as clearance)."""
+    line: str = param("target", Options(LINES), optional=True)
+    """Ours: "target", each step heads straight for the target from wherever the hand is;
+    "corridor", back onto the straight line from where the line set out to the target (as a
+    robot cell wants: less wander, some more path where the hand had left the line)."""
     jacobian: str = param("model", Options(JACOBIANS), optional=True)
     """Ours: the line's hand Jacobian, "model" (the learned forward model's at the current
     node) or "refined" (the model's, refined within a trial by the executed steps' sensed hand
@@ -227,6 +233,8 @@ class StraightConfig(NamedTuple):
     span: float
     """REFINE_SPAN times the norm of the learned step (rad): an executed step's weight falls
     by e as the posture moves this far."""
+    track: bool
+    """StraightParams.line == "corridor": the line steers back onto the line from where it set out."""
 
 
 class StraightState(NamedTuple):
@@ -272,6 +280,9 @@ class StraightState(NamedTuple):
     """(dim, n_joints) sum of w dh dq^T (dh: the sensed hand's change)."""
     prev_hand: np.ndarray
     """(dim,) the sensed hand before the last step."""
+    origin: np.ndarray
+    """(dim,) where the line set out from: the sensed hand at the start, or where the line
+    resumed after the route (StraightParams.line "corridor" steers back onto the line from it)."""
     chol: np.ndarray
     """(n_joints, n_joints) scratch: a Cholesky factor."""
     row: np.ndarray
@@ -289,7 +300,7 @@ class StraightState(NamedTuple):
                    free=np.ones(nj, np.bool_), pts=np.zeros((P, dim)), nxt=np.zeros(nj), hand=np.zeros(dim),
                    sim_q=np.zeros(nj), sim_cmd=np.zeros(nj), checked=np.zeros(1), seeded=np.zeros(n, np.bool_),
                    dropped=np.zeros(n, np.bool_), jh=np.zeros((dim, nj)), walk=new_walk(nj, skin),
-                   sqq=np.zeros((nj, nj)), sxq=np.zeros((dim, nj)), prev_hand=np.zeros(dim),
+                   sqq=np.zeros((nj, nj)), sxq=np.zeros((dim, nj)), prev_hand=np.zeros(dim), origin=np.zeros(dim),
                    chol=np.zeros((nj, nj)), row=np.zeros(nj))
 
 
@@ -315,7 +326,7 @@ def build(model, params, mode: str, rects=None):
     cfg = StraightConfig(lm, node_hand, planner, grown, np.array(base, np.float64), DROP_RADIUS * model.params.theta_p,
                          params.slopes == "hinge", in_edge_costs(g.arrays.in_indptr, g.arrays.in_src, node_hand, nodes),
                          params.jacobian == "refined", max(REFINE_PRIOR * float(np.mean(lm.step ** 2)), 1e-12),
-                         REFINE_SPAN * float(np.sqrt(np.sum(lm.step ** 2))))
+                         REFINE_SPAN * float(np.sqrt(np.sum(lm.step ** 2))), params.line == "corridor")
     return cfg, StraightState.new(n, nj, WALK_SKIN * model.params.theta_p, points.shape[1] // dim, dim)
 
 
@@ -378,6 +389,7 @@ def start(q, pts, task, body, cfg, state):
     h = pts.shape[0] - 1
     for k in range(state.prev_hand.shape[0]):
         state.prev_hand[k] = pts[h, k]
+        state.origin[k] = pts[h, k]
     s[StraightSlot.CUR] = c
     s[StraightSlot.STALLS] = 0
     s[StraightSlot.SEEN] = 0
@@ -395,17 +407,30 @@ def start(q, pts, task, body, cfg, state):
 
 
 @nb.njit(cache=True)
-def _line_location(q, hand, goal, r, jh, lo, hi, step, J, free, nodes, cmd, held):
+def _line_location(q, hand, goal, r, jh, lo, hi, step, J, free, nodes, cmd, held, origin, track):
     """The resolved-rate hand step toward goal into cmd with the hand Jacobian jh (dim, nj),
     joints frozen at their learned range (and the held ones, `held`, throughout), the null
     space pulling toward route node r with what the learned step leaves of each joint (the
-    hand's step is never shrunk for it)."""
+    hand's step is never shrunk for it). With `track`, toward the point HAND_STEP along the
+    line from `origin` to goal beyond the hand's projection on it (back onto the line)."""
     nj = q.shape[0]
     dim = hand.shape[0]
     e = np.empty(dim)
     for k in range(dim):
         e[k] = goal[k] - hand[k]
     d = distance(hand, goal)
+    length = distance(origin, goal)
+    if track and length > 0.0:
+        along = 0.0
+        for k in range(dim):
+            along += (hand[k] - origin[k]) * (goal[k] - origin[k])
+        ahead = min(max(along / length, 0.0) + HAND_STEP, length)
+        for k in range(dim):
+            e[k] = origin[k] + ahead * (goal[k] - origin[k]) / length - hand[k]
+        d = 0.0
+        for k in range(dim):
+            d += e[k] * e[k]
+        d = math.sqrt(d)
     if d > HAND_STEP:
         for k in range(dim):
             e[k] *= HAND_STEP / d
@@ -551,7 +576,7 @@ def _line(q, sensed, task, c, r, cfg, state, nodes, cmd, executed=True):
             refined_jacobian(jh, state.sqq, state.sxq, cfg.prior, state.chol, state.row)
         m = cfg.models
         _line_location(q, hand, task.goal, r, jh, m.q_lo, m.q_hi, m.step, state.jac, state.free, nodes, cmd,
-                       task.bounds.held)
+                       task.bounds.held, state.origin, executed and cfg.track)
     else:
         _toward(q, task.goal, cmd, task.wrap)
         _hold(cmd, task.bounds.held)
@@ -631,6 +656,13 @@ def line_is_free(q, task, cfg, state, body):
 
 
 @nb.njit(cache=True, inline="always")
+def _set_origin(hand, state):
+    """The line sets out (again) from the sensed hand."""
+    for k in range(state.origin.shape[0]):
+        state.origin[k] = hand[k]
+
+
+@nb.njit(cache=True, inline="always")
 def command(q, pts, task, body, cfg, state, cmd):
     """The next command into cmd: on the line, or along the route (see the module docstring)."""
     s = state.slots
@@ -648,6 +680,7 @@ def command(q, pts, task, body, cfg, state, cmd):
         if line_is_free(q, task, cfg, state, body) or (s[StraightSlot.STALLS] == 0 and dist[c] > DETOUR * _goal_distance(q, pts, task)):
             s[StraightSlot.ROUTE] = 0
             s[StraightSlot.SEEN] = 0
+            _set_origin(pts[h], state)
     r = route_node(c, LOOKAHEAD, task.goal_kind, dist, cfg.node_hand, nodes, body.graph.out_indptr,
                    body.graph.out_dst)
     pull = s[StraightSlot.BEST] if s[StraightSlot.STALLS] > 0 and s[StraightSlot.BEST] >= 0 else r
@@ -674,6 +707,7 @@ def command(q, pts, task, body, cfg, state, cmd):
             s[StraightSlot.LAUNCH] = c
             s[StraightSlot.ROUTE] = 0
             s[StraightSlot.SEEN] = 0
+            _set_origin(pts[h], state)
             _line(q, pts[h], task, c, pull, cfg, state, nodes, cmd)
         if _blocked(q, cmd, c, False, cfg.rects, cfg.base, cfg.models, state.nxt, state.pts, cfg.planner.inhibited,
                     body.index):
