@@ -374,7 +374,7 @@ def test_the_refined_jacobian_is_the_ridge_fit_of_the_steps(nj, dim, steps, prio
     w = rng.uniform(0.1, 1.0, steps)
     sqq, sxq = (w[:, None] * dq).T @ dq, (w[:, None] * dh).T @ dq
     out = jh.copy()
-    refined_jacobian(out, sqq, sxq, prior, np.zeros((nj, nj)), np.zeros(nj))
+    refined_jacobian(out, sqq, sxq, prior, np.zeros((nj, nj)))
     np.testing.assert_allclose(out, _twin_refined(jh, sqq, sxq, prior), rtol=1e-7, atol=1e-9)
     if steps == 0:
         np.testing.assert_allclose(out, jh, rtol=1e-12)       # no steps: the model's own
@@ -394,7 +394,7 @@ def test_steps_of_a_linear_body_teach_its_jacobian_whatever_the_model_says():
         executed_step(q, qp, true @ q, wrap, 10.0, state)
     garbage = rng.normal(size=(dim, nj))
     out = garbage.copy()
-    refined_jacobian(out, state.sqq, state.sxq, 1e-6, state.chol, state.row)
+    refined_jacobian(out, state.sqq, state.sxq, 1e-6, state.chol)
     assert np.abs(out - true).max() < 1e-3 < np.abs(garbage - true).max()
 
 

@@ -14,7 +14,7 @@ import math
 import numba as nb
 import numpy as np
 
-__all__ = ["damped_solve", "cholesky_solve", "cholesky_factor"]
+__all__ = ["damped_solve", "cholesky_solve", "cholesky_factor", "solve_rows"]
 
 
 @nb.njit(cache=True, inline="always")
@@ -48,6 +48,17 @@ def cholesky_factor(A, L):
         for k in range(i + 1, n):
             L[i, k] = 0.0
     return L
+
+
+@nb.njit(cache=True)
+def solve_rows(A, R, L):
+    """R <- R A^-1 for a small symmetric positive definite A (n, n), each row of R solved
+    by Cholesky (no LAPACK, so no SciPy needed by Numba), L (n, n) the factor's room (A
+    itself may serve: it is factored in place)."""
+    cholesky_factor(A, L)
+    for r in range(R.shape[0]):
+        # A symmetric: row r of R A^-1 solves A x = R[r]
+        cholesky_solve(L, R[r], R[r], R[r])
 
 
 @nb.njit(cache=True)

@@ -34,7 +34,7 @@ import numpy as np
 
 from .dls import cholesky_solve
 from .errors import SurereachError
-from .geometry import planar, wrap_angles
+from .geometry import planar, wrap_angle, wrap_angles
 from .validation import Options
 
 __all__ = ["ForwardModel", "LocalModels", "forward_update", "local_predict", "hinge_jacobians", "pooled_moments",
@@ -194,7 +194,7 @@ def near_moments(count, mean_q, c_qq, mean_x, c_xq, near, continuous):
             for a in range(nj):
                 d = mean_q[j, a] - mean_q[i, a]
                 if continuous[a]:
-                    d = (d + math.pi) % (2.0 * math.pi) - math.pi
+                    d = wrap_angle(d)
                 dq[a] = d
             for r in range(m):
                 dx[r] = mean_x[j, r] - mean_x[i, r]

@@ -12,7 +12,6 @@ controller, whose stop rule then decides.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import NamedTuple
@@ -20,7 +19,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ..dls import damped_solve
+from ..dls import damped_solve, solve_rows
 from ..geometry import scale_to_step
 from ..planning import GoalKind
 from ..simulator import CONTINUE, Reason, at_goal
@@ -75,32 +74,6 @@ def build(model, params, mode: str, rects=None) -> tuple[ApproachConfig, Approac
 
 
 @nb.njit(cache=True)
-def _solve_spd_rows(A, R):
-    """R <- R A^-1 for a small symmetric positive definite A, by Cholesky (no LAPACK, so
-    no SciPy needed by Numba)."""
-    n = A.shape[0]
-    L = np.zeros((n, n))
-    for i in range(n):
-        for j in range(i + 1):
-            v = A[i, j]
-            for k in range(j):
-                v -= L[i, k] * L[j, k]
-            L[i, j] = math.sqrt(v) if i == j else v / L[j, j]
-    for r in range(R.shape[0]):
-        # solve A x = R[r] (A symmetric, so x = R[r] A^-1): L y = b, then L^T x = y
-        for i in range(n):
-            v = R[r, i]
-            for k in range(i):
-                v -= L[i, k] * R[r, k]
-            R[r, i] = v / L[i, i]
-        for i in range(n - 1, -1, -1):
-            v = R[r, i]
-            for k in range(i + 1, n):
-                v -= L[k, i] * R[r, k]
-            R[r, i] = v / L[i, i]
-
-
-@nb.njit(cache=True)
 def approach_command(q, hand, goal, c, g, nodes, max_step, cmd, held):
     """A damped least-squares step of the hand toward the goal into cmd, with a Jacobian
     fitted to learned data only: node c's graph neighbours (PostureGraph g), their
@@ -132,7 +105,7 @@ def approach_command(q, hand, goal, c, g, nodes, max_step, cmd, held):
     if count < 2:
         return False
     J = B.copy()
-    _solve_spd_rows(A, J)                    # J = B A^-1 (A symmetric positive definite)
+    solve_rows(A, J, np.zeros(A.shape))     # J = B A^-1 (A symmetric positive definite)
     for j in range(nj):
         if held[j]:
             for r in range(dim):

@@ -85,7 +85,7 @@ import numba as nb
 import numpy as np
 
 from ..arms.kinematics import arm_hits
-from ..dls import cholesky_factor, cholesky_solve, damped_solve
+from ..dls import damped_solve, solve_rows
 from ..forward import SLOPES, LocalModels, local_predict
 from ..geometry import distance, joint_change, posture_distance, scale_to_step
 from ..nearest import WALK_SKIN, Walk, index_nearest, index_nearest_from, index_nearest_walk, new_walk
@@ -286,7 +286,7 @@ class StraightState(NamedTuple):
     chol: np.ndarray
     """(n_joints, n_joints) scratch: a Cholesky factor."""
     row: np.ndarray
-    """(n_joints,) scratch."""
+    """(n_joints,) scratch: an executed step's posture change."""
 
     @classmethod
     def new(cls, n_nodes: int, n_joints: int, skin: float, n_points: int | None = None,
@@ -573,7 +573,7 @@ def _line(q, sensed, task, c, r, cfg, state, nodes, cmd, executed=True):
             hand[k] = sensed[k]
         jh = _hand_jacobian(q, hand, c, cfg, state.jh)
         if executed and cfg.refine:
-            refined_jacobian(jh, state.sqq, state.sxq, cfg.prior, state.chol, state.row)
+            refined_jacobian(jh, state.sqq, state.sxq, cfg.prior, state.chol)
         m = cfg.models
         _line_location(q, hand, task.goal, r, jh, m.q_lo, m.q_hi, m.step, state.jac, state.free, nodes, cmd,
                        task.bounds.held, state.origin, executed and cfg.track)
@@ -771,23 +771,20 @@ def executed_step(q, qp, hand, wrap, span, state):
 
 
 @nb.njit(cache=True)
-def refined_jacobian(jh, sqq, sxq, prior, L, row):
+def refined_jacobian(jh, sqq, sxq, prior, A):
     """jh (dim, nj), the model's hand Jacobian, refined in place by the trial's executed steps:
     the J minimising sum_t w_t |dh_t - J dq_t|^2 + prior |J - J_model|^2, that is
-    J = (prior J_model + S_xq)(prior I + S_qq)^-1. Along the directions the recent steps
-    moved, the sensed hand changes decide (the secant, as Broyden's update and visual
-    servoing estimate it); along the others, the model."""
+    J = (prior J_model + S_xq)(prior I + S_qq)^-1 (A: (nj, nj) room for prior I + S_qq).
+    Along the directions the recent steps moved, the sensed hand changes decide (the secant,
+    as Broyden's update and visual servoing estimate it); along the others, the model."""
     nj = jh.shape[1]
     for i in range(nj):
         for j in range(nj):
-            L[i, j] = sqq[i, j] + (prior if i == j else 0.0)
-    cholesky_factor(L, L)
+            A[i, j] = sqq[i, j] + (prior if i == j else 0.0)
     for k in range(jh.shape[0]):
         for j in range(nj):
-            row[j] = prior * jh[k, j] + sxq[k, j]
-        cholesky_solve(L, row, row, row)
-        for j in range(nj):
-            jh[k, j] = row[j]
+            jh[k, j] = prior * jh[k, j] + sxq[k, j]
+    solve_rows(A, jh, A)
 
 
 @nb.njit(cache=True)
